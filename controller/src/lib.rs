@@ -1,0 +1,30 @@
+//! # ppc-controller: prescribed performance control under input constraints
+//!
+//! The control law of Das & Jagtap, "Prescribed Performance Control of Unknown
+//! Euler–Lagrange Systems Under Input Constraints", as plain Rust with no I/O:
+//! `step(t, measurement, reference) -> command`, the same code for tests, benchmarks, the
+//! in-process simulator and the controller node.
+//!
+//! ## Layout
+//!
+//! * [`funnel`]: ρ(t) = e^{−μt}(p − q) + q (eqs. rhox, rhov) and its validation.
+//! * [`transform`]: the bounded transformation functions Ψ, saturation and zeroing, with Ψ'.
+//! * [`law`]: the two-stage law (eqs. velcon, con) and the single-stage law for
+//!   velocity-input robots.
+//! * [`feasibility`]: the conditions feas1 and feas2 as a per-axis report with margins and
+//!   derived limits (largest d̄, smallest τ̄ and v̄, fastest reference).
+//! * [`reference`]: reference trajectories (circle, figure-eight, sinusoids, SCARA IK).
+//! * [`error`]: parameter errors that name the field, and step faults.
+
+pub mod error;
+pub mod feasibility;
+pub mod funnel;
+pub mod law;
+pub mod reference;
+pub mod transform;
+
+pub use error::{ParamError, StepFault};
+pub use feasibility::{FeasibilityReport, ModelBounds};
+pub use funnel::Funnel;
+pub use law::{Frame, Law, LawOutput, Measurement, SingleStageLaw, TwoStageLaw};
+pub use transform::{BoundedTransform, TransformCategory};

@@ -1,0 +1,55 @@
+//! Drake-style plant models: a model declares its dimension and limits and computes
+//! derivatives; the state lives outside the model and the integrator is separate.
+
+use nalgebra::DMatrix;
+
+/// An Euler–Lagrange system M(x) ẍ + V(x, ẋ) + G(x) = τ + d (paper eq. sysdyn).
+pub trait ElModel: Send + Sync + std::fmt::Debug {
+    /// Degrees of freedom n.
+    fn dof(&self) -> usize;
+    /// Writes the inertia matrix M(x) (n × n, symmetric positive definite) into `m`.
+    fn mass_matrix(&self, x: &[f64], m: &mut DMatrix<f64>);
+    /// Writes V(x, v) + G(x) (Coriolis/centrifugal plus gravity) into `h`.
+    fn bias(&self, x: &[f64], v: &[f64], h: &mut [f64]);
+    /// The actuators' torque limit per joint (the hardware clamps to it).
+    fn tau_limit(&self) -> &[f64];
+    /// Joint friction torque opposing motion, added to the bias; zero by default.
+    fn friction(&self, _v: &[f64], _f: &mut [f64]) {}
+}
+
+/// A velocity-input (kinematic) system ẋ = f(x, u) + d.
+pub trait VelocityModel: Send + Sync + std::fmt::Debug {
+    /// Configuration dimension n (= input dimension).
+    fn dof(&self) -> usize;
+    /// Writes f(x, u) (without the disturbance) into `xdot`.
+    fn velocity(&self, x: &[f64], u: &[f64], xdot: &mut [f64]);
+    /// The actuators' velocity limit per input axis.
+    fn u_limit(&self) -> &[f64];
+}
+
+/// Either kind of model.
+#[derive(Debug)]
+pub enum PlantModel {
+    /// Torque input, state (x, v).
+    El(Box<dyn ElModel>),
+    /// Velocity input, state x (v is the resulting ẋ).
+    Velocity(Box<dyn VelocityModel>),
+}
+
+impl PlantModel {
+    /// Configuration dimension n.
+    pub fn dof(&self) -> usize {
+        match self {
+            PlantModel::El(m) => m.dof(),
+            PlantModel::Velocity(m) => m.dof(),
+        }
+    }
+
+    /// The hardware input limit ū per axis.
+    pub fn input_limit(&self) -> &[f64] {
+        match self {
+            PlantModel::El(m) => m.tau_limit(),
+            PlantModel::Velocity(m) => m.u_limit(),
+        }
+    }
+}
