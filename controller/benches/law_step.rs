@@ -1,1 +1,55 @@
-fn main() {}
+//! One step of each law, n = 2 (SCARA) and n = 7 (Panda) for the two-stage law, n = 3 for
+//! the single-stage law. `cargo bench -p ppc-controller`.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use ppc_controller::{BoundedTransform, Frame, Funnel, Measurement, SingleStageLaw, TwoStageLaw};
+
+fn two_stage(n: usize, psi: BoundedTransform) -> TwoStageLaw {
+    TwoStageLaw::new(
+        Funnel::uniform("x", n, 1.0, 0.1, 0.5).unwrap(),
+        Funnel::uniform("v", n, 2.0, 0.1, 0.5).unwrap(),
+        &vec![6.0; n],
+        &vec![8.0; n],
+        psi,
+    )
+    .unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    for n in [2usize, 7] {
+        for psi in [BoundedTransform::SatCubic, BoundedTransform::Tanh { k: 5.0 }, BoundedTransform::ZeroGauss] {
+            let mut law = two_stage(n, psi);
+            let x: Vec<f64> = (0..n).map(|i| 0.1 * i as f64).collect();
+            let v: Vec<f64> = (0..n).map(|i| -0.05 * i as f64).collect();
+            let r: Vec<f64> = (0..n).map(|i| 0.09 * i as f64 + 0.01).collect();
+            let mut t = 0.0;
+            c.bench_function(&format!("two_stage/n={n}/{psi}"), |b| {
+                b.iter(|| {
+                    t += 1e-3;
+                    let out = law.step(black_box(t), &Measurement { x: black_box(&x), v: black_box(&v) }, black_box(&r));
+                    black_box(out.u[0])
+                })
+            });
+        }
+    }
+    let mut law = SingleStageLaw::new(
+        Funnel::uniform("x", 3, 0.1, 0.01, 0.1).unwrap(),
+        &[0.07, 0.07, 0.1],
+        BoundedTransform::SatCubic,
+        Frame::PlanarBody { heading: 2 },
+    )
+    .unwrap();
+    let mut t = 0.0;
+    c.bench_function("single_stage/n=3/sat-cubic", |b| {
+        b.iter(|| {
+            t += 1e-2;
+            let out = law.step(black_box(t), &Measurement { x: black_box(&[0.1, 0.2, 0.3]), v: &[] }, black_box(&[0.11, 0.19, 0.29]));
+            black_box(out.u[0])
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
