@@ -19,7 +19,11 @@ fn two_stage(n: usize, psi: BoundedTransform) -> TwoStageLaw {
 
 fn bench(c: &mut Criterion) {
     for n in [2usize, 7] {
-        for psi in [BoundedTransform::SatCubic, BoundedTransform::Tanh { k: 5.0 }, BoundedTransform::ZeroGauss] {
+        for psi in [
+            BoundedTransform::SatCubic,
+            BoundedTransform::Tanh { k: 5.0 },
+            BoundedTransform::ZeroGauss,
+        ] {
             let mut law = two_stage(n, psi);
             let x: Vec<f64> = (0..n).map(|i| 0.1 * i as f64).collect();
             let v: Vec<f64> = (0..n).map(|i| -0.05 * i as f64).collect();
@@ -28,7 +32,14 @@ fn bench(c: &mut Criterion) {
             c.bench_function(&format!("two_stage/n={n}/{psi}"), |b| {
                 b.iter(|| {
                     t += 1e-3;
-                    let out = law.step(black_box(t), &Measurement { x: black_box(&x), v: black_box(&v) }, black_box(&r));
+                    let out = law.step(
+                        black_box(t),
+                        &Measurement {
+                            x: black_box(&x),
+                            v: black_box(&v),
+                        },
+                        black_box(&r),
+                    );
                     black_box(out.u[0])
                 })
             });
@@ -45,7 +56,14 @@ fn bench(c: &mut Criterion) {
     c.bench_function("single_stage/n=3/sat-cubic", |b| {
         b.iter(|| {
             t += 1e-2;
-            let out = law.step(black_box(t), &Measurement { x: black_box(&[0.1, 0.2, 0.3]), v: &[] }, black_box(&[0.11, 0.19, 0.29]));
+            let out = law.step(
+                black_box(t),
+                &Measurement {
+                    x: black_box(&[0.1, 0.2, 0.3]),
+                    v: &[],
+                },
+                black_box(&[0.11, 0.19, 0.29]),
+            );
             black_box(out.u[0])
         })
     });

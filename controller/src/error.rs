@@ -2,27 +2,8 @@
 
 use thiserror::Error;
 
-/// An invalid parameter: names the field (with its axis), the offending value and the rule.
-#[derive(Debug, Clone, PartialEq, Error)]
-#[error("{field} = {value}: {reason}")]
-pub struct ParamError {
-    /// The field, with axis index where it has one, e.g. `q_x[1]` or `tau_bar[0]`.
-    pub field: String,
-    /// The value that was given (the length, for a dimension mismatch).
-    pub value: f64,
-    /// What the value must satisfy.
-    pub reason: String,
-}
-
-impl ParamError {
-    pub(crate) fn new(field: impl Into<String>, value: f64, reason: impl Into<String>) -> Self {
-        Self {
-            field: field.into(),
-            value,
-            reason: reason.into(),
-        }
-    }
-}
+/// An invalid parameter, naming the field (with its axis), the value and the rule.
+pub use protocol::FieldError as ParamError;
 
 /// Why a law step produced a zero command instead of the law's output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Error)]

@@ -38,7 +38,8 @@ pub fn scara_circle() -> TaskPath {
 /// The paper's SCARA run with transform `psi` and disturbance `d`, at period `dt`.
 pub fn paper_scara(psi: BoundedTransform, d: Disturbance, dt: f64) -> Setup {
     let params = Scara2Params::default();
-    let reference = ScaraIk::new(scara_circle(), params.l, params.l, Elbow::Up).expect("circle inside workspace");
+    let reference = ScaraIk::new(scara_circle(), params.l, params.l, Elbow::Up)
+        .expect("circle inside workspace");
     let law = TwoStageLaw::new(
         Funnel::uniform("x", 2, 0.2, 0.02, 0.1).expect("paper funnel"),
         Funnel::uniform("v", 2, 2.0, 0.02, 0.1).expect("paper funnel"),
@@ -94,7 +95,9 @@ pub fn omni_circle(psi: BoundedTransform, d: Disturbance, dt: f64) -> Setup {
     let mut x0 = [0.0; 3];
     let mut v0 = [0.0; 3];
     reference.eval(0.0, &mut x0, &mut v0);
-    let model = PlantModel::Velocity(Box::new(OmniKinematic::new(OmniParams::default()).expect("params")));
+    let model = PlantModel::Velocity(Box::new(
+        OmniKinematic::new(OmniParams::default()).expect("params"),
+    ));
     let plant = Plant::new(model, &x0, &[0.0; 3], dt, 1, d).expect("valid plant");
     Setup {
         law: Law::SingleStage(law),

@@ -52,7 +52,11 @@ pub struct Trace {
 }
 
 /// Worst |a_i|/|b_i| over rows and axes, from a pair of row accessors.
-fn worst_ratio(rows: &[TraceRow], num: impl Fn(&TraceRow) -> &[f64], den: impl Fn(&TraceRow) -> &[f64]) -> f64 {
+fn worst_ratio(
+    rows: &[TraceRow],
+    num: impl Fn(&TraceRow) -> &[f64],
+    den: impl Fn(&TraceRow) -> &[f64],
+) -> f64 {
     rows.iter()
         .flat_map(|r| num(r).iter().zip(den(r)).map(|(a, b)| a.abs() / b.abs()))
         .fold(0.0, f64::max)
@@ -82,7 +86,10 @@ impl Trace {
         let rows: Vec<_> = self.rows.iter().filter(|r| r.t >= from).collect();
         let n = rows.first().map(|r| r.e_x.len()).unwrap_or(0);
         (0..n)
-            .map(|i| (rows.iter().map(|r| r.e_x[i] * r.e_x[i]).sum::<f64>() / rows.len().max(1) as f64).sqrt())
+            .map(|i| {
+                (rows.iter().map(|r| r.e_x[i] * r.e_x[i]).sum::<f64>() / rows.len().max(1) as f64)
+                    .sqrt()
+            })
             .collect()
     }
 

@@ -3,8 +3,8 @@
 use nalgebra::DMatrix;
 
 use crate::cholesky::{cholesky_solve_in_place, NotPositiveDefinite};
-use crate::disturbance::Disturbance;
 use crate::model::PlantModel;
+use protocol::Disturbance;
 
 /// Classic fourth-order Runge–Kutta over one control period `dt`, split into `substeps`
 /// equal steps. The input u is held constant over the period (ZOH); the disturbance is

@@ -10,46 +10,28 @@
 //! * [`omni`]: the kinematic omnidirectional robot.
 //! * [`cholesky`]: allocation-free Cholesky solve for forward dynamics.
 //! * [`integrator`]: fixed-step RK4 with zero-order hold on the input.
-//! * [`disturbance`]: disturbance scenarios (sinusoid, step, impulse, noise, sums).
+//! * `Disturbance` (from `protocol`): disturbance scenarios (sinusoid, step, impulse, noise, sums).
+//! * [`build`]: the plant of a robot's resolved manifest config.
 //! * [`actuator`]: the hardware input clamp with counters.
 //! * [`plant`]: [`Plant`], one simulated robot stepped one control period at a time.
 
 pub mod actuator;
+pub mod build;
 pub mod cholesky;
-pub mod disturbance;
 pub mod integrator;
 pub mod model;
 pub mod omni;
 pub mod plant;
 pub mod scara;
 
-pub use disturbance::Disturbance;
 pub use model::{ElModel, PlantModel, VelocityModel};
 pub use omni::{OmniKinematic, OmniParams};
 pub use plant::Plant;
+pub use protocol::Disturbance;
 pub use scara::{Scara2, Scara2Params};
 
 /// An invalid model or plant parameter, naming the field.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field} = {value}: {reason}")]
-pub struct ModelError {
-    /// The field, e.g. `tau_max[1]` or `disturbance.hold`.
-    pub field: String,
-    /// The value given (the length, for a dimension mismatch).
-    pub value: f64,
-    /// The rule it breaks.
-    pub reason: String,
-}
-
-impl ModelError {
-    pub(crate) fn new(field: impl Into<String>, value: f64, reason: impl Into<String>) -> Self {
-        Self {
-            field: field.into(),
-            value,
-            reason: reason.into(),
-        }
-    }
-}
+pub use protocol::FieldError as ModelError;
 
 /// A failure while stepping a plant.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -1,24 +1,8 @@
 //! The kinematic omnidirectional mobile robot of the paper's third platform.
 
-use serde::{Deserialize, Serialize};
-
 use crate::model::VelocityModel;
 
-/// Parameters: body-frame input limits (v_x, v_y in m/s, ω in rad/s). The paper: 0.1, 0.1, 0.1.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct OmniParams {
-    /// |u_i| ≤ u_max[i] in the body frame.
-    pub u_max: [f64; 3],
-}
-
-impl Default for OmniParams {
-    fn default() -> Self {
-        Self {
-            u_max: [0.1, 0.1, 0.1],
-        }
-    }
-}
+pub use protocol::OmniParams;
 
 /// ẋ = R(θ) u + d with pose (x, y, θ), body-frame u = (v_x, v_y, ω) and
 /// R(θ) = [[cos θ, −sin θ, 0], [sin θ, cos θ, 0], [0, 0, 1]].

@@ -3,10 +3,10 @@
 use nalgebra::DVector;
 
 use crate::actuator::Actuator;
-use crate::disturbance::Disturbance;
 use crate::integrator::Rk4;
 use crate::model::PlantModel;
 use crate::{ModelError, PlantError};
+use protocol::Disturbance;
 
 /// One simulated robot, advanced one control period at a time.
 #[derive(Debug)]

@@ -1,44 +1,16 @@
 //! The two-link SCARA arm of the paper (after Spong): two uniform rods of mass m, length l.
 
 use nalgebra::DMatrix;
-use serde::{Deserialize, Serialize};
 
 use crate::model::ElModel;
 
-/// Parameters of the two-link arm.
+pub use protocol::Scara2Params;
+
+/// The paper's SCARA model:
 ///
 /// M(θ) = m l² [[5/3 + c2, 1/3 + c2/2], [1/3 + c2/2, 1/3]]
 /// V(θ, θ̇) = m l² s2 [−θ̇2²/2 − θ̇1 θ̇2, θ̇1²/2]
 /// G(θ) = m g l [3/2 c1 + 1/2 c12, 1/2 c12]
-///
-/// The default is a true SCARA: g = 0, because the arm moves in the horizontal plane and
-/// gravity loads no joint. (With g = 9.81 in the arm's plane, m = l = 1, holding the arm
-/// still needs up to 2 m g l ≈ 19.6 N·m, twice the paper's τ̄ = 10 N·m: no law could track.)
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Scara2Params {
-    /// Mass of each link (kg).
-    pub m: f64,
-    /// Length of each link (m).
-    pub l: f64,
-    /// Gravity acting in the arm's plane (m/s²); 0 for a horizontal SCARA.
-    pub g: f64,
-    /// Actuator torque limit per joint (N·m).
-    pub tau_max: [f64; 2],
-}
-
-impl Default for Scara2Params {
-    fn default() -> Self {
-        Self {
-            m: 1.0,
-            l: 1.0,
-            g: 0.0,
-            tau_max: [10.0, 10.0],
-        }
-    }
-}
-
-/// The SCARA model.
 #[derive(Debug, Clone)]
 pub struct Scara2 {
     p: Scara2Params,

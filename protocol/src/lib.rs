@@ -1,1 +1,51 @@
-//! placeholder
+//! # ppc-protocol: what the fleet's processes say to each other
+//!
+//! ## Layout
+//!
+//! * [`keys`]: every key expression, built in one place.
+//! * [`messages`]: the wire messages (state, cmd, telemetry, reference samples, run control,
+//!   events) with their documented layout.
+//! * [`codec`]: postcard/JSON encoding with a Zenoh `Encoding` naming type and version;
+//!   decoders that refuse a wrong type, version, size or malformed bytes.
+//! * [`manifest`]: the fleet manifest (TOML), its validation, and the resolved per-robot config.
+//! * [`task_path`], [`joint_sinusoid`]: the parametric references a manifest names.
+//! * [`disturbance`]: the disturbance scenarios a manifest names.
+//! * [`plant_params`]: physical parameters of the simulated plants.
+//! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
+//! * [`error`]: [`FieldError`], the one field-naming error of the workspace.
+
+pub mod codec;
+pub mod disturbance;
+pub mod error;
+pub mod joint_sinusoid;
+pub mod keys;
+pub mod manifest;
+pub mod messages;
+pub mod plant_params;
+pub mod task_path;
+pub mod zenoh_args;
+
+pub use codec::{DecodeError, RejectCounter, WireMessage};
+pub use disturbance::Disturbance;
+pub use error::FieldError;
+pub use joint_sinusoid::JointSinusoid;
+pub use keys::{FleetKeys, Role};
+pub use manifest::{LawKind, Manifest, RobotConfig, RobotKind};
+pub use messages::{
+    CmdMsg, EventMsg, Mode, RefSampleMsg, RunMsg, Severity, StateMsg, TelemetryMsg,
+};
+pub use plant_params::{OmniParams, PlantParams, Scara2Params};
+pub use task_path::TaskPath;
+
+use serde::{Deserialize, Serialize};
+
+/// Which of the two IK solutions of a two-link arm to follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Elbow {
+    /// θ2 > 0.
+    #[default]
+    Up,
+    /// θ2 < 0.
+    Down,
+}

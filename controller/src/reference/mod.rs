@@ -1,23 +1,25 @@
 //! Reference trajectories x_ref(t) with analytic velocities ẋ_ref(t).
 //!
-//! * [`TaskPath`]: planar paths in task space (circle, figure-eight, sinusoid).
+//! * [`TaskPath`] (from `protocol`): planar paths (circle, figure-eight, sinusoid).
 //! * [`ScaraIk`]: a task path turned into joint references of a two-link arm by inverse
 //!   kinematics, with θ̇_ref = J(θ)⁻¹ ṗ.
 //! * [`PlanarPose`]: a task path plus a heading, for planar mobile robots (x, y, θ).
-//! * [`JointSinusoid`]: per-axis sinusoids in joint (or any) space.
+//! * [`JointSinusoid`] (from `protocol`): per-axis sinusoids in joint (or any) space.
+//! * [`build`]: the reference of a robot's resolved configuration.
 //!
 //! Every trajectory is evaluated without allocation into caller buffers.
 
-mod joint;
+mod build;
+mod planar;
 mod scara_ik;
-mod task;
 
-pub use joint::JointSinusoid;
+pub use build::{reference_for, ReferenceError};
+pub use planar::PlanarPose;
+pub use protocol::{JointSinusoid, TaskPath};
 pub use scara_ik::{Elbow, IkError, ScaraIk};
-pub use task::{PlanarPose, TaskPath};
 
 /// A reference trajectory of fixed dimension.
-pub trait Trajectory {
+pub trait Trajectory: Send + Sync + std::fmt::Debug {
     /// Dimension of x_ref.
     fn dim(&self) -> usize;
     /// Writes x_ref(t) into `x` and ẋ_ref(t) into `v` (both of length `dim()`).
@@ -39,5 +41,44 @@ pub trait Trajectory {
             }
         }
         sup
+    }
+}
+
+impl Trajectory for TaskPath {
+    fn dim(&self) -> usize {
+        2
+    }
+
+    fn eval(&self, t: f64, x: &mut [f64], v: &mut [f64]) {
+        let (p, pd) = self.eval2(t);
+        x[..2].copy_from_slice(&p);
+        v[..2].copy_from_slice(&pd);
+    }
+}
+
+impl Trajectory for JointSinusoid {
+    fn dim(&self) -> usize {
+        JointSinusoid::dim(self)
+    }
+
+    fn eval(&self, t: f64, x: &mut [f64], v: &mut [f64]) {
+        JointSinusoid::eval(self, t, x, v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn speed_bound_of_a_circle_is_r_omega() {
+        let c = TaskPath::Circle {
+            center: [1.0, 0.5],
+            radius: 0.3,
+            omega: 2.0,
+            phase: 0.0,
+        };
+        let sup = c.speed_bound(c.period(), 10_001);
+        assert!((sup[0] - 0.6).abs() < 1e-6 && (sup[1] - 0.6).abs() < 1e-6);
     }
 }

@@ -1,19 +1,8 @@
 //! Joint references of a two-link planar arm from a task-space path, by inverse kinematics.
 
-use serde::{Deserialize, Serialize};
+pub use protocol::Elbow;
 
 use super::{TaskPath, Trajectory};
-
-/// Which of the two IK solutions to follow.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Elbow {
-    /// θ2 > 0.
-    #[default]
-    Up,
-    /// θ2 < 0.
-    Down,
-}
 
 /// Errors of building an IK reference.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

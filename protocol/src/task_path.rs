@@ -1,12 +1,10 @@
-//! Planar task-space paths p(t) ∈ ℝ² with analytic ṗ(t), and planar poses.
+//! Planar task-space paths p(t) ∈ ℝ² with analytic ṗ(t), as named in the fleet manifest.
 
 use serde::{Deserialize, Serialize};
 
-use super::Trajectory;
-
 /// A planar path in task space; ω in rad/s, lengths in m.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "path", rename_all = "kebab-case")]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum TaskPath {
     /// p(t) = c + r (cos(ωt + φ), sin(ωt + φ)).
     Circle {
@@ -150,45 +148,32 @@ impl TaskPath {
     }
 }
 
-impl Trajectory for TaskPath {
-    fn dim(&self) -> usize {
-        2
-    }
-
-    fn eval(&self, t: f64, x: &mut [f64], v: &mut [f64]) {
-        let (p, pd) = self.eval2(t);
-        x[..2].copy_from_slice(&p);
-        v[..2].copy_from_slice(&pd);
-    }
-}
-
-/// A planar pose reference (x, y, θ): a task path for the position and
-/// θ_ref(t) = θ0 + ω_θ t for the heading.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PlanarPose {
-    /// The position path.
-    pub path: TaskPath,
-    /// Initial heading θ0 (rad).
-    #[serde(default)]
-    pub heading: f64,
-    /// Heading rate ω_θ (rad/s).
-    #[serde(default)]
-    pub heading_rate: f64,
-}
-
-impl Trajectory for PlanarPose {
-    fn dim(&self) -> usize {
-        3
-    }
-
-    fn eval(&self, t: f64, x: &mut [f64], v: &mut [f64]) {
-        let (p, pd) = self.path.eval2(t);
-        x[0] = p[0];
-        x[1] = p[1];
-        x[2] = self.heading + self.heading_rate * t;
-        v[0] = pd[0];
-        v[1] = pd[1];
-        v[2] = self.heading_rate;
+impl TaskPath {
+    /// The same path moved by `offset` and advanced by `phase` radians along its parameter
+    /// (how many robots share one named reference).
+    pub fn shifted(&self, offset: [f64; 2], phase: f64) -> TaskPath {
+        let mut p = self.clone();
+        match &mut p {
+            TaskPath::Circle {
+                center, phase: ph, ..
+            }
+            | TaskPath::FigureEight {
+                center, phase: ph, ..
+            } => {
+                center[0] += offset[0];
+                center[1] += offset[1];
+                *ph += phase;
+            }
+            TaskPath::Sinusoid {
+                center, phase: ph, ..
+            } => {
+                center[0] += offset[0];
+                center[1] += offset[1];
+                ph[0] += phase;
+                ph[1] += phase;
+            }
+        }
+        p
     }
 }
 
@@ -196,67 +181,46 @@ impl Trajectory for PlanarPose {
 mod tests {
     use super::*;
 
-    fn check_derivative(tr: &dyn Trajectory) {
-        let n = tr.dim();
-        let (mut x1, mut x2, mut x, mut v, mut scratch) = (
-            vec![0.0; n],
-            vec![0.0; n],
-            vec![0.0; n],
-            vec![0.0; n],
-            vec![0.0; n],
-        );
+    #[test]
+    fn analytic_velocity_matches_finite_difference() {
+        let paths = [
+            TaskPath::Circle {
+                center: [1.0, 0.2],
+                radius: 0.3,
+                omega: 0.7,
+                phase: 0.4,
+            },
+            TaskPath::FigureEight {
+                center: [1.0, 0.0],
+                a: 0.3,
+                b: 0.4,
+                omega: 0.5,
+                phase: 0.0,
+            },
+            TaskPath::Sinusoid {
+                center: [0.0, 1.0],
+                amplitude: [0.2, 0.1],
+                omega: [1.0, 2.0],
+                phase: [0.0, 1.0],
+            },
+        ];
         let h = 1e-6;
-        for k in 0..200 {
-            let t = 0.137 * k as f64;
-            tr.eval(t, &mut x, &mut v);
-            tr.eval(t + h, &mut x1, &mut scratch);
-            tr.eval(t - h, &mut x2, &mut scratch);
-            for i in 0..n {
-                let fd = (x1[i] - x2[i]) / (2.0 * h);
-                assert!(
-                    (fd - v[i]).abs() < 1e-6,
-                    "axis {i} at t = {t}: {} vs {fd}",
-                    v[i]
-                );
+        for p in &paths {
+            for k in 0..200 {
+                let t = 0.137 * k as f64;
+                let (_, v) = p.eval2(t);
+                let (a, _) = p.eval2(t + h);
+                let (b, _) = p.eval2(t - h);
+                for i in 0..2 {
+                    let fd = (a[i] - b[i]) / (2.0 * h);
+                    assert!((fd - v[i]).abs() < 1e-6, "{p:?} axis {i} at {t}");
+                }
             }
         }
     }
 
     #[test]
-    fn paths_have_analytic_derivatives() {
-        check_derivative(&TaskPath::Circle {
-            center: [1.0, 0.2],
-            radius: 0.3,
-            omega: 0.7,
-            phase: 0.4,
-        });
-        check_derivative(&TaskPath::FigureEight {
-            center: [1.0, 0.0],
-            a: 0.3,
-            b: 0.4,
-            omega: 0.5,
-            phase: 0.0,
-        });
-        check_derivative(&TaskPath::Sinusoid {
-            center: [0.0, 1.0],
-            amplitude: [0.2, 0.1],
-            omega: [1.0, 2.0],
-            phase: [0.0, 1.0],
-        });
-        check_derivative(&PlanarPose {
-            path: TaskPath::Circle {
-                center: [0.0, 0.0],
-                radius: 0.5,
-                omega: 0.1,
-                phase: 0.0,
-            },
-            heading: 0.3,
-            heading_rate: 0.02,
-        });
-    }
-
-    #[test]
-    fn circle_stays_on_its_radius_and_speed_bound_is_r_omega() {
+    fn circle_stays_on_radius_and_shift_moves_it() {
         let c = TaskPath::Circle {
             center: [1.0, 0.5],
             radius: 0.3,
@@ -264,10 +228,12 @@ mod tests {
             phase: 0.0,
         };
         for k in 0..100 {
-            let (p, _) = c.eval2(0.05 * k as f64);
+            let (p, v) = c.eval2(0.05 * k as f64);
             assert!(((p[0] - 1.0).hypot(p[1] - 0.5) - 0.3).abs() < 1e-12);
+            assert!((v[0].hypot(v[1]) - 0.6).abs() < 1e-12);
         }
-        let sup = c.speed_bound(c.period(), 10_001);
-        assert!((sup[0] - 0.6).abs() < 1e-6 && (sup[1] - 0.6).abs() < 1e-6);
+        let s = c.shifted([0.1, -0.1], std::f64::consts::PI);
+        let (p, _) = s.eval2(0.0);
+        assert!((p[0] - 0.8).abs() < 1e-12 && (p[1] - 0.4).abs() < 1e-12);
     }
 }

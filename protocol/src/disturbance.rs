@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::ModelError;
+use crate::FieldError as ModelError;
 
 /// A disturbance scenario, evaluated at any time t (deterministic for a given seed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]

@@ -2,8 +2,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::Trajectory;
-
 /// Per-axis sinusoids in joint space (or any space): x_ref,i = c_i + A_i sin(ω_i t + φ_i),
 /// ẋ_ref,i = A_i ω_i cos(ω_i t + φ_i).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,12 +36,14 @@ impl JointSinusoid {
     }
 }
 
-impl Trajectory for JointSinusoid {
-    fn dim(&self) -> usize {
+impl JointSinusoid {
+    /// Dimension n.
+    pub fn dim(&self) -> usize {
         self.offset.len()
     }
 
-    fn eval(&self, t: f64, x: &mut [f64], v: &mut [f64]) {
+    /// Writes x_ref(t) and ẋ_ref(t).
+    pub fn eval(&self, t: f64, x: &mut [f64], v: &mut [f64]) {
         for i in 0..self.offset.len() {
             let phase = self.phase.get(i).copied().unwrap_or(0.0);
             let (s, c) = (self.omega[i] * t + phase).sin_cos();

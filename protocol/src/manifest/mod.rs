@@ -1,0 +1,20 @@
+//! The fleet manifest (TOML): run settings, named shared references, robots.
+//!
+//! * [`types`]: what a manifest file holds.
+//! * [`validate`]: structural validation that reports every problem at once, by field path.
+//! * [`config`]: the resolved per-robot configuration served on `ppc/<fleet>/config/<id>`.
+//!
+//! Numeric rules of the law and plant parameters (0 < q < p, positive limits, …) are
+//! checked where they are defined, by building the law and plant; the coordinator runs those
+//! builders during validation and prefixes their errors with the robot's path.
+
+pub mod config;
+pub mod types;
+pub mod validate;
+
+pub use config::{FunnelParams, ResolvedBounds, ResolvedReference, RobotConfig};
+pub use types::{
+    BoundsDef, FunnelDef, LawKind, Manifest, PerAxis, ReferenceDef, RobotDef, RobotKind,
+    RunSettings,
+};
+pub use validate::{ManifestError, ManifestIssue};

@@ -1,0 +1,367 @@
+//! The manifest as written by a user.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::messages::Mode;
+use crate::{Disturbance, Elbow, OmniParams, Scara2Params};
+
+/// A whole manifest file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Run settings.
+    pub run: RunSettings,
+    /// Named shared references.
+    #[serde(default)]
+    pub references: BTreeMap<String, ReferenceDef>,
+    /// The robots.
+    #[serde(default)]
+    pub robots: Vec<RobotDef>,
+}
+
+fn default_substeps() -> usize {
+    1
+}
+fn default_one() -> u64 {
+    1
+}
+fn default_stale() -> u64 {
+    50
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    /// Fleet name: the `<fleet>` chunk of every key expression.
+    pub name: String,
+    /// Run length (s).
+    pub duration: f64,
+    /// Control period (s).
+    pub dt: f64,
+    /// `lockstep` or `realtime`.
+    #[serde(default)]
+    pub mode: Mode,
+    /// Seed for noise disturbances that do not set their own.
+    #[serde(default)]
+    pub seed: u64,
+    /// RK4 substeps per control period.
+    #[serde(default = "default_substeps")]
+    pub substeps: usize,
+    /// Publish telemetry every N ticks (1 = full rate).
+    #[serde(default = "default_one")]
+    pub telemetry_every: u64,
+    /// A robot is stale after this many periods without a state.
+    #[serde(default = "default_stale")]
+    pub stale_periods: u64,
+}
+
+impl RunSettings {
+    /// Number of control periods in the run, round(duration/dt).
+    pub fn ticks(&self) -> u64 {
+        (self.duration / self.dt).round().max(0.0) as u64
+    }
+}
+
+fn default_timeout() -> f64 {
+    0.5
+}
+
+/// `[references.<name>]`: a parametric trajectory every controller evaluates locally, or a
+/// streamed one whose samples arrive on `ppc/<fleet>/ref/<name>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ReferenceDef {
+    /// Task-space circle p = c + r (cos(ωt + φ), sin(ωt + φ)).
+    Circle {
+        /// Centre (m).
+        center: [f64; 2],
+        /// Radius (m).
+        radius: f64,
+        /// Rate (rad/s).
+        omega: f64,
+        /// Phase (rad).
+        #[serde(default)]
+        phase: f64,
+    },
+    /// Task-space figure-eight (lemniscate of Gerono) p = c + (a sin s, b sin s cos s).
+    FigureEight {
+        /// Centre (m).
+        center: [f64; 2],
+        /// Half-width (m).
+        a: f64,
+        /// Height scale (m).
+        b: f64,
+        /// Rate (rad/s).
+        omega: f64,
+        /// Phase (rad).
+        #[serde(default)]
+        phase: f64,
+    },
+    /// Task-space sinusoid per axis.
+    Sinusoid {
+        /// Centre (m).
+        center: [f64; 2],
+        /// Amplitudes (m).
+        amplitude: [f64; 2],
+        /// Rates (rad/s).
+        omega: [f64; 2],
+        /// Phases (rad).
+        #[serde(default)]
+        phase: [f64; 2],
+    },
+    /// Joint-space sinusoids x_i = c_i + A_i sin(ω_i t + φ_i).
+    JointSinusoid {
+        /// Offsets.
+        offset: Vec<f64>,
+        /// Amplitudes.
+        amplitude: Vec<f64>,
+        /// Rates (rad/s).
+        omega: Vec<f64>,
+        /// Phases (rad).
+        #[serde(default)]
+        phase: Vec<f64>,
+    },
+    /// Samples (x, ẋ) published by any Zenoh client; held when silent for `timeout` s.
+    Streamed {
+        /// Dimension of each sample.
+        dim: usize,
+        /// Silence after which the controller reports the reference stale (s).
+        #[serde(default = "default_timeout")]
+        timeout: f64,
+    },
+}
+
+impl ReferenceDef {
+    /// The task-space path, for the task-space variants.
+    pub fn task_path(&self) -> Option<crate::TaskPath> {
+        use crate::TaskPath;
+        Some(match *self {
+            ReferenceDef::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => TaskPath::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            },
+            ReferenceDef::FigureEight {
+                center,
+                a,
+                b,
+                omega,
+                phase,
+            } => TaskPath::FigureEight {
+                center,
+                a,
+                b,
+                omega,
+                phase,
+            },
+            ReferenceDef::Sinusoid {
+                center,
+                amplitude,
+                omega,
+                phase,
+            } => TaskPath::Sinusoid {
+                center,
+                amplitude,
+                omega,
+                phase,
+            },
+            _ => return None,
+        })
+    }
+}
+
+/// A robot kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RobotKind {
+    /// The paper's two-link SCARA arm (n = 2, torque input).
+    Scara2,
+    /// The kinematic omnidirectional robot (n = 3, body-velocity input).
+    Omni,
+}
+
+impl RobotKind {
+    /// Configuration dimension.
+    pub fn dof(&self) -> usize {
+        match self {
+            RobotKind::Scara2 => 2,
+            RobotKind::Omni => 3,
+        }
+    }
+
+    /// The law that fits the kind's input.
+    pub fn default_law(&self) -> LawKind {
+        match self {
+            RobotKind::Scara2 => LawKind::TwoStage,
+            RobotKind::Omni => LawKind::SingleStage,
+        }
+    }
+
+    /// Whether the input is a torque (EL plant).
+    pub fn torque_input(&self) -> bool {
+        matches!(self, RobotKind::Scara2)
+    }
+}
+
+/// Which law a robot runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LawKind {
+    /// The paper's two-stage law (torque-input robots).
+    TwoStage,
+    /// The single-stage law (velocity-input robots).
+    SingleStage,
+}
+
+/// A per-axis value: one number for every axis, or one per axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PerAxis {
+    /// The same value on every axis.
+    Scalar(f64),
+    /// One value per axis.
+    Vector(Vec<f64>),
+}
+
+impl PerAxis {
+    /// The values for `n` axes, or `None` when a vector has another length.
+    pub fn resolve(&self, n: usize) -> Option<Vec<f64>> {
+        match self {
+            PerAxis::Scalar(v) => Some(vec![*v; n]),
+            PerAxis::Vector(v) if v.len() == n => Some(v.clone()),
+            PerAxis::Vector(v) if v.len() == 1 => Some(vec![v[0]; n]),
+            PerAxis::Vector(_) => None,
+        }
+    }
+
+    /// The number of values given.
+    pub fn len(&self) -> usize {
+        match self {
+            PerAxis::Scalar(_) => 1,
+            PerAxis::Vector(v) => v.len(),
+        }
+    }
+
+    /// True for an empty vector.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl From<f64> for PerAxis {
+    fn from(v: f64) -> Self {
+        PerAxis::Scalar(v)
+    }
+}
+
+/// `funnel_x = { p, q, mu }`: ρ(t) = e^{−μt}(p − q) + q.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FunnelDef {
+    /// Initial width p.
+    pub p: PerAxis,
+    /// Steady-state width q.
+    pub q: PerAxis,
+    /// Decay rate μ.
+    pub mu: PerAxis,
+}
+
+/// `bounds = { … }`: the bounds of Assumptions 2–5 that the feasibility report uses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundsDef {
+    /// m̲ (two-stage only).
+    #[serde(default)]
+    pub m_lower: Option<PerAxis>,
+    /// m̲_i (two-stage only).
+    #[serde(default)]
+    pub m_i: Option<PerAxis>,
+    /// max(−V̲_M, V̄_M) (two-stage only).
+    #[serde(default)]
+    pub v_m: Option<PerAxis>,
+    /// d̄: the disturbance bound (N·m for torque robots, m/s or rad/s for velocity robots).
+    pub d_bar: PerAxis,
+    /// ā_r, the bound on |v̇_r|; default sup|Ψ'|·v̄.
+    #[serde(default)]
+    pub a_r: Option<PerAxis>,
+}
+
+/// `[[robots]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotDef {
+    /// Unique id (a key-expression chunk).
+    pub id: String,
+    /// Kind.
+    pub kind: RobotKind,
+    /// Law; default by kind.
+    #[serde(default)]
+    pub law: Option<LawKind>,
+    /// Transform name (`sat-cubic`, `sat-sine`, `tanh`, `tanh:K`, `zero-gauss`, `zero-rational`).
+    #[serde(default = "default_transform")]
+    pub transform: String,
+    /// Name of the shared reference it tracks.
+    pub reference: String,
+    /// Task-space offset added to the reference's centre (m), or a joint-space offset.
+    #[serde(default)]
+    pub offset: Option<Vec<f64>>,
+    /// Phase added to the reference (rad), so robots on one reference are spread along it.
+    #[serde(default)]
+    pub phase: f64,
+    /// Heading reference θ0 for mobile robots on a task-space reference (rad).
+    #[serde(default)]
+    pub heading: f64,
+    /// Heading rate for mobile robots on a task-space reference (rad/s).
+    #[serde(default)]
+    pub heading_rate: f64,
+    /// IK branch for arms on a task-space reference.
+    #[serde(default)]
+    pub elbow: Elbow,
+    /// Position funnel.
+    pub funnel_x: FunnelDef,
+    /// Velocity funnel (two-stage only).
+    #[serde(default)]
+    pub funnel_v: Option<FunnelDef>,
+    /// v̄ (rad/s or m/s).
+    pub v_bar: PerAxis,
+    /// τ̄ (two-stage only).
+    #[serde(default)]
+    pub tau_bar: Option<PerAxis>,
+    /// Feasibility bounds.
+    pub bounds: BoundsDef,
+    /// Disturbance scenario applied by the plant.
+    #[serde(default)]
+    pub disturbance: Disturbance,
+    /// SCARA parameters (kind = "scara2").
+    #[serde(default)]
+    pub scara: Option<Scara2Params>,
+    /// Omni parameters (kind = "omni").
+    #[serde(default)]
+    pub omni: Option<OmniParams>,
+    /// Initial configuration; default x_ref(0).
+    #[serde(default)]
+    pub x0: Option<Vec<f64>>,
+    /// Initial velocity; default 0.
+    #[serde(default)]
+    pub v0: Option<Vec<f64>>,
+}
+
+fn default_transform() -> String {
+    "sat-cubic".to_string()
+}
+
+impl Manifest {
+    /// Parses TOML, without validation.
+    pub fn from_toml(s: &str) -> Result<Manifest, String> {
+        toml::from_str(s).map_err(|e| e.to_string())
+    }
+}

@@ -1,0 +1,358 @@
+//! Structural validation of a manifest, reporting every problem at once.
+
+use std::collections::BTreeSet;
+use std::fmt;
+
+use super::types::{LawKind, Manifest, PerAxis, ReferenceDef, RobotDef, RobotKind};
+use crate::keys::check_chunk;
+use crate::messages::Mode;
+
+/// One problem, located by its path in the manifest (`robots[1] (scara-2).funnel_x.q`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ManifestIssue {
+    /// Where.
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for ManifestIssue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.path, self.message)
+    }
+}
+
+/// Every problem found in a manifest (never empty).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub struct ManifestError {
+    /// The file or source the manifest came from.
+    pub source_name: String,
+    /// The problems.
+    pub issues: Vec<ManifestIssue>,
+}
+
+impl fmt::Display for ManifestError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "{}: {} problem(s) in the manifest:",
+            self.source_name,
+            self.issues.len()
+        )?;
+        for i in &self.issues {
+            writeln!(f, "  - {i}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Collects issues.
+#[derive(Debug, Default)]
+pub struct Issues(pub Vec<ManifestIssue>);
+
+impl Issues {
+    /// Adds one.
+    pub fn push(&mut self, path: impl Into<String>, message: impl Into<String>) {
+        self.0.push(ManifestIssue {
+            path: path.into(),
+            message: message.into(),
+        });
+    }
+}
+
+/// The path prefix of robot `i`.
+pub fn robot_path(i: usize, r: &RobotDef) -> String {
+    format!("robots[{i}] ({})", r.id)
+}
+
+fn finite(issues: &mut Issues, path: &str, vals: &[f64]) {
+    if let Some((k, v)) = vals.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        issues.push(format!("{path}[{k}]"), format!("{v} is not finite"));
+    }
+}
+
+fn per_axis(issues: &mut Issues, path: &str, v: &PerAxis, n: usize) {
+    if v.resolve(n).is_none() {
+        issues.push(
+            path,
+            format!("has {} values; give one, or {n} (one per axis)", v.len()),
+        );
+    }
+}
+
+/// Checks names, kinds, references, dimensions and the presence of what each law needs.
+/// Numeric rules of the law and plant parameters are checked by their builders.
+pub fn validate(m: &Manifest) -> Vec<ManifestIssue> {
+    let mut is = Issues::default();
+    let run = &m.run;
+    if let Err(e) = check_chunk("run.name", &run.name) {
+        is.push("run.name", e.reason);
+    }
+    if !(run.duration.is_finite() && run.duration > 0.0) {
+        is.push(
+            "run.duration",
+            format!("{} must be finite and > 0", run.duration),
+        );
+    }
+    if !(run.dt.is_finite() && run.dt > 0.0) {
+        is.push("run.dt", format!("{} must be finite and > 0", run.dt));
+    } else if run.duration.is_finite() && run.dt > run.duration {
+        is.push(
+            "run.dt",
+            format!("{} is longer than run.duration = {}", run.dt, run.duration),
+        );
+    }
+    if run.substeps == 0 {
+        is.push("run.substeps", "must be >= 1");
+    }
+    if run.telemetry_every == 0 {
+        is.push("run.telemetry_every", "must be >= 1");
+    }
+    if run.stale_periods == 0 {
+        is.push("run.stale_periods", "must be >= 1");
+    }
+    if run.mode == Mode::Realtime && run.dt < 1e-4 {
+        is.push(
+            "run.dt",
+            format!("{} s is below the 100 µs realtime mode can tick", run.dt),
+        );
+    }
+    for (name, r) in &m.references {
+        let path = format!("references.{name}");
+        if let Err(e) = check_chunk(&path, name) {
+            is.push(&path, e.reason);
+        }
+        match r {
+            ReferenceDef::Streamed { dim, timeout } => {
+                if *dim == 0 {
+                    is.push(format!("{path}.dim"), "must be >= 1");
+                }
+                if !(timeout.is_finite() && *timeout > 0.0) {
+                    is.push(
+                        format!("{path}.timeout"),
+                        format!("{timeout} must be finite and > 0"),
+                    );
+                }
+            }
+            ReferenceDef::JointSinusoid {
+                offset,
+                amplitude,
+                omega,
+                phase,
+            } => {
+                let n = offset.len();
+                if n == 0 {
+                    is.push(format!("{path}.offset"), "must have at least one axis");
+                }
+                for (f, v) in [("amplitude", amplitude), ("omega", omega)] {
+                    if v.len() != n {
+                        is.push(
+                            format!("{path}.{f}"),
+                            format!("has {} values, offset has {n}", v.len()),
+                        );
+                    }
+                }
+                if !phase.is_empty() && phase.len() != n {
+                    is.push(
+                        format!("{path}.phase"),
+                        format!("has {} values, offset has {n}", phase.len()),
+                    );
+                }
+                for (f, v) in [
+                    ("offset", offset),
+                    ("amplitude", amplitude),
+                    ("omega", omega),
+                    ("phase", phase),
+                ] {
+                    finite(&mut is, &format!("{path}.{f}"), v);
+                }
+            }
+            other => {
+                if let Some(p) = other.task_path() {
+                    if !p.is_finite() {
+                        is.push(&path, "has a non-finite parameter");
+                    }
+                }
+            }
+        }
+    }
+    if m.robots.is_empty() {
+        is.push("robots", "the fleet has no robots");
+    }
+    let mut seen = BTreeSet::new();
+    for (i, r) in m.robots.iter().enumerate() {
+        let rp = robot_path(i, r);
+        if let Err(e) = check_chunk("id", &r.id) {
+            is.push(format!("robots[{i}].id"), e.reason);
+        }
+        if !seen.insert(r.id.as_str()) {
+            is.push(format!("{rp}.id"), format!("duplicate id {:?}", r.id));
+        }
+        validate_robot(&mut is, m, &rp, r);
+    }
+    is.0
+}
+
+fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
+    let n = r.kind.dof();
+    let law = r.law.unwrap_or(r.kind.default_law());
+    match (r.kind, law) {
+        (RobotKind::Scara2, LawKind::SingleStage) => is.push(
+            format!("{rp}.law"),
+            "single-stage needs a velocity-input robot; scara2 takes torques",
+        ),
+        (RobotKind::Omni, LawKind::TwoStage) => is.push(
+            format!("{rp}.law"),
+            "two-stage needs a torque-input robot; omni takes velocities",
+        ),
+        _ => {}
+    }
+    match m.references.get(&r.reference) {
+        None => {
+            let known: Vec<_> = m.references.keys().map(String::as_str).collect();
+            is.push(
+                format!("{rp}.reference"),
+                format!(
+                    "unknown reference {:?} (known: {})",
+                    r.reference,
+                    known.join(", ")
+                ),
+            );
+        }
+        Some(ReferenceDef::JointSinusoid { offset, .. }) if offset.len() != n => {
+            is.push(
+                format!("{rp}.reference"),
+                format!(
+                    "{:?} has {} axes, a {:?} has {n}",
+                    r.reference,
+                    offset.len(),
+                    r.kind
+                ),
+            );
+        }
+        Some(ReferenceDef::Streamed { dim, .. }) => {
+            if *dim != n {
+                is.push(
+                    format!("{rp}.reference"),
+                    format!("{:?} has {dim} axes, a {:?} has {n}", r.reference, r.kind),
+                );
+            }
+            if r.x0.is_none() {
+                is.push(
+                    format!("{rp}.x0"),
+                    "a robot on a streamed reference needs an explicit x0",
+                );
+            }
+        }
+        Some(def) => {
+            if let (Some(off), Some(_)) = (&r.offset, def.task_path()) {
+                if off.len() != 2 {
+                    is.push(
+                        format!("{rp}.offset"),
+                        format!("a task-space offset has 2 values, not {}", off.len()),
+                    );
+                }
+            }
+        }
+    }
+    if let (Some(off), Some(ReferenceDef::JointSinusoid { .. })) =
+        (&r.offset, m.references.get(&r.reference))
+    {
+        if off.len() != n {
+            is.push(
+                format!("{rp}.offset"),
+                format!("a joint-space offset has {n} values, not {}", off.len()),
+            );
+        }
+    }
+    for (f, v) in [
+        ("phase", r.phase),
+        ("heading", r.heading),
+        ("heading_rate", r.heading_rate),
+    ] {
+        if !v.is_finite() {
+            is.push(format!("{rp}.{f}"), format!("{v} is not finite"));
+        }
+    }
+    for (f, d) in [
+        ("p", &r.funnel_x.p),
+        ("q", &r.funnel_x.q),
+        ("mu", &r.funnel_x.mu),
+    ] {
+        per_axis(is, &format!("{rp}.funnel_x.{f}"), d, n);
+    }
+    per_axis(is, &format!("{rp}.v_bar"), &r.v_bar, n);
+    per_axis(is, &format!("{rp}.bounds.d_bar"), &r.bounds.d_bar, n);
+    if let Some(a) = &r.bounds.a_r {
+        per_axis(is, &format!("{rp}.bounds.a_r"), a, n);
+    }
+    if law == LawKind::TwoStage {
+        match &r.funnel_v {
+            None => is.push(
+                format!("{rp}.funnel_v"),
+                "the two-stage law needs a velocity funnel",
+            ),
+            Some(fv) => {
+                for (f, d) in [("p", &fv.p), ("q", &fv.q), ("mu", &fv.mu)] {
+                    per_axis(is, &format!("{rp}.funnel_v.{f}"), d, n);
+                }
+            }
+        }
+        match &r.tau_bar {
+            None => is.push(
+                format!("{rp}.tau_bar"),
+                "the two-stage law needs a torque bound",
+            ),
+            Some(t) => per_axis(is, &format!("{rp}.tau_bar"), t, n),
+        }
+        for (f, v) in [
+            ("m_lower", &r.bounds.m_lower),
+            ("m_i", &r.bounds.m_i),
+            ("v_m", &r.bounds.v_m),
+        ] {
+            match v {
+                None => is.push(
+                    format!("{rp}.bounds.{f}"),
+                    "the two-stage feasibility report needs it",
+                ),
+                Some(v) => per_axis(is, &format!("{rp}.bounds.{f}"), v, n),
+            }
+        }
+    } else {
+        if r.funnel_v.is_some() {
+            is.push(
+                format!("{rp}.funnel_v"),
+                "the single-stage law has no velocity funnel",
+            );
+        }
+        if r.tau_bar.is_some() {
+            is.push(
+                format!("{rp}.tau_bar"),
+                "the single-stage law has no torque bound",
+            );
+        }
+    }
+    match r.kind {
+        RobotKind::Scara2 if r.omni.is_some() => {
+            is.push(format!("{rp}.omni"), "omni parameters on a scara2 robot")
+        }
+        RobotKind::Omni if r.scara.is_some() => {
+            is.push(format!("{rp}.scara"), "scara parameters on an omni robot")
+        }
+        _ => {}
+    }
+    for (f, v) in [("x0", &r.x0), ("v0", &r.v0)] {
+        if let Some(v) = v {
+            if v.len() != n {
+                is.push(
+                    format!("{rp}.{f}"),
+                    format!("has {} values, a {:?} has {n}", v.len(), r.kind),
+                );
+            }
+            finite(is, &format!("{rp}.{f}"), v);
+        }
+    }
+    if let Err(e) = r.disturbance.validate(n) {
+        is.push(format!("{rp}.{}", e.field), e.reason);
+    }
+}

@@ -1,0 +1,204 @@
+//! Wire messages. High-rate messages (state, cmd, telemetry, reference samples, run control)
+//! are postcard; low-rate, human-facing ones (robot config, events, status) are JSON. Every
+//! put carries a Zenoh `Encoding` naming the type and schema version (see [`crate::codec`]).
+//!
+//! The postcard layout of each message is its fields in declaration order: `String` is a
+//! varint length then UTF-8 bytes, `u64`/`u32` are varints, `f64` is 8 bytes little-endian,
+//! `Vec<f64>` is a varint length then the values, `bool` one byte, `Option<T>` a 0/1 byte
+//! then T, an enum a varint variant index then its fields (see the README's table).
+
+use serde::{Deserialize, Serialize};
+
+use crate::codec::{Format, WireMessage};
+
+/// Plant-sim → controller, once per tick: the measured state at tick `seq` (t = seq·dt).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StateMsg {
+    /// Robot id.
+    pub robot: String,
+    /// Run id this tick belongs to.
+    pub run_id: u64,
+    /// Tick index k.
+    pub seq: u64,
+    /// Run time t = k·dt (s).
+    pub t: f64,
+    /// Configuration x.
+    pub x: Vec<f64>,
+    /// Velocity v.
+    pub v: Vec<f64>,
+    /// Ground-truth disturbance d(t) (simulation only; monitors compare it with d̄).
+    pub d: Vec<f64>,
+    /// The input the actuator applied over the previous period.
+    pub u_applied: Vec<f64>,
+    /// Periods in which the command was not there in time (realtime mode), so far.
+    pub deadline_misses: u64,
+    /// Input components clamped by the actuator so far.
+    pub clamps: u64,
+}
+
+impl WireMessage for StateMsg {
+    const TYPE: &'static str = "State";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
+/// Controller → plant-sim: the command answering state `seq`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CmdMsg {
+    /// Robot id.
+    pub robot: String,
+    /// Run id.
+    pub run_id: u64,
+    /// The state's tick index this command answers.
+    pub seq: u64,
+    /// Run time of that state (s).
+    pub t: f64,
+    /// The command u (τ or body velocity); finite and within ū by construction.
+    pub u: Vec<f64>,
+}
+
+impl WireMessage for CmdMsg {
+    const TYPE: &'static str = "Cmd";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
+/// Controller telemetry: the law's internals for tick `seq`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TelemetryMsg {
+    /// Robot id.
+    pub robot: String,
+    /// Run id.
+    pub run_id: u64,
+    /// Tick index.
+    pub seq: u64,
+    /// Run time (s).
+    pub t: f64,
+    /// x_ref(t).
+    pub x_ref: Vec<f64>,
+    /// ẋ_ref(t).
+    pub v_ref: Vec<f64>,
+    /// e_x.
+    pub e_x: Vec<f64>,
+    /// ρ_x(t).
+    pub rho_x: Vec<f64>,
+    /// e_v (empty for single-stage laws).
+    pub e_v: Vec<f64>,
+    /// ρ_v(t) (empty for single-stage laws).
+    pub rho_v: Vec<f64>,
+    /// v_r.
+    pub v_r: Vec<f64>,
+    /// The command sent.
+    pub u: Vec<f64>,
+    /// Why the command was zeroed, if it was.
+    pub fault: Option<String>,
+    /// The streamed reference went silent and is being held.
+    pub ref_stale: bool,
+    /// Wall time of the law step (ns).
+    pub compute_ns: u64,
+}
+
+impl WireMessage for TelemetryMsg {
+    const TYPE: &'static str = "Telemetry";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
+/// A sample of a streamed reference, published by any client on `ppc/<fleet>/ref/<name>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefSampleMsg {
+    /// Reference name.
+    pub name: String,
+    /// Sample counter.
+    pub seq: u64,
+    /// Run time the sample is for (s).
+    pub t: f64,
+    /// Position x_ref.
+    pub x: Vec<f64>,
+    /// Velocity ẋ_ref.
+    pub v: Vec<f64>,
+}
+
+impl WireMessage for RefSampleMsg {
+    const TYPE: &'static str = "RefSample";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
+/// Time mode of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Plant-sim waits for the command of tick k before it integrates: deterministic.
+    #[default]
+    Lockstep,
+    /// Plant-sim ticks at dt on the wall clock with zero-order hold on the latest command.
+    Realtime,
+}
+
+/// Coordinator → all nodes on `ppc/<fleet>/run`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum RunMsg {
+    /// Start run `run_id`: every robot's t = 0 is at wall time `t0_unix_ns` (realtime) or
+    /// at once (lockstep).
+    Start {
+        /// Run id (unique per run of a fleet).
+        run_id: u64,
+        /// Time mode.
+        mode: Mode,
+        /// Wall-clock instant of t = 0, ns since the Unix epoch.
+        t0_unix_ns: u64,
+        /// Number of ticks to run.
+        ticks: u64,
+    },
+    /// Stop run `run_id`; nodes started with `--exit-on-stop` exit.
+    Stop {
+        /// Run id.
+        run_id: u64,
+    },
+}
+
+impl WireMessage for RunMsg {
+    const TYPE: &'static str = "Run";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
+/// Severity of an event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Severity {
+    /// Informational.
+    Info,
+    /// Degraded: a guarantee no longer holds.
+    Warning,
+    /// A violation.
+    Error,
+}
+
+/// A feasibility or runtime flag, JSON on `ppc/<fleet>/events`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EventMsg {
+    /// What kind of event, e.g. `infeasible`, `funnel-x`, `reference-stale`.
+    pub kind: String,
+    /// The robot it concerns, if any.
+    pub robot: Option<String>,
+    /// The axis, if any.
+    pub axis: Option<usize>,
+    /// Severity.
+    pub severity: Severity,
+    /// Run time the condition started (s).
+    pub t_start: f64,
+    /// Run time it ended (s); `None` while it lasts.
+    pub t_end: Option<f64>,
+    /// The worst value seen (e.g. max |e|/ρ), if it has one.
+    pub value: Option<f64>,
+    /// Human-readable description.
+    pub message: String,
+}
+
+impl WireMessage for EventMsg {
+    const TYPE: &'static str = "Event";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Json;
+}

@@ -1,0 +1,59 @@
+//! Physical parameters of the simulated plants, as written in the manifest.
+
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the two-link SCARA arm (two uniform rods of mass m and length l).
+///
+/// The default is a true SCARA: g = 0, because the arm moves in the horizontal plane and
+/// gravity loads no joint. (With g = 9.81 in the arm's plane, m = l = 1, holding the arm
+/// still needs up to 2 m g l ≈ 19.6 N·m, twice the paper's τ̄ = 10 N·m: no law could track.)
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scara2Params {
+    /// Mass of each link (kg).
+    pub m: f64,
+    /// Length of each link (m).
+    pub l: f64,
+    /// Gravity acting in the arm's plane (m/s²); 0 for a horizontal SCARA.
+    pub g: f64,
+    /// Actuator torque limit per joint (N·m).
+    pub tau_max: [f64; 2],
+}
+
+impl Default for Scara2Params {
+    fn default() -> Self {
+        Self {
+            m: 1.0,
+            l: 1.0,
+            g: 0.0,
+            tau_max: [10.0, 10.0],
+        }
+    }
+}
+
+/// Parameters of the kinematic omni robot: body-frame input limits (v_x, v_y in m/s, ω in
+/// rad/s). The paper: 0.1, 0.1, 0.1.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OmniParams {
+    /// |u_i| ≤ u_max[i] in the body frame.
+    pub u_max: [f64; 3],
+}
+
+impl Default for OmniParams {
+    fn default() -> Self {
+        Self {
+            u_max: [0.1, 0.1, 0.1],
+        }
+    }
+}
+
+/// The plant of one robot, by kind.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum PlantParams {
+    /// Two-link SCARA arm.
+    Scara2(Scara2Params),
+    /// Kinematic omnidirectional robot.
+    Omni(OmniParams),
+}

@@ -1,0 +1,180 @@
+//! The Zenoh examples' common flags, flattened into each binary's clap arguments, and the
+//! session configuration they build: file (`-c`) → flags → `--cfg KEY:VALUE` overrides.
+
+use zenoh::config::Config;
+
+/// Zenoh session mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SessionMode {
+    /// Peer (default): talks directly to other peers.
+    Peer,
+    /// Client: talks through a router.
+    Client,
+    /// Router.
+    Router,
+}
+
+/// `-c/--config`, `-m/--mode`, `-e/--connect`, `-l/--listen`, `--no-multicast-scouting`,
+/// `--cfg KEY:VALUE`, as in Zenoh's own examples.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct CommonArgs {
+    /// A Zenoh configuration file (JSON5).
+    #[arg(short, long, value_name = "FILE")]
+    pub config: Option<String>,
+    /// The Zenoh session mode [default: peer].
+    #[arg(short, long, value_enum)]
+    pub mode: Option<SessionMode>,
+    /// Endpoints to connect to, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(short = 'e', long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoints to listen on (repeatable).
+    #[arg(short, long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Disable multicast scouting.
+    #[arg(long)]
+    pub no_multicast_scouting: bool,
+    /// Arbitrary configuration changes as KEY:VALUE, VALUE in JSON5 (repeatable),
+    /// e.g. --cfg 'scouting/gossip/enabled:false'.
+    #[arg(long, value_name = "KEY:VALUE")]
+    pub cfg: Vec<String>,
+}
+
+/// A flag that could not be applied.
+#[derive(Debug, thiserror::Error)]
+#[error("zenoh config {flag}: {message}")]
+pub struct ConfigError {
+    /// The flag or key at fault.
+    pub flag: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+fn set(config: &mut Config, flag: &str, key: &str, value: &str) -> Result<(), ConfigError> {
+    config.insert_json5(key, value).map_err(|e| ConfigError {
+        flag: flag.to_string(),
+        message: format!("{key} = {value}: {e}"),
+    })
+}
+
+impl CommonArgs {
+    /// Builds the session configuration. Connection retries are capped at 1 s (Zenoh's
+    /// default is 4 s) so a restarted peer is found quickly; `--cfg` can override that.
+    pub fn to_config(&self) -> Result<Config, ConfigError> {
+        let mut config = match &self.config {
+            Some(path) => Config::from_file(path).map_err(|e| ConfigError {
+                flag: "--config".into(),
+                message: format!("{path}: {e}"),
+            })?,
+            None => Config::default(),
+        };
+        if self.config.is_none() {
+            set(
+                &mut config,
+                "default",
+                "connect/retry",
+                "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}",
+            )?;
+        }
+        if let Some(m) = self.mode {
+            let v = match m {
+                SessionMode::Peer => "\"peer\"",
+                SessionMode::Client => "\"client\"",
+                SessionMode::Router => "\"router\"",
+            };
+            set(&mut config, "--mode", "mode", v)?;
+        }
+        let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+        if !self.connect.is_empty() {
+            set(
+                &mut config,
+                "--connect",
+                "connect/endpoints",
+                &list(&self.connect),
+            )?;
+        }
+        if !self.listen.is_empty() {
+            set(
+                &mut config,
+                "--listen",
+                "listen/endpoints",
+                &list(&self.listen),
+            )?;
+        }
+        if self.no_multicast_scouting {
+            set(
+                &mut config,
+                "--no-multicast-scouting",
+                "scouting/multicast/enabled",
+                "false",
+            )?;
+        }
+        for kv in &self.cfg {
+            let (k, v) = kv.split_once(':').ok_or_else(|| ConfigError {
+                flag: "--cfg".into(),
+                message: format!("{kv:?} is not KEY:VALUE"),
+            })?;
+            set(&mut config, "--cfg", k, v)?;
+        }
+        Ok(config)
+    }
+
+    /// The same flags as command-line arguments, to hand to a spawned child process.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(c) = &self.config {
+            a.extend(["--config".to_string(), c.clone()]);
+        }
+        if let Some(m) = self.mode {
+            let m = match m {
+                SessionMode::Peer => "peer",
+                SessionMode::Client => "client",
+                SessionMode::Router => "router",
+            };
+            a.extend(["--mode".to_string(), m.to_string()]);
+        }
+        for e in &self.connect {
+            a.extend(["--connect".to_string(), e.clone()]);
+        }
+        for l in &self.listen {
+            a.extend(["--listen".to_string(), l.clone()]);
+        }
+        if self.no_multicast_scouting {
+            a.push("--no-multicast-scouting".into());
+        }
+        for c in &self.cfg {
+            a.extend(["--cfg".to_string(), c.clone()]);
+        }
+        a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_build_a_config_and_bad_cfg_is_named() {
+        let a = CommonArgs {
+            mode: Some(SessionMode::Peer),
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            listen: vec!["tcp/127.0.0.1:7448".into()],
+            no_multicast_scouting: true,
+            cfg: vec!["scouting/gossip/enabled:false".into()],
+            ..Default::default()
+        };
+        let c = a.to_config().unwrap();
+        let s = format!("{c}");
+        assert!(s.contains("7447") && s.contains("7448"), "{s}");
+        let bad = CommonArgs {
+            cfg: vec!["no-colon".into()],
+            ..Default::default()
+        };
+        assert_eq!(bad.to_config().unwrap_err().flag, "--cfg");
+        let bad = CommonArgs {
+            cfg: vec!["not/a/key:1".into()],
+            ..Default::default()
+        };
+        assert!(bad.to_config().is_err());
+        assert!(a.to_args().contains(&"--no-multicast-scouting".to_string()));
+    }
+}
