@@ -3,8 +3,8 @@
 
 use std::hint::black_box;
 
+use controller::{BoundedTransform, Frame, Funnel, Measurement, SingleStageLaw, TwoStageLaw};
 use criterion::{criterion_group, criterion_main, Criterion};
-use ppc_controller::{BoundedTransform, Frame, Funnel, Measurement, SingleStageLaw, TwoStageLaw};
 
 fn two_stage(n: usize, psi: BoundedTransform) -> TwoStageLaw {
     TwoStageLaw::new(

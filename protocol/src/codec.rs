@@ -155,6 +155,7 @@ mod tests {
             u_applied: vec![1.0, -1.0],
             deadline_misses: 0,
             clamps: 3,
+            rtt_ns: 51_000,
         }
     }
 

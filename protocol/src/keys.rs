@@ -18,7 +18,7 @@ use crate::FieldError;
 pub const ROOT: &str = "ppc";
 
 /// A node's role, as it appears in liveliness keys.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Role {
     /// A plant-sim hosting the robot.
     Plant,

@@ -11,6 +11,7 @@
 //! * [`task_path`], [`joint_sinusoid`]: the parametric references a manifest names.
 //! * [`disturbance`]: the disturbance scenarios a manifest names.
 //! * [`plant_params`]: physical parameters of the simulated plants.
+//! * [`node`]: what node processes share: shutdown, config fetch, precise sleeping.
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
 //! * [`error`]: [`FieldError`], the one field-naming error of the workspace.
 
@@ -21,6 +22,7 @@ pub mod joint_sinusoid;
 pub mod keys;
 pub mod manifest;
 pub mod messages;
+pub mod node;
 pub mod plant_params;
 pub mod task_path;
 pub mod zenoh_args;

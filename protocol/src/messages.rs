@@ -34,6 +34,9 @@ pub struct StateMsg {
     pub deadline_misses: u64,
     /// Input components clamped by the actuator so far.
     pub clamps: u64,
+    /// Round trip of the previous tick: state k−1 published → its command received (ns);
+    /// 0 when that command missed its deadline or in lockstep before it arrived.
+    pub rtt_ns: u64,
 }
 
 impl WireMessage for StateMsg {

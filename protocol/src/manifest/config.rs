@@ -31,6 +31,8 @@ pub struct ResolvedBounds {
     pub d_bar: Vec<f64>,
     /// ā_r, if declared.
     pub a_r: Option<Vec<f64>>,
+    /// v̄_r, if declared.
+    pub v_r_bar: Option<Vec<f64>>,
 }
 
 /// The robot's own reference, with its offset and phase applied.
@@ -214,6 +216,7 @@ impl RobotConfig {
                 v_m: b.v_m.as_ref().map(|v| axes(v, n)),
                 d_bar: axes(&b.d_bar, n),
                 a_r: b.a_r.as_ref().map(|v| axes(v, n)),
+                v_r_bar: b.v_r_bar.as_ref().map(|v| axes(v, n)),
             },
             disturbance: r.disturbance.clone(),
             plant,

@@ -293,6 +293,10 @@ pub struct BoundsDef {
     /// ā_r, the bound on |v̇_r|; default sup|Ψ'|·v̄.
     #[serde(default)]
     pub a_r: Option<PerAxis>,
+    /// v̄_r, the bound on |ẋ_ref|; default: measured from the parametric reference
+    /// (required in effect for streamed references, else taken as 0).
+    #[serde(default)]
+    pub v_r_bar: Option<PerAxis>,
 }
 
 /// `[[robots]]`.

@@ -283,8 +283,10 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
     }
     per_axis(is, &format!("{rp}.v_bar"), &r.v_bar, n);
     per_axis(is, &format!("{rp}.bounds.d_bar"), &r.bounds.d_bar, n);
-    if let Some(a) = &r.bounds.a_r {
-        per_axis(is, &format!("{rp}.bounds.a_r"), a, n);
+    for (f, v) in [("a_r", &r.bounds.a_r), ("v_r_bar", &r.bounds.v_r_bar)] {
+        if let Some(v) = v {
+            per_axis(is, &format!("{rp}.bounds.{f}"), v, n);
+        }
     }
     if law == LawKind::TwoStage {
         match &r.funnel_v {

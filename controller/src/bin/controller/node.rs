@@ -1,0 +1,340 @@
+//! The controller node. Each robot's law runs in the Zenoh callback of its state subscriber:
+//! decode, step the law, publish the command (express, real-time priority), then telemetry.
+//! A repeated state (a lockstep re-send) is answered with the cached command, unrecomputed.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use controller::reference::Trajectory;
+use controller::{Law, Measurement};
+use protocol::node::{fetch_configs, parse_robot_list, Shutdown};
+use protocol::zenoh_args::CommonArgs;
+use protocol::{
+    CmdMsg, EventMsg, FleetKeys, RefSampleMsg, RejectCounter, RobotConfig, Role, RunMsg, Severity,
+    StateMsg, TelemetryMsg, WireMessage,
+};
+use zenoh::pubsub::Publisher;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::Wait;
+
+/// Command-line arguments.
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "controller",
+    about = "Prescribed performance controllers of a PPC fleet"
+)]
+pub struct Args {
+    /// Fleet name (the manifest's run.name).
+    #[arg(long)]
+    pub fleet: String,
+    /// Robots to control, comma-separated (default: every robot of the fleet).
+    #[arg(long)]
+    pub robots: Option<String>,
+    /// Exit when the coordinator ends the run.
+    #[arg(long)]
+    pub exit_on_stop: bool,
+    /// How long to wait for the coordinator's configs (s).
+    #[arg(long, default_value_t = 60.0)]
+    pub config_timeout: f64,
+    /// Zenoh flags.
+    #[command(flatten)]
+    pub zenoh: CommonArgs,
+}
+
+/// The latest sample of a streamed reference.
+#[derive(Debug, Default)]
+struct Streamed {
+    sample: Option<(RefSampleMsg, Instant)>,
+}
+
+/// Everything one robot's callback touches.
+struct RobotCtl {
+    cfg: RobotConfig,
+    law: Law,
+    reference: Option<Box<dyn Trajectory>>,
+    streamed: Option<(Arc<Mutex<Streamed>>, Duration)>,
+    x_ref: Vec<f64>,
+    v_ref: Vec<f64>,
+    /// (run, seq) of the last command and its bytes.
+    last: Option<(u64, u64, Vec<u8>)>,
+    stale_reported: bool,
+    cmd_pub: Publisher<'static>,
+    tel_pub: Publisher<'static>,
+    events: Publisher<'static>,
+}
+
+impl RobotCtl {
+    fn on_state(&mut self, s: StateMsg) {
+        if let Some((run, seq, bytes)) = &self.last {
+            if *run == s.run_id && *seq == s.seq {
+                if let Err(e) = self.cmd_pub.put(bytes.clone()).wait() {
+                    tracing::warn!(robot = %self.cfg.id, "re-sending command: {e}");
+                }
+                return;
+            }
+            if *run == s.run_id && s.seq < *seq {
+                return; // reordered: an older state than the one already answered
+            }
+        }
+        let started = Instant::now();
+        let ref_stale = self.update_reference(s.t);
+        let out = self
+            .law
+            .step(s.t, &Measurement { x: &s.x, v: &s.v }, &self.x_ref);
+        let cmd = CmdMsg {
+            robot: s.robot.clone(),
+            run_id: s.run_id,
+            seq: s.seq,
+            t: s.t,
+            u: out.u.as_slice().to_vec(),
+        };
+        let bytes = cmd.encode();
+        if let Err(e) = self.cmd_pub.put(bytes.clone()).wait() {
+            tracing::warn!(robot = %self.cfg.id, "publishing command: {e}");
+        }
+        let compute_ns = started.elapsed().as_nanos() as u64;
+        self.last = Some((s.run_id, s.seq, bytes));
+        if s.seq % self.cfg.run.telemetry_every.max(1) == 0 {
+            let tel = TelemetryMsg {
+                robot: s.robot,
+                run_id: s.run_id,
+                seq: s.seq,
+                t: s.t,
+                x_ref: self.x_ref.clone(),
+                v_ref: self.v_ref.clone(),
+                e_x: out.e_x.as_slice().to_vec(),
+                rho_x: out.rho_x.as_slice().to_vec(),
+                e_v: out.e_v.as_slice().to_vec(),
+                rho_v: out.rho_v.as_slice().to_vec(),
+                v_r: out.v_r.as_slice().to_vec(),
+                u: cmd.u,
+                fault: out.fault.map(|f| f.to_string()),
+                ref_stale,
+                compute_ns,
+            };
+            if let Err(e) = self.tel_pub.put(tel.encode()).wait() {
+                tracing::debug!(robot = %self.cfg.id, "publishing telemetry: {e}");
+            }
+        }
+    }
+
+    /// Fills x_ref, v_ref for time t; returns whether a streamed reference is stale.
+    fn update_reference(&mut self, t: f64) -> bool {
+        if let Some(r) = &self.reference {
+            r.eval(t, &mut self.x_ref, &mut self.v_ref);
+            return false;
+        }
+        let Some((streamed, timeout)) = &self.streamed else {
+            return false;
+        };
+        let g = streamed.lock().unwrap_or_else(|e| e.into_inner());
+        let stale = match &g.sample {
+            Some((s, at)) => {
+                self.x_ref.copy_from_slice(&s.x);
+                self.v_ref.copy_from_slice(&s.v);
+                at.elapsed() > *timeout
+            }
+            None => true, // holding x0 until the first sample
+        };
+        drop(g);
+        if stale != self.stale_reported {
+            self.stale_reported = stale;
+            let ev = EventMsg {
+                kind: if stale {
+                    "reference-stale"
+                } else {
+                    "reference-resumed"
+                }
+                .into(),
+                robot: Some(self.cfg.id.clone()),
+                axis: None,
+                severity: if stale {
+                    Severity::Warning
+                } else {
+                    Severity::Info
+                },
+                t_start: t,
+                t_end: None,
+                value: None,
+                message: if stale {
+                    format!(
+                        "streamed reference silent for more than {:.3} s: holding the last sample",
+                        timeout.as_secs_f64()
+                    )
+                } else {
+                    "streamed reference samples resumed".into()
+                },
+            };
+            tracing::warn!(robot = %self.cfg.id, "{}", ev.message);
+            let _ = self.events.put(ev.encode()).wait();
+        }
+        stale
+    }
+}
+
+pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
+    let keys = FleetKeys::new(&args.fleet).context("--fleet")?;
+    let session = zenoh::open(args.zenoh.to_config()?)
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+    let wanted = parse_robot_list(args.robots.as_deref());
+    let configs = fetch_configs(
+        &session,
+        &keys,
+        wanted.as_deref(),
+        Duration::from_secs_f64(args.config_timeout),
+        &shutdown,
+    )
+    .await?;
+    if configs.is_empty() {
+        bail!("fleet {:?} has no robots to control", args.fleet);
+    }
+    tracing::info!(fleet = %args.fleet, robots = ?configs.iter().map(|c| &c.id).collect::<Vec<_>>(), "controller hosting");
+    let rejects = Arc::new(RejectCounter::default());
+    let events = || {
+        session
+            .declare_publisher(keys.events())
+            .encoding(EventMsg::encoding())
+            .congestion_control(CongestionControl::Block)
+    };
+    let mut keep = Vec::new();
+    let mut tokens = Vec::new();
+    for cfg in configs {
+        let law = controller::build::law_for(&cfg)
+            .with_context(|| format!("robot {}: building the law", cfg.id))?;
+        let reference = controller::reference::reference_for(&cfg)
+            .with_context(|| format!("robot {}: building the reference", cfg.id))?;
+        let n = cfg.dof();
+        let streamed = match &cfg.reference {
+            protocol::manifest::ResolvedReference::Streamed { name, timeout, .. } => {
+                let slot = Arc::new(Mutex::new(Streamed::default()));
+                let (s2, rj, dim) = (slot.clone(), rejects.clone(), n);
+                let key = keys.reference(name);
+                let sub = session
+                    .declare_subscriber(key.clone())
+                    .callback(move |sample| {
+                        let bytes = sample.payload().to_bytes();
+                        match RefSampleMsg::decode(sample.encoding(), &bytes) {
+                            Ok(m)
+                                if m.x.len() == dim
+                                    && m.v.len() == dim
+                                    && m.x.iter().chain(&m.v).all(|v| v.is_finite()) =>
+                            {
+                                s2.lock().unwrap_or_else(|e| e.into_inner()).sample =
+                                    Some((m, Instant::now()));
+                            }
+                            Ok(_) => rj.record(
+                                &key,
+                                &protocol::DecodeError::Malformed(
+                                    "wrong dimension or non-finite sample".into(),
+                                ),
+                            ),
+                            Err(e) => rj.record(&key, &e),
+                        }
+                    })
+                    .await
+                    .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
+                keep.push(sub);
+                Some((slot, Duration::from_secs_f64(*timeout)))
+            }
+            _ => None,
+        };
+        let x0 = cfg.x0.clone().unwrap_or_else(|| vec![0.0; n]);
+        let cmd_pub = session
+            .declare_publisher(keys.cmd(&cfg.id))
+            .encoding(CmdMsg::encoding())
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .express(true)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.cmd(&cfg.id)))?;
+        let tel_pub = session
+            .declare_publisher(keys.telemetry(&cfg.id))
+            .encoding(TelemetryMsg::encoding())
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::Data)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.telemetry(&cfg.id)))?;
+        let ev_pub = events()
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?;
+        let id = cfg.id.clone();
+        let ctl = Arc::new(Mutex::new(RobotCtl {
+            law,
+            reference,
+            streamed,
+            x_ref: x0,
+            v_ref: vec![0.0; n],
+            last: None,
+            stale_reported: false,
+            cmd_pub,
+            tel_pub,
+            events: ev_pub,
+            cfg,
+        }));
+        let key = keys.state(&id);
+        let rj = rejects.clone();
+        let rid = id.clone();
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| {
+                let bytes = sample.payload().to_bytes();
+                match StateMsg::decode(sample.encoding(), &bytes) {
+                    Ok(s) if s.robot == rid && s.x.len() == n && s.v.len() == n => {
+                        ctl.lock().unwrap_or_else(|e| e.into_inner()).on_state(s);
+                    }
+                    Ok(_) => rj.record(
+                        &key,
+                        &protocol::DecodeError::Malformed("wrong robot or dimension".into()),
+                    ),
+                    Err(e) => rj.record(&key, &e),
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.state(&id)))?;
+        keep.push(sub);
+        tokens.push(
+            session
+                .liveliness()
+                .declare_token(keys.alive(Role::Controller, &id))
+                .await
+                .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?,
+        );
+    }
+    let run_sub = session
+        .declare_subscriber(keys.run())
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.run()))?;
+    loop {
+        tokio::select! {
+            _ = shutdown.wait() => break,
+            s = run_sub.recv_async() => {
+                let Ok(sample) = s else { break };
+                let bytes = sample.payload().to_bytes();
+                match RunMsg::decode(sample.encoding(), &bytes) {
+                    Ok(RunMsg::Stop { run_id }) if args.exit_on_stop => {
+                        tracing::info!(run_id, "run stopped, exiting");
+                        break;
+                    }
+                    Ok(_) => {}
+                    Err(e) => rejects.record(&keys.run(), &e),
+                }
+            }
+        }
+    }
+    drop(tokens);
+    drop(keep);
+    if rejects.wrong_encoding() + rejects.malformed() > 0 {
+        tracing::warn!(
+            wrong_encoding = rejects.wrong_encoding(),
+            malformed = rejects.malformed(),
+            "refused payloads"
+        );
+    }
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the session: {e}"))?;
+    Ok(())
+}

@@ -1,0 +1,67 @@
+//! `coordinator`: loads and validates a fleet manifest, serves each robot's config, starts
+//! and watches runs, and checks feasibility.
+
+mod check;
+mod run;
+mod spawn;
+
+use clap::{Parser, Subcommand};
+use protocol::node::Shutdown;
+
+/// Process exit codes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExitCode {
+    /// Success (for `check`: every robot feasible).
+    Ok = 0,
+    /// A runtime failure.
+    Failed = 1,
+    /// The manifest is invalid.
+    Invalid = 2,
+    /// Some robot is infeasible (`check`, or `run --strict`).
+    Infeasible = 3,
+    /// Interrupted by a signal.
+    Interrupted = 130,
+}
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "coordinator",
+    about = "Coordinator of a PPC robot fleet",
+    version
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run a fleet: serve configs, spawn (or wait for) the nodes, start, watch, summarise.
+    Run(run::RunArgs),
+    /// Validate a manifest and print its feasibility report; exit 0 feasible, 3 infeasible, 2 invalid.
+    Check(check::CheckArgs),
+}
+
+#[tokio::main]
+async fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let shutdown = Shutdown::new();
+    shutdown.on_signals();
+    let code = match cli.cmd {
+        Cmd::Run(a) => run::run(a, shutdown).await,
+        Cmd::Check(a) => check::check(a),
+    };
+    match code {
+        Ok(c) => std::process::ExitCode::from(c as u8),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(ExitCode::Failed as u8)
+        }
+    }
+}

@@ -1,0 +1,74 @@
+//! Spawning the local controller and plant-sim processes of a run.
+
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+
+/// A free TCP port on 127.0.0.1 (bound, then released: the OS does not hand it out again
+/// at once).
+pub fn free_port() -> anyhow::Result<u16> {
+    let l = TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
+    Ok(l.local_addr()?.port())
+}
+
+/// Where the sibling binaries are: `--bin-dir`, else the directory of this executable.
+pub fn bin_dir(explicit: Option<&Path>) -> anyhow::Result<PathBuf> {
+    if let Some(d) = explicit {
+        return Ok(d.to_path_buf());
+    }
+    let exe = std::env::current_exe().context("locating the coordinator executable")?;
+    Ok(exe.parent().map(Path::to_path_buf).unwrap_or_default())
+}
+
+/// A spawned node.
+pub struct Node {
+    pub name: String,
+    pub child: Child,
+}
+
+/// Starts `bin` from `dir` with `args`.
+pub fn spawn(dir: &Path, bin: &str, name: &str, args: &[String]) -> anyhow::Result<Node> {
+    let path = dir.join(bin);
+    if !path.exists() {
+        anyhow::bail!(
+            "{} not found: build the workspace's binaries first (cargo build --release --bins) or pass --bin-dir",
+            path.display()
+        );
+    }
+    let child = Command::new(&path)
+        .args(args)
+        .stdin(Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting {}", path.display()))?;
+    tracing::info!(node = name, pid = child.id(), "spawned");
+    Ok(Node {
+        name: name.to_string(),
+        child,
+    })
+}
+
+/// Waits up to `grace` for every node to exit, then kills the rest.
+pub fn reap(nodes: &mut [Node], grace: Duration) {
+    let start = Instant::now();
+    loop {
+        let alive = nodes
+            .iter_mut()
+            .map(|n| matches!(n.child.try_wait(), Ok(None)))
+            .filter(|a| *a)
+            .count();
+        if alive == 0 || start.elapsed() > grace {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for n in nodes.iter_mut() {
+        if let Ok(None) = n.child.try_wait() {
+            tracing::warn!(node = %n.name, "did not exit, killing");
+            let _ = n.child.kill();
+            let _ = n.child.wait();
+        }
+    }
+}

@@ -1,0 +1,192 @@
+//! Loading a manifest: parse, validate structure, resolve per-robot configs, and check every
+//! numeric rule by building each robot's reference, law and plant. Every problem is reported
+//! at once, located by robot and field; nothing starts on an invalid manifest.
+
+use std::path::Path;
+
+use protocol::manifest::validate::{robot_path, validate};
+use protocol::manifest::{ManifestError, ManifestIssue};
+use protocol::{FleetKeys, Manifest, RobotConfig};
+
+/// The embedded default fleet (`deploy/fleets/demo.toml`): SCARA arms and omni robots on
+/// shared references.
+pub const DEFAULT_MANIFEST: &str = include_str!("../../deploy/fleets/demo.toml");
+
+/// A validated fleet.
+#[derive(Debug, Clone)]
+pub struct Fleet {
+    /// Where it came from (a path, or `<embedded demo>`).
+    pub source: String,
+    /// The manifest text, verbatim (stored with recordings).
+    pub text: String,
+    /// The parsed manifest.
+    pub manifest: Manifest,
+    /// One resolved config per robot, in manifest order, x0 filled in.
+    pub robots: Vec<RobotConfig>,
+    /// Key expressions of the fleet.
+    pub keys: FleetKeys,
+}
+
+impl Fleet {
+    /// Loads and validates a manifest file.
+    pub fn load_file(path: &Path) -> Result<Fleet, ManifestError> {
+        let source = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ManifestError {
+            source_name: source.clone(),
+            issues: vec![ManifestIssue {
+                path: "(file)".into(),
+                message: e.to_string(),
+            }],
+        })?;
+        Self::load_str(&source, &text)
+    }
+
+    /// The embedded default fleet.
+    pub fn default_fleet() -> Result<Fleet, ManifestError> {
+        Self::load_str("<embedded demo>", DEFAULT_MANIFEST)
+    }
+
+    /// Loads and validates manifest text.
+    pub fn load_str(source: &str, text: &str) -> Result<Fleet, ManifestError> {
+        let err = |issues: Vec<ManifestIssue>| ManifestError {
+            source_name: source.to_string(),
+            issues,
+        };
+        let manifest = Manifest::from_toml(text).map_err(|e| {
+            err(vec![ManifestIssue {
+                path: "(toml)".into(),
+                message: e.trim().to_string(),
+            }])
+        })?;
+        let mut issues = validate(&manifest);
+        if !issues.is_empty() {
+            return Err(err(issues));
+        }
+        let mut robots = Vec::new();
+        for (i, r) in manifest.robots.iter().enumerate() {
+            let rp = robot_path(i, r);
+            let Some(mut cfg) = RobotConfig::resolve(&manifest, r) else {
+                issues.push(ManifestIssue {
+                    path: format!("{rp}.reference"),
+                    message: "cannot be resolved".into(),
+                });
+                continue;
+            };
+            match controller::reference::reference_for(&cfg) {
+                Ok(reference) => {
+                    if cfg.x0.is_none() {
+                        if let Some(reference) = reference {
+                            let mut x = vec![0.0; cfg.dof()];
+                            let mut v = vec![0.0; cfg.dof()];
+                            reference.eval(0.0, &mut x, &mut v);
+                            cfg.x0 = Some(x);
+                        }
+                    }
+                }
+                Err(e) => issues.push(ManifestIssue {
+                    path: format!("{rp}.reference"),
+                    message: format!("{:?}: {e}", r.reference),
+                }),
+            }
+            if let Err(e) = controller::build::law_for(&cfg) {
+                issues.push(ManifestIssue {
+                    path: format!("{rp}.{}", e.field),
+                    message: format!("{} {}", e.value, e.reason),
+                });
+            }
+            if cfg.x0.is_some() {
+                if let Err(e) = plant_sim::build::plant_for(&cfg) {
+                    issues.push(ManifestIssue {
+                        path: format!("{rp}.{}", e.field),
+                        message: format!("{} {}", e.value, e.reason),
+                    });
+                }
+            }
+            robots.push(cfg);
+        }
+        if !issues.is_empty() {
+            return Err(err(issues));
+        }
+        let keys = FleetKeys::new(&manifest.run.name).map_err(|e| {
+            err(vec![ManifestIssue {
+                path: e.field,
+                message: e.reason,
+            }])
+        })?;
+        Ok(Fleet {
+            source: source.to_string(),
+            text: text.to_string(),
+            manifest,
+            robots,
+            keys,
+        })
+    }
+
+    /// The fleet name.
+    pub fn name(&self) -> &str {
+        &self.manifest.run.name
+    }
+
+    /// The config of robot `id`.
+    pub fn robot(&self, id: &str) -> Option<&RobotConfig> {
+        self.robots.iter().find(|r| r.id == id)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_demo_is_valid_and_mixed() {
+        let f = Fleet::default_fleet().unwrap();
+        assert!(f
+            .robots
+            .iter()
+            .any(|r| r.kind == protocol::RobotKind::Scara2));
+        assert!(f.robots.iter().any(|r| r.kind == protocol::RobotKind::Omni));
+        assert!(f.robots.iter().all(|r| r.x0.is_some()));
+    }
+
+    #[test]
+    fn every_problem_is_reported_with_robot_and_field() {
+        let bad = DEFAULT_MANIFEST
+            .replacen(
+                "kind = \"scara2\"",
+                "kind = \"scara2\"\nlaw = \"single-stage\"",
+                1,
+            )
+            .replace(
+                "reference = \"ring\"\nfunnel_x",
+                "reference = \"nowhere\"\nfunnel_x",
+            )
+            .replacen("id = \"scara-2\"", "id = \"scara-1\"", 1);
+        let e = Fleet::load_str("bad.toml", &bad).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("robots[0] (scara-1).law"), "{text}");
+        assert!(
+            text.contains("robots[1] (scara-1).id: duplicate id"),
+            "{text}"
+        );
+        assert!(
+            text.contains("robots[3] (omni-1).reference: unknown reference \"nowhere\""),
+            "{text}"
+        );
+        assert!(e.issues.len() >= 4, "{text}");
+
+        // numeric rules come from the builders, still located
+        let bad = DEFAULT_MANIFEST.replacen(
+            "funnel_x = { p = 0.2, q = 0.02, mu = 0.1 }",
+            "funnel_x = { p = 0.2, q = 0.3, mu = 0.1 }",
+            1,
+        );
+        let e = Fleet::load_str("bad.toml", &bad).unwrap_err();
+        assert_eq!(e.issues.len(), 1, "{e}");
+        assert_eq!(e.issues[0].path, "robots[0] (scara-1).funnel_x.q[0]");
+        let bad = DEFAULT_MANIFEST.replacen("tau_bar = 10.0", "tau_bar = -1.0", 1);
+        let e = Fleet::load_str("bad.toml", &bad).unwrap_err();
+        assert_eq!(e.issues[0].path, "robots[0] (scara-1).tau_bar[0]");
+        let e = Fleet::load_str("bad.toml", "[run]\nname = \"x\"\n").unwrap_err();
+        assert!(e.to_string().contains("(toml)"), "{e}");
+    }
+}

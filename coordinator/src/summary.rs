@@ -1,0 +1,242 @@
+//! Per-robot run statistics, computed by the coordinator from what the plants report (state)
+//! and what the controllers send (commands), never from the controllers' own telemetry:
+//! a shadow copy of the robot's law re-evaluates e_x, ρ_x, e_v, ρ_v from the state and the
+//! reference the coordinator evaluates itself.
+
+use std::fmt::Write as _;
+
+use controller::reference::Trajectory;
+use controller::{Law, Measurement};
+use protocol::{CmdMsg, RobotConfig, StateMsg, TelemetryMsg};
+use serde::{Deserialize, Serialize};
+
+/// The statistics of one robot over the ticks the coordinator saw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotStats {
+    /// Robot id.
+    pub robot: String,
+    /// States seen.
+    pub ticks_seen: u64,
+    /// First and last tick seen.
+    pub first_seq: Option<u64>,
+    /// Last tick seen.
+    pub last_seq: Option<u64>,
+    /// RMS of e_x per axis.
+    pub rms_e_x: Vec<f64>,
+    /// max |e_x|/ρ_x over ticks and axes.
+    pub worst_ex_ratio: f64,
+    /// max |e_v|/ρ_v (0 for single-stage laws).
+    pub worst_ev_ratio: f64,
+    /// max |u|/ū over the commands seen.
+    pub worst_u_ratio: f64,
+    /// Ticks with |e_x| ≥ ρ_x on some axis.
+    pub ticks_outside_x: u64,
+    /// Ticks with |e_v| ≥ ρ_v on some axis.
+    pub ticks_outside_v: u64,
+    /// Time outside the x funnel (s).
+    pub time_outside_x: f64,
+    /// Time outside the v funnel (s).
+    pub time_outside_v: f64,
+    /// Share of commands with some |u_i| ≥ 0.999 ū_i.
+    pub saturation_share: f64,
+    /// Deadline misses reported by the plant.
+    pub deadline_misses: u64,
+    /// Actuator clamps reported by the plant.
+    pub clamps: u64,
+    /// State→command round trip p50 (µs), realtime and lockstep.
+    pub rtt_p50_us: Option<f64>,
+    /// p99 (µs).
+    pub rtt_p99_us: Option<f64>,
+    /// max (µs).
+    pub rtt_max_us: Option<f64>,
+    /// Commands seen.
+    pub cmds_seen: u64,
+    /// Telemetry messages seen.
+    pub telemetry_seen: u64,
+}
+
+/// Accumulates one robot's statistics.
+#[derive(Debug)]
+pub struct RobotTracker {
+    cfg: RobotConfig,
+    law: Law,
+    reference: Option<Box<dyn Trajectory>>,
+    x_ref: Vec<f64>,
+    v_ref: Vec<f64>,
+    u_bar: Vec<f64>,
+    sum_sq: Vec<f64>,
+    rtts: Vec<u64>,
+    saturated: u64,
+    /// The statistics so far.
+    pub stats: RobotStats,
+}
+
+impl RobotTracker {
+    /// A tracker for `cfg` (which the fleet validated, so building cannot fail).
+    pub fn new(cfg: &RobotConfig) -> Option<Self> {
+        let law = controller::build::law_for(cfg).ok()?;
+        let reference = controller::reference::reference_for(cfg).ok()?;
+        let n = cfg.dof();
+        Some(Self {
+            u_bar: law.u_bar().to_vec(),
+            law,
+            reference,
+            x_ref: cfg.x0.clone().unwrap_or_else(|| vec![0.0; n]),
+            v_ref: vec![0.0; n],
+            sum_sq: vec![0.0; n],
+            rtts: Vec::new(),
+            saturated: 0,
+            stats: RobotStats {
+                robot: cfg.id.clone(),
+                ticks_seen: 0,
+                first_seq: None,
+                last_seq: None,
+                rms_e_x: vec![0.0; n],
+                worst_ex_ratio: 0.0,
+                worst_ev_ratio: 0.0,
+                worst_u_ratio: 0.0,
+                ticks_outside_x: 0,
+                ticks_outside_v: 0,
+                time_outside_x: 0.0,
+                time_outside_v: 0.0,
+                saturation_share: 0.0,
+                deadline_misses: 0,
+                clamps: 0,
+                rtt_p50_us: None,
+                rtt_p99_us: None,
+                rtt_max_us: None,
+                cmds_seen: 0,
+                telemetry_seen: 0,
+            },
+            cfg: cfg.clone(),
+        })
+    }
+
+    /// The robot's config.
+    pub fn config(&self) -> &RobotConfig {
+        &self.cfg
+    }
+
+    /// Accounts a state; returns the shadow law's (|e_x|/ρ_x, |e_v|/ρ_v) worst axes this tick.
+    pub fn on_state(&mut self, s: &StateMsg) -> (f64, f64) {
+        let st = &mut self.stats;
+        if st.last_seq.is_some_and(|l| s.seq <= l) {
+            return (0.0, 0.0); // a lockstep re-send or reordering: count each tick once
+        }
+        if let Some(r) = &self.reference {
+            r.eval(s.t, &mut self.x_ref, &mut self.v_ref);
+        }
+        st.first_seq.get_or_insert(s.seq);
+        st.last_seq = Some(s.seq);
+        st.ticks_seen += 1;
+        st.deadline_misses = s.deadline_misses;
+        st.clamps = s.clamps;
+        if s.rtt_ns > 0 {
+            self.rtts.push(s.rtt_ns);
+        }
+        let out = self
+            .law
+            .step(s.t, &Measurement { x: &s.x, v: &s.v }, &self.x_ref);
+        let ratio = |e: &[f64], rho: &[f64]| {
+            e.iter()
+                .zip(rho)
+                .map(|(e, r)| e.abs() / r)
+                .fold(0.0, f64::max)
+        };
+        let rx = ratio(out.e_x.as_slice(), out.rho_x.as_slice());
+        let rv = ratio(out.e_v.as_slice(), out.rho_v.as_slice());
+        for (acc, e) in self.sum_sq.iter_mut().zip(out.e_x.iter()) {
+            *acc += e * e;
+        }
+        st.worst_ex_ratio = st.worst_ex_ratio.max(rx);
+        st.worst_ev_ratio = st.worst_ev_ratio.max(rv);
+        let dt = self.cfg.run.dt;
+        if rx >= 1.0 {
+            st.ticks_outside_x += 1;
+            st.time_outside_x += dt;
+        }
+        if rv >= 1.0 {
+            st.ticks_outside_v += 1;
+            st.time_outside_v += dt;
+        }
+        (rx, rv)
+    }
+
+    /// Accounts a command.
+    pub fn on_cmd(&mut self, c: &CmdMsg) {
+        self.stats.cmds_seen += 1;
+        let mut sat = false;
+        for (u, b) in c.u.iter().zip(&self.u_bar) {
+            let r = u.abs() / b;
+            self.stats.worst_u_ratio = self.stats.worst_u_ratio.max(r);
+            sat |= r >= 0.999;
+        }
+        if sat {
+            self.saturated += 1;
+        }
+    }
+
+    /// Accounts telemetry (a streamed reference's samples are taken from it).
+    pub fn on_telemetry(&mut self, t: &TelemetryMsg) {
+        self.stats.telemetry_seen += 1;
+        if self.reference.is_none() && t.x_ref.len() == self.x_ref.len() {
+            self.x_ref.copy_from_slice(&t.x_ref);
+        }
+    }
+
+    /// Finalises derived figures (RMS, percentiles, shares) and returns the statistics.
+    pub fn finish(&mut self) -> RobotStats {
+        let st = &mut self.stats;
+        let n = st.ticks_seen.max(1) as f64;
+        st.rms_e_x = self.sum_sq.iter().map(|s| (s / n).sqrt()).collect();
+        st.saturation_share = self.saturated as f64 / st.cmds_seen.max(1) as f64;
+        if !self.rtts.is_empty() {
+            let mut v = self.rtts.clone();
+            v.sort_unstable();
+            let pct = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] as f64 / 1e3;
+            st.rtt_p50_us = Some(pct(0.5));
+            st.rtt_p99_us = Some(pct(0.99));
+            st.rtt_max_us = Some(pct(1.0));
+        }
+        st.clone()
+    }
+}
+
+/// The per-robot summary table.
+pub fn table(stats: &[RobotStats]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:>7} {:>22} {:>10} {:>10} {:>10} {:>9} {:>9} {:>7} {:>9}",
+        "robot",
+        "ticks",
+        "RMS e_x",
+        "max|e|/rx",
+        "max|e|/rv",
+        "max|u|/u",
+        "out x(s)",
+        "out v(s)",
+        "misses",
+        "rtt p99"
+    );
+    for r in stats {
+        let rms: Vec<String> = r.rms_e_x.iter().map(|e| format!("{e:.2e}")).collect();
+        let _ = writeln!(
+            s,
+            "{:<12} {:>7} {:>22} {:>10.4} {:>10.4} {:>10.4} {:>9.3} {:>9.3} {:>7} {:>9}",
+            r.robot,
+            r.ticks_seen,
+            rms.join(","),
+            r.worst_ex_ratio,
+            r.worst_ev_ratio,
+            r.worst_u_ratio,
+            r.time_outside_x,
+            r.time_outside_v,
+            r.deadline_misses,
+            r.rtt_p99_us
+                .map(|v| format!("{v:.0}us"))
+                .unwrap_or_else(|| "-".into())
+        );
+    }
+    s
+}

@@ -1,0 +1,201 @@
+//! The tick thread: steps every hosted robot, once per control period.
+//!
+//! * lockstep: publish state k of every robot, wait until each robot's command k arrived
+//!   (re-publishing the states still unanswered every 50 ms), integrate, k += 1.
+//! * realtime: at wall time t0 + k·dt, integrate [t_{k−1}, t_k] with command k−1 if it
+//!   arrived in time, else hold the last applied input and count a deadline miss; then
+//!   publish state k. Without misses this is exactly the lockstep trajectory.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use plant_sim::Plant;
+use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
+use protocol::{Mode, RobotConfig, StateMsg, WireMessage};
+use zenoh::pubsub::Publisher;
+use zenoh::Wait;
+
+use crate::node::Inbox;
+
+/// One robot during a run.
+pub struct RobotRun {
+    index: usize,
+    cfg: RobotConfig,
+    plant: Plant,
+    misses: u64,
+    failed: bool,
+}
+
+impl RobotRun {
+    pub fn new(index: usize, cfg: RobotConfig, plant: Plant) -> Self {
+        Self {
+            index,
+            cfg,
+            plant,
+            misses: 0,
+            failed: false,
+        }
+    }
+
+    fn state(&self, run_id: u64, seq: u64, rtt_ns: u64) -> StateMsg {
+        StateMsg {
+            robot: self.cfg.id.clone(),
+            run_id,
+            seq,
+            t: self.plant.t(),
+            x: self.plant.x().as_slice().to_vec(),
+            v: self.plant.v().as_slice().to_vec(),
+            d: self.plant.disturbance_now().to_vec(),
+            u_applied: self.plant.actuator().applied().to_vec(),
+            deadline_misses: self.misses,
+            clamps: self.plant.actuator().clamp_count(),
+            rtt_ns,
+        }
+    }
+
+    fn step(&mut self, u: &[f64]) {
+        if let Err(e) = self.plant.step(u) {
+            tracing::error!(robot = %self.cfg.id, "plant failed: {e}; robot stopped");
+            self.failed = true;
+        }
+    }
+}
+
+fn publish(
+    inbox: &Inbox,
+    pubs: &[Publisher<'static>],
+    r: &RobotRun,
+    run_id: u64,
+    seq: u64,
+    rtt_ns: u64,
+) {
+    {
+        let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+        slots[r.index].sent = Some((seq, Instant::now()));
+        slots[r.index].rtt_ns = None;
+    }
+    if let Err(e) = pubs[r.index]
+        .put(r.state(run_id, seq, rtt_ns).encode())
+        .wait()
+    {
+        tracing::warn!(robot = %r.cfg.id, "publishing state: {e}");
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn run_ticks(
+    run_id: u64,
+    mode: Mode,
+    t0_unix_ns: u64,
+    ticks: u64,
+    mut robots: Vec<RobotRun>,
+    inbox: &Inbox,
+    pubs: &[Publisher<'static>],
+    shutdown: &Shutdown,
+    stop: &AtomicBool,
+) {
+    let halted = || shutdown.is_triggered() || stop.load(Ordering::SeqCst);
+    match mode {
+        Mode::Lockstep => {
+            let mut rtts = vec![0u64; robots.len()];
+            for k in 0..=ticks {
+                for r in robots.iter().filter(|r| !r.failed) {
+                    publish(inbox, pubs, r, run_id, k, rtts[r.index]);
+                }
+                if k == ticks {
+                    break;
+                }
+                // wait for every live robot's command k
+                let mut last_send = Instant::now();
+                let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+                loop {
+                    if halted() {
+                        return;
+                    }
+                    let missing: Vec<usize> = robots
+                        .iter()
+                        .filter(|r| {
+                            !r.failed && slots[r.index].cmd.as_ref().map(|c| c.seq) != Some(k)
+                        })
+                        .map(|r| r.index)
+                        .collect();
+                    if missing.is_empty() {
+                        break;
+                    }
+                    if last_send.elapsed() > Duration::from_millis(50) {
+                        drop(slots);
+                        for &i in &missing {
+                            if let Some(r) = robots.iter().find(|r| r.index == i) {
+                                publish(inbox, pubs, r, run_id, k, rtts[i]);
+                            }
+                        }
+                        last_send = Instant::now();
+                        slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+                        continue;
+                    }
+                    slots = inbox
+                        .cv
+                        .wait_timeout(slots, Duration::from_millis(10))
+                        .unwrap_or_else(|e| e.into_inner())
+                        .0;
+                }
+                let cmds: Vec<Vec<f64>> = robots
+                    .iter()
+                    .map(|r| {
+                        slots[r.index]
+                            .cmd
+                            .as_ref()
+                            .map(|c| c.u.clone())
+                            .unwrap_or_default()
+                    })
+                    .collect();
+                for r in &robots {
+                    rtts[r.index] = slots[r.index].rtt_ns.unwrap_or(0);
+                }
+                drop(slots);
+                for (r, u) in robots.iter_mut().zip(cmds) {
+                    if !r.failed {
+                        r.step(&u);
+                    }
+                }
+            }
+        }
+        Mode::Realtime => {
+            let t0 = instant_of_unix_ns(t0_unix_ns);
+            let dt = robots.first().map(|r| r.cfg.run.dt).unwrap_or(1e-3);
+            let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
+            let mut rtts = vec![0u64; robots.len()];
+            for k in 0..=ticks {
+                sleep_until_precise(t0 + Duration::from_secs_f64(k as f64 * dt));
+                if halted() {
+                    return;
+                }
+                if k > 0 {
+                    {
+                        let slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+                        for r in robots.iter_mut() {
+                            let s = &slots[r.index];
+                            match &s.cmd {
+                                Some(c) if c.seq == k - 1 => {
+                                    held[r.index].clone_from(&c.u);
+                                    rtts[r.index] = s.rtt_ns.unwrap_or(0);
+                                }
+                                _ => {
+                                    r.misses += 1;
+                                    rtts[r.index] = 0;
+                                }
+                            }
+                        }
+                    }
+                    for r in robots.iter_mut().filter(|r| !r.failed) {
+                        let u = held[r.index].clone();
+                        r.step(&u);
+                    }
+                }
+                for r in robots.iter().filter(|r| !r.failed) {
+                    publish(inbox, pubs, r, run_id, k, rtts[r.index]);
+                }
+            }
+        }
+    }
+}
