@@ -146,3 +146,36 @@ pub fn simulate(
         u_bar: law.u_bar().to_vec(),
     })
 }
+
+/// Why a config could not be simulated in process.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The law could not be built.
+    #[error("law: {0}")]
+    Law(#[from] controller::ParamError),
+    /// The reference could not be built (or is streamed).
+    #[error("reference: {0}")]
+    Reference(String),
+    /// The plant failed.
+    #[error("plant: {0}")]
+    Plant(#[from] PlantError),
+}
+
+/// Simulates one robot's resolved config in process for `cfg.run.ticks()` periods — the
+/// trajectory a lockstep fleet run of the same manifest must reproduce.
+pub fn simulate_config(cfg: &protocol::RobotConfig) -> Result<Trace, SimError> {
+    let mut law = controller::build::law_for(cfg)?;
+    let reference = controller::reference::reference_for(cfg)
+        .map_err(|e| SimError::Reference(e.to_string()))?
+        .ok_or_else(|| {
+            SimError::Reference("a streamed reference cannot be simulated in process".into())
+        })?;
+    let mut plant =
+        plant_sim::build::plant_for(cfg).map_err(|e| SimError::Reference(e.to_string()))?;
+    Ok(simulate(
+        &mut law,
+        &mut plant,
+        reference.as_ref(),
+        cfg.run.ticks(),
+    )?)
+}

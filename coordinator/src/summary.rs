@@ -112,6 +112,11 @@ impl RobotTracker {
         })
     }
 
+    /// The round trips seen so far (ns).
+    pub fn rtts(&self) -> &[u64] {
+        &self.rtts
+    }
+
     /// The robot's config.
     pub fn config(&self) -> &RobotConfig {
         &self.cfg
@@ -190,15 +195,46 @@ impl RobotTracker {
         let n = st.ticks_seen.max(1) as f64;
         st.rms_e_x = self.sum_sq.iter().map(|s| (s / n).sqrt()).collect();
         st.saturation_share = self.saturated as f64 / st.cmds_seen.max(1) as f64;
-        if !self.rtts.is_empty() {
-            let mut v = self.rtts.clone();
-            v.sort_unstable();
-            let pct = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] as f64 / 1e3;
-            st.rtt_p50_us = Some(pct(0.5));
-            st.rtt_p99_us = Some(pct(0.99));
-            st.rtt_max_us = Some(pct(1.0));
+        if let Some(p) = Percentiles::of(&self.rtts) {
+            st.rtt_p50_us = Some(p.p50_us);
+            st.rtt_p99_us = Some(p.p99_us);
+            st.rtt_max_us = Some(p.max_us);
         }
         st.clone()
+    }
+}
+
+/// Latency percentiles (µs) of a set of durations in ns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    /// Samples.
+    pub count: usize,
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Maximum.
+    pub max_us: f64,
+}
+
+impl Percentiles {
+    /// Nearest-rank percentiles; `None` for no samples.
+    pub fn of(ns: &[u64]) -> Option<Percentiles> {
+        if ns.is_empty() {
+            return None;
+        }
+        let mut v = ns.to_vec();
+        v.sort_unstable();
+        let pct = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] as f64 / 1e3;
+        Some(Percentiles {
+            count: v.len(),
+            p50_us: pct(0.5),
+            p99_us: pct(0.99),
+            p999_us: pct(0.999),
+            max_us: pct(1.0),
+        })
     }
 }
 

@@ -95,7 +95,7 @@ impl RobotCtl {
         }
         let compute_ns = started.elapsed().as_nanos() as u64;
         self.last = Some((s.run_id, s.seq, bytes));
-        if s.seq % self.cfg.run.telemetry_every.max(1) == 0 {
+        if s.seq.is_multiple_of(self.cfg.run.telemetry_every.max(1)) {
             let tel = TelemetryMsg {
                 robot: s.robot,
                 run_id: s.run_id,

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context};
 use coordinator::feasibility::{fleet_feasibility, table as feasibility_table, RobotFeasibility};
 use coordinator::fleet::Fleet;
-use coordinator::summary::{table as summary_table, RobotStats, RobotTracker};
+use coordinator::summary::{table as summary_table, Percentiles, RobotStats, RobotTracker};
 use protocol::node::{unix_now_ns, Shutdown};
 use protocol::zenoh_args::CommonArgs;
 use protocol::{
@@ -75,6 +75,12 @@ struct Summary<'a> {
     robots: &'a [RobotStats],
     feasibility: &'a [RobotFeasibility],
     rejected_payloads: u64,
+    /// Wall time from the run start to the last robot's last tick (s).
+    wall_time_s: f64,
+    /// Robot steps per wall second (robots × ticks / wall time).
+    robot_steps_per_s: f64,
+    /// Round trips of every robot pooled.
+    fleet_rtt: Option<Percentiles>,
 }
 
 /// What the status queryable answers.
@@ -298,7 +304,14 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     status.lock().unwrap_or_else(|e| e.into_inner()).phase = "done".into();
     let _ = session.close().await;
     match outcome {
-        Outcome::Finished(stats, attached, rejected) => {
+        Outcome::Finished(Finished {
+            stats,
+            attached,
+            rejected,
+            wall_time_s,
+            fleet_rtt,
+            steps,
+        }) => {
             println!("{}", summary_table(&stats));
             if let Some(dir) = &args.out {
                 std::fs::create_dir_all(dir)
@@ -313,6 +326,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                     robots: &stats,
                     feasibility: &feas,
                     rejected_payloads: rejected,
+                    wall_time_s,
+                    robot_steps_per_s: steps as f64 / wall_time_s.max(1e-9),
+                    fleet_rtt,
                 };
                 let path = dir.join("summary.json");
                 std::fs::write(&path, serde_json::to_vec_pretty(&s)?)
@@ -325,8 +341,17 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     }
 }
 
+struct Finished {
+    stats: Vec<RobotStats>,
+    attached: bool,
+    rejected: u64,
+    wall_time_s: f64,
+    fleet_rtt: Option<Percentiles>,
+    steps: u64,
+}
+
 enum Outcome {
-    Finished(Vec<RobotStats>, bool, u64),
+    Finished(Finished),
     Interrupted,
 }
 
@@ -463,6 +488,7 @@ async fn watch(
     }
 
     // 3. watch until every robot reached its last tick
+    let run_started = Instant::now();
     let tty = std::io::stderr().is_terminal();
     let mut last_progress = Instant::now();
     let mut last_print = Instant::now();
@@ -516,7 +542,7 @@ async fn watch(
         if last_progress.elapsed().as_secs_f64() > args.stall_timeout {
             let behind: Vec<String> = trackers
                 .values()
-                .filter(|t| !t.stats.last_seq.is_some_and(|s| s >= ticks))
+                .filter(|t| t.stats.last_seq.is_none_or(|s| s < ticks))
                 .map(|t| {
                     format!(
                         "{} (at tick {})",
@@ -541,11 +567,7 @@ async fn watch(
                 .map(|t| t.stats.last_seq.unwrap_or(0))
                 .min()
                 .unwrap_or(0);
-            let pct = if ticks > 0 {
-                (min_seq * 100 / ticks) as i64
-            } else {
-                100
-            };
+            let pct = (min_seq * 100).checked_div(ticks).unwrap_or(100) as i64;
             let worst = trackers
                 .values()
                 .map(|t| t.stats.worst_ex_ratio)
@@ -573,7 +595,23 @@ async fn watch(
     if tty {
         eprintln!();
     }
+    let wall_time_s = run_started.elapsed().as_secs_f64();
+    let pooled: Vec<u64> = trackers
+        .values()
+        .flat_map(|t| t.rtts().iter().copied())
+        .collect();
     let stats: Vec<RobotStats> = trackers.values_mut().map(|t| t.finish()).collect();
+    let steps = stats.iter().map(|s| s.ticks_seen).sum();
     let rejected = rejects.wrong_encoding() + rejects.malformed();
-    Ok((run_id, Outcome::Finished(stats, attached, rejected)))
+    Ok((
+        run_id,
+        Outcome::Finished(Finished {
+            stats,
+            attached,
+            rejected,
+            wall_time_s,
+            fleet_rtt: Percentiles::of(&pooled),
+            steps,
+        }),
+    ))
 }

@@ -217,7 +217,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     }
     drop(tokens);
     drop(subscribers);
-    let _ = publishers.iter().map(|p| p.key_expr().to_string()).count();
+    drop(publishers);
     if rejects.wrong_encoding() + rejects.malformed() > 0 {
         tracing::warn!(
             wrong_encoding = rejects.wrong_encoding(),

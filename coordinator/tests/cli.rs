@@ -1,0 +1,56 @@
+//! The `coordinator` binary's command line (building this test also builds the binaries for
+//! the workspace's cross-process tests).
+
+use std::process::Command;
+
+fn coordinator() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_coordinator"))
+}
+
+#[test]
+fn check_of_the_embedded_demo_is_feasible_and_json_is_complete() {
+    let out = coordinator().args(["check", "--json"]).output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["valid"], true);
+    assert_eq!(j["feasible"], true);
+    let robots = j["robots"].as_array().unwrap();
+    assert_eq!(robots.len(), 5);
+    let axis = &robots[0]["report"]["axes"][0];
+    for field in [
+        "stage1",
+        "stage2",
+        "d_bar_max",
+        "tau_bar_min",
+        "v_bar_min",
+        "v_r_max",
+        "a_r",
+        "a_r_rigorous",
+    ] {
+        assert!(!axis[field].is_null(), "{field} missing in {axis}");
+    }
+}
+
+#[test]
+fn check_exits_3_on_an_infeasible_manifest() {
+    let dir = std::env::temp_dir().join(format!("ppc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // v̄ = 2.5 < μ_x(p_x − q_x) + v̄_r + p_v = 0.018 + 0.19 + 2 on the first robot
+    let text =
+        include_str!("../../deploy/fleets/demo.toml").replacen("v_bar = 6.0", "v_bar = 2.1", 1);
+    let path = dir.join("infeasible.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = coordinator().arg("check").arg(&path).output().unwrap();
+    assert_eq!(out.status.code(), Some(3));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("INFEASIBLE") && text.contains("scara-1"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

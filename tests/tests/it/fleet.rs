@@ -1,0 +1,584 @@
+//! Issue 3: the fleet over Zenoh, with real processes and real sessions on loopback.
+
+use std::time::Duration;
+
+use coordinator::fleet::Fleet;
+use coordinator::sim::simulate_config;
+
+use crate::harness::*;
+
+/// The fleet's recorded states must equal the in-process simulation of the same manifest,
+/// tick for tick, to 1e-9 (they are in fact bit-identical: same code, same order, lossless
+/// f64 on the wire).
+fn assert_equals_simulation(manifest: &str, rec: &StateRecorder) {
+    let fleet = Fleet::load_str("test", manifest).expect("valid manifest");
+    let states = rec.states.lock().unwrap();
+    for cfg in &fleet.robots {
+        let trace = simulate_config(cfg).expect("simulates");
+        let got = states
+            .get(&cfg.id)
+            .unwrap_or_else(|| panic!("no states recorded for {}", cfg.id));
+        assert_eq!(
+            got.len() as u64,
+            cfg.run.ticks() + 1,
+            "{}: every tick 0..=ticks recorded",
+            cfg.id
+        );
+        let mut worst = 0.0f64;
+        for row in &trace.rows {
+            let k = (row.t / cfg.run.dt).round() as u64;
+            let s = &got[&k];
+            assert_eq!(s.t, row.t, "{} tick {k}: time", cfg.id);
+            for (a, b) in s.x.iter().zip(&row.x).chain(s.v.iter().zip(&row.v)) {
+                worst = worst.max((a - b).abs());
+            }
+        }
+        assert!(
+            worst <= 1e-9,
+            "{}: fleet differs from the in-process simulation by {worst}",
+            cfg.id
+        );
+    }
+}
+
+fn assert_summary_in_funnels(summary: &serde_json::Value, ticks: u64) {
+    assert_summary_in_funnels_from(summary, ticks, ticks / 2)
+}
+
+/// As above, for a coordinator that saw at least `min_cmds` commands per robot.
+fn assert_summary_in_funnels_from(summary: &serde_json::Value, ticks: u64, min_cmds: u64) {
+    let robots = summary["robots"].as_array().expect("robots");
+    assert!(!robots.is_empty());
+    for r in robots {
+        let id = r["robot"].as_str().unwrap();
+        assert_eq!(r["last_seq"].as_u64(), Some(ticks), "{id} reached the end");
+        assert!(
+            r["worst_ex_ratio"].as_f64().unwrap() < 1.0,
+            "{id}: |e_x| < rho_x"
+        );
+        assert!(
+            r["worst_ev_ratio"].as_f64().unwrap() < 1.0,
+            "{id}: |e_v| < rho_v"
+        );
+        assert!(
+            r["worst_u_ratio"].as_f64().unwrap() <= 1.0,
+            "{id}: |u| <= u_bar"
+        );
+        assert_eq!(r["ticks_outside_x"].as_u64(), Some(0), "{id}");
+        assert!(
+            r["cmds_seen"].as_u64().unwrap() >= min_cmds,
+            "{id}: the coordinator saw the commands"
+        );
+    }
+}
+
+/// Plant-sim and controller started with the fleet name only; the coordinator serves their
+/// configs; the lockstep run over Zenoh equals the in-process simulation.
+#[test]
+fn lockstep_fleet_over_zenoh_equals_in_process_simulation() {
+    let dir = TempDir::new("lockstep");
+    let manifest = mixed_manifest("lock1", 2, 2, 1.5, "lockstep");
+    let path = dir.write("fleet.toml", &manifest);
+    let (pc, pp, pk) = (free_port(), free_port(), free_port());
+    let rec = StateRecorder::connect("lock1", &[pp]);
+    let fleet_only = |extra: &[String]| {
+        [
+            vec![
+                "--fleet".to_string(),
+                "lock1".into(),
+                "--exit-on-stop".into(),
+            ],
+            extra.to_vec(),
+        ]
+        .concat()
+    };
+    let mut plant = Proc::start(
+        dir.path(),
+        "plant",
+        "plant-sim",
+        &fleet_only(&zenoh_args(pp, &[pc])),
+    );
+    let mut ctl = Proc::start(
+        dir.path(),
+        "controller",
+        "controller",
+        &fleet_only(&zenoh_args(pk, &[pc, pp])),
+    );
+    let out = dir.path().join("out");
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &[
+            vec![
+                "run".into(),
+                path.display().to_string(),
+                "--no-spawn".into(),
+                "--out".into(),
+                out.display().to_string(),
+            ],
+            zenoh_args(pc, &[pp, pk]),
+        ]
+        .concat(),
+    );
+    let status = coord.wait_ok(START_TIMEOUT);
+    assert!(
+        status.success(),
+        "coordinator failed: {}\n{}",
+        coord.stderr(),
+        coord.stdout()
+    );
+    assert!(
+        plant.wait_ok(Duration::from_secs(30)).success(),
+        "plant exits on stop: {}",
+        plant.stderr()
+    );
+    assert!(
+        ctl.wait_ok(Duration::from_secs(30)).success(),
+        "controller exits on stop: {}",
+        ctl.stderr()
+    );
+    // the nodes were given only the fleet name, and report hosting the manifest's robots
+    assert!(
+        plant.stderr().contains("arm-0") && plant.stderr().contains("omni-1"),
+        "{}",
+        plant.stderr()
+    );
+    assert!(
+        ctl.stderr().contains("arm-1") && ctl.stderr().contains("omni-0"),
+        "{}",
+        ctl.stderr()
+    );
+    let summary = read_summary(&out);
+    assert_summary_in_funnels(&summary, 1500);
+    assert_eq!(summary["attached"], false);
+    assert!(rec.wait_seq("omni-1", 1500, Duration::from_secs(5)));
+    assert_equals_simulation(&manifest, &rec);
+    // the summary table was printed
+    assert!(
+        coord.stdout().contains("arm-0") && coord.stdout().contains("max|e|/rx"),
+        "{}",
+        coord.stdout()
+    );
+}
+
+/// Kill the coordinator with SIGKILL mid-run and start another: the control loop
+/// (controller ⇄ plant-sim) never involved it, so the trajectory is undisturbed and the new
+/// coordinator attaches to the run in progress.
+#[test]
+fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
+    let dir = TempDir::new("restart");
+    let manifest = mixed_manifest("restart1", 1, 1, 8.0, "lockstep");
+    let path = dir.write("fleet.toml", &manifest);
+    let (pc, pp, pk) = (free_port(), free_port(), free_port());
+    let rec = StateRecorder::connect("restart1", &[pp]);
+    let node = |extra: Vec<String>| {
+        [
+            vec![
+                "--fleet".to_string(),
+                "restart1".into(),
+                "--exit-on-stop".into(),
+            ],
+            extra,
+        ]
+        .concat()
+    };
+    let _plant = Proc::start(
+        dir.path(),
+        "plant",
+        "plant-sim",
+        &node(zenoh_args(pp, &[pc])),
+    );
+    let _ctl = Proc::start(
+        dir.path(),
+        "controller",
+        "controller",
+        &node(zenoh_args(pk, &[pc, pp])),
+    );
+    let coord_args = |out: &str| {
+        [
+            vec![
+                "run".into(),
+                path.display().to_string(),
+                "--no-spawn".into(),
+                "--out".into(),
+                dir.path().join(out).display().to_string(),
+            ],
+            zenoh_args(pc, &[pp, pk]),
+        ]
+        .concat()
+    };
+    let mut c1 = Proc::start(
+        dir.path(),
+        "coordinator-1",
+        "coordinator",
+        &coord_args("out1"),
+    );
+    assert!(
+        rec.wait_seq("arm-0", 1000, START_TIMEOUT),
+        "run started: {}",
+        c1.stderr()
+    );
+    c1.kill9();
+    let killed_at = rec.last_seq("arm-0").unwrap();
+    assert!(killed_at < 7000, "killed mid-run (at tick {killed_at})");
+    let mut c2 = Proc::start(
+        dir.path(),
+        "coordinator-2",
+        "coordinator",
+        &coord_args("out2"),
+    );
+    let status = c2.wait_ok(START_TIMEOUT);
+    assert!(status.success(), "second coordinator: {}", c2.stderr());
+    assert!(c2.stderr().contains("attached to run"), "{}", c2.stderr());
+    let summary = read_summary(&dir.path().join("out2"));
+    assert_eq!(summary["attached"], true);
+    assert_summary_in_funnels_from(&summary, 8000, 1);
+    assert!(rec.wait_seq("omni-0", 8000, Duration::from_secs(10)));
+    assert_equals_simulation(&manifest, &rec);
+}
+
+/// `--robots` split: two plant-sim processes and two controller processes serve one fleet,
+/// with a different split on each side.
+#[test]
+fn robots_split_across_two_plant_sims_and_two_controllers() {
+    let dir = TempDir::new("split");
+    let manifest = mixed_manifest("split1", 2, 2, 1.0, "lockstep");
+    let path = dir.write("fleet.toml", &manifest);
+    let ports: Vec<u16> = (0..5).map(|_| free_port()).collect();
+    let (pc, p1, p2, k1, k2) = (ports[0], ports[1], ports[2], ports[3], ports[4]);
+    let rec = StateRecorder::connect("split1", &[p1, p2]);
+    let node = |robots: &str, z: Vec<String>| {
+        [
+            vec![
+                "--fleet".to_string(),
+                "split1".into(),
+                "--exit-on-stop".into(),
+                "--robots".into(),
+                robots.into(),
+            ],
+            z,
+        ]
+        .concat()
+    };
+    let mut nodes = [
+        Proc::start(
+            dir.path(),
+            "plant-a",
+            "plant-sim",
+            &node("arm-0,arm-1", zenoh_args(p1, &[pc])),
+        ),
+        Proc::start(
+            dir.path(),
+            "plant-b",
+            "plant-sim",
+            &node("omni-0,omni-1", zenoh_args(p2, &[pc, p1])),
+        ),
+        Proc::start(
+            dir.path(),
+            "ctl-a",
+            "controller",
+            &node("arm-0,omni-0", zenoh_args(k1, &[pc, p1, p2])),
+        ),
+        Proc::start(
+            dir.path(),
+            "ctl-b",
+            "controller",
+            &node("arm-1,omni-1", zenoh_args(k2, &[pc, p1, p2, k1])),
+        ),
+    ];
+    let out = dir.path().join("out");
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &[
+            vec![
+                "run".into(),
+                path.display().to_string(),
+                "--no-spawn".into(),
+                "--out".into(),
+                out.display().to_string(),
+            ],
+            zenoh_args(pc, &[p1, p2, k1, k2]),
+        ]
+        .concat(),
+    );
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    for n in nodes.iter_mut() {
+        assert!(
+            n.wait_ok(Duration::from_secs(30)).success(),
+            "{} exits on stop: {}",
+            n.name,
+            n.stderr()
+        );
+    }
+    assert!(
+        nodes[0].stderr().contains("arm-1") && !nodes[0].stderr().contains("omni-0\""),
+        "{}",
+        nodes[0].stderr()
+    );
+    assert_summary_in_funnels(&read_summary(&out), 1000);
+    assert!(rec.wait_seq("omni-1", 1000, Duration::from_secs(5)));
+    assert_equals_simulation(&manifest, &rec);
+}
+
+/// The one-command path: `coordinator run MANIFEST` spawns its own controller and plant-sim.
+#[test]
+fn coordinator_spawns_its_nodes_and_ends_with_a_summary() {
+    let dir = TempDir::new("spawn");
+    let path = dir.write(
+        "fleet.toml",
+        &mixed_manifest("spawn1", 1, 1, 0.5, "lockstep"),
+    );
+    let out = dir.path().join("out");
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &[
+            "run".into(),
+            path.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+            "--bin-dir".into(),
+            bin("plant-sim").parent().unwrap().display().to_string(),
+        ],
+    );
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    assert_summary_in_funnels(&read_summary(&out), 500);
+    assert!(
+        coord.stderr().contains("run ") && coord.stderr().contains("started"),
+        "{}",
+        coord.stderr()
+    );
+}
+
+/// Realtime mode at 1 kHz: the run completes in wall time, round trips are measured and
+/// deadline misses counted (their number depends on the machine: asserted only to be
+/// consistent, never as a threshold).
+#[test]
+fn realtime_run_measures_latency_and_deadline_misses() {
+    let dir = TempDir::new("realtime");
+    let path = dir.write("fleet.toml", &mixed_manifest("rt1", 1, 1, 1.0, "realtime"));
+    let out = dir.path().join("out");
+    let started = std::time::Instant::now();
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &[
+            "run".into(),
+            path.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ],
+    );
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    assert!(
+        started.elapsed() >= Duration::from_secs(1),
+        "a 1 s realtime run takes at least 1 s of wall time"
+    );
+    let s = read_summary(&out);
+    assert_eq!(s["mode"], "realtime");
+    for r in s["robots"].as_array().unwrap() {
+        assert_eq!(r["last_seq"].as_u64(), Some(1000));
+        let misses = r["deadline_misses"].as_u64().unwrap();
+        assert!(misses <= 1000);
+        assert!(r["worst_u_ratio"].as_f64().unwrap() <= 1.0);
+        // every tick whose command arrived in time has a round trip
+        let p50 = r["rtt_p50_us"].as_f64().expect("round trips measured");
+        assert!(
+            p50 > 0.0 && p50 < 1000.0,
+            "p50 {p50} µs within the 1 ms period"
+        );
+    }
+}
+
+/// An invalid manifest is refused with every problem named by robot and field, before
+/// anything starts.
+#[test]
+fn invalid_manifest_is_refused_with_field_names() {
+    let dir = TempDir::new("invalid");
+    let good = mixed_manifest("bad1", 2, 1, 1.0, "lockstep");
+    let bad = good
+        .replacen(
+            "funnel_x = { p = 0.2, q = 0.02, mu = 0.1 }",
+            "funnel_x = { p = 0.2, q = 0.5, mu = 0.1 }",
+            1,
+        )
+        .replacen("reference = \"ring\"", "reference = \"nowhere\"", 1)
+        .replacen("id = \"arm-1\"", "id = \"arm-0\"", 1);
+    let path = dir.write("bad.toml", &bad);
+    let mut p = Proc::start(
+        dir.path(),
+        "run",
+        "coordinator",
+        &["run".into(), path.display().to_string()],
+    );
+    let status = p.wait_ok(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(2), "{}", p.stderr());
+    let err = p.stderr();
+    assert!(err.contains("robots[1] (arm-0).id: duplicate id"), "{err}");
+    assert!(
+        err.contains("robots[2] (omni-0).reference: unknown reference \"nowhere\""),
+        "{err}"
+    );
+    assert!(!err.contains("spawned"), "nothing started: {err}");
+    // the funnel rule is checked once structure is right
+    let path2 = dir.write(
+        "bad2.toml",
+        &good.replacen(
+            "q = 0.02, mu = 0.1 }\nfunnel_v",
+            "q = 0.5, mu = 0.1 }\nfunnel_v",
+            1,
+        ),
+    );
+    let mut c = Proc::start(
+        dir.path(),
+        "check",
+        "coordinator",
+        &["check".into(), path2.display().to_string(), "--json".into()],
+    );
+    assert_eq!(c.wait_ok(Duration::from_secs(60)).code(), Some(2));
+    let j: serde_json::Value = serde_json::from_str(&c.stdout()).expect("json");
+    assert_eq!(j["valid"], false);
+    assert_eq!(j["issues"][0]["path"], "robots[0] (arm-0).funnel_x.q[0]");
+    // and a valid, feasible manifest checks clean
+    let ok = dir.write("ok.toml", &good);
+    let mut c = Proc::start(
+        dir.path(),
+        "check-ok",
+        "coordinator",
+        &["check".into(), ok.display().to_string()],
+    );
+    assert_eq!(
+        c.wait_ok(Duration::from_secs(60)).code(),
+        Some(0),
+        "{}",
+        c.stdout()
+    );
+}
+
+/// A streamed reference: samples published by a plain Zenoh client drive the controller;
+/// when they stop, the controller holds the last sample and reports `reference-stale`.
+#[test]
+fn streamed_reference_is_held_and_reported_when_silent() {
+    use protocol::{EventMsg, RefSampleMsg, TelemetryMsg, WireMessage};
+    use std::sync::{Arc, Mutex};
+    use zenoh::Wait;
+
+    let dir = TempDir::new("streamed");
+    let manifest = "[run]\nname = \"stream1\"\nduration = 4.0\ndt = 0.002\nmode = \"realtime\"\n\n\
+        [references.teleop]\ntype = \"streamed\"\ndim = 3\ntimeout = 0.3\n\n\
+        [[robots]]\nid = \"omni-0\"\nkind = \"omni\"\nreference = \"teleop\"\nx0 = [0.0, 0.0, 0.0]\n\
+        funnel_x = { p = 0.2, q = 0.05, mu = 0.1 }\nv_bar = [0.07, 0.07, 0.1]\nbounds = { d_bar = 0.0, v_r_bar = [0.02, 0.02, 0.0] }\n";
+    let path = dir.write("fleet.toml", manifest);
+    let pc = free_port();
+    let session = zenoh::open(
+        protocol::zenoh_args::CommonArgs {
+            connect: vec![endpoint(pc)],
+            no_multicast_scouting: true,
+            ..Default::default()
+        }
+        .to_config()
+        .unwrap(),
+    )
+    .wait()
+    .unwrap();
+    let events: Arc<Mutex<Vec<EventMsg>>> = Arc::default();
+    let ev = events.clone();
+    let _esub = session
+        .declare_subscriber("ppc/stream1/events")
+        .callback(move |s| {
+            if let Ok(e) = EventMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                ev.lock().unwrap().push(e);
+            }
+        })
+        .wait()
+        .unwrap();
+    let tel: Arc<Mutex<Vec<TelemetryMsg>>> = Arc::default();
+    let tl = tel.clone();
+    let _tsub = session
+        .declare_subscriber("ppc/stream1/robot/omni-0/telemetry")
+        .callback(move |s| {
+            if let Ok(t) = TelemetryMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                tl.lock().unwrap().push(t);
+            }
+        })
+        .wait()
+        .unwrap();
+    let out = dir.path().join("out");
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &[
+            vec![
+                "run".into(),
+                path.display().to_string(),
+                "--out".into(),
+                out.display().to_string(),
+            ],
+            vec!["--no-multicast-scouting".into(), "-l".into(), endpoint(pc)],
+        ]
+        .concat(),
+    );
+    // wait for the run to tick, then stream 1 s of a slow ramp at 50 Hz, then go silent
+    let start = std::time::Instant::now();
+    while tel.lock().unwrap().is_empty() {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "no telemetry: {}",
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let publisher = session
+        .declare_publisher("ppc/stream1/ref/teleop")
+        .encoding(RefSampleMsg::encoding())
+        .wait()
+        .unwrap();
+    let mut last = vec![0.0; 3];
+    for k in 0..50u64 {
+        let x = vec![0.0004 * k as f64, -0.0002 * k as f64, 0.0];
+        publisher
+            .put(
+                RefSampleMsg {
+                    name: "teleop".into(),
+                    seq: k,
+                    t: 0.0,
+                    x: x.clone(),
+                    v: vec![0.02, -0.01, 0.0],
+                }
+                .encode(),
+            )
+            .wait()
+            .unwrap();
+        last = x;
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let evs = events.lock().unwrap();
+    let kinds: Vec<&str> = evs.iter().map(|e| e.kind.as_str()).collect();
+    let resumed = kinds
+        .iter()
+        .position(|k| *k == "reference-resumed")
+        .unwrap_or_else(|| panic!("no resume event: {kinds:?}"));
+    assert!(
+        kinds[resumed..].contains(&"reference-stale"),
+        "stale reported after the samples stopped: {kinds:?}"
+    );
+    // after the silence the controller holds exactly the last sample
+    let tel = tel.lock().unwrap();
+    let held = tel
+        .iter()
+        .rev()
+        .find(|t| t.ref_stale)
+        .expect("stale telemetry");
+    assert_eq!(held.x_ref, last);
+    assert!(
+        tel.iter().any(|t| !t.ref_stale),
+        "live samples were used while streaming"
+    );
+}

@@ -1,0 +1,269 @@
+//! The test harness: temp dirs, free ports, real processes of the workspace's binaries
+//! (found next to the test executable, as ripgrep's harness does), and a test-side Zenoh
+//! session that records what the fleet publishes.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use protocol::{StateMsg, WireMessage};
+use zenoh::Wait;
+
+/// Generous: process start on a loaded 2-core machine can take seconds.
+pub const START_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// `target/<profile>/<name>`, next to `target/<profile>/deps/it-…`.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe.parent().and_then(Path::parent).expect("target dir");
+    let p = dir.join(name);
+    assert!(
+        p.exists(),
+        "{} not built (cargo test --workspace builds it)",
+        p.display()
+    );
+    p
+}
+
+/// A fresh directory under the system temp dir, removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(tag: &str) -> Self {
+        static N: AtomicU64 = AtomicU64::new(0);
+        let p = std::env::temp_dir().join(format!(
+            "ppc-it-{tag}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::SeqCst)
+        ));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).expect("temp dir");
+        Self(p)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    pub fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.0.join(name);
+        std::fs::write(&p, text).expect("write file");
+        p
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A free port on 127.0.0.1 (bound and released; each test asks for its own).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr")
+        .port()
+}
+
+pub fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// A running process whose output goes to files; killed on drop.
+pub struct Proc {
+    pub name: String,
+    child: Child,
+    out: PathBuf,
+    err: PathBuf,
+}
+
+impl Proc {
+    pub fn start(dir: &Path, name: &str, bin_name: &str, args: &[String]) -> Proc {
+        let out = dir.join(format!("{name}.stdout"));
+        let err = dir.join(format!("{name}.stderr"));
+        let child = Command::new(bin(bin_name))
+            .args(args)
+            .env("RUST_LOG", "info,zenoh=warn")
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(&out).expect("stdout file"))
+            .stderr(std::fs::File::create(&err).expect("stderr file"))
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {bin_name}: {e}"));
+        Proc {
+            name: name.to_string(),
+            child,
+            out,
+            err,
+        }
+    }
+
+    pub fn wait_timeout(&mut self, t: Duration) -> Option<ExitStatus> {
+        let start = Instant::now();
+        loop {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return Some(s);
+            }
+            if start.elapsed() > t {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for exit; panics with the process's output on timeout.
+    pub fn wait_ok(&mut self, t: Duration) -> ExitStatus {
+        match self.wait_timeout(t) {
+            Some(s) => s,
+            None => {
+                let _ = self.child.kill();
+                panic!(
+                    "{} did not exit within {:?}\nstderr:\n{}",
+                    self.name,
+                    t,
+                    self.stderr()
+                );
+            }
+        }
+    }
+
+    pub fn kill9(&mut self) {
+        let _ = self.child.kill(); // SIGKILL on unix
+        let _ = self.child.wait();
+    }
+
+    pub fn stdout(&self) -> String {
+        std::fs::read_to_string(&self.out).unwrap_or_default()
+    }
+
+    pub fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.err).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Zenoh flags for a node: listen on its own port, connect to `peers`, no multicast.
+pub fn zenoh_args(listen: u16, peers: &[u16]) -> Vec<String> {
+    let mut a = vec![
+        "--no-multicast-scouting".to_string(),
+        "-l".into(),
+        endpoint(listen),
+    ];
+    for p in peers {
+        a.extend(["-e".to_string(), endpoint(*p)]);
+    }
+    a
+}
+
+/// A test-side Zenoh session that records every state of a fleet, by robot and tick.
+pub struct StateRecorder {
+    _session: zenoh::Session,
+    _sub: zenoh::pubsub::Subscriber<()>,
+    pub states: Arc<Mutex<BTreeMap<String, BTreeMap<u64, StateMsg>>>>,
+}
+
+impl StateRecorder {
+    pub fn connect(fleet: &str, peers: &[u16]) -> StateRecorder {
+        let args = protocol::zenoh_args::CommonArgs {
+            connect: peers.iter().map(|p| endpoint(*p)).collect(),
+            no_multicast_scouting: true,
+            ..Default::default()
+        };
+        let session = zenoh::open(args.to_config().expect("config"))
+            .wait()
+            .expect("open zenoh");
+        let states: Arc<Mutex<BTreeMap<String, BTreeMap<u64, StateMsg>>>> = Arc::default();
+        let st = states.clone();
+        let sub = session
+            .declare_subscriber(format!("ppc/{fleet}/robot/*/state"))
+            .callback(move |s| {
+                if let Ok(m) = StateMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                    st.lock()
+                        .unwrap()
+                        .entry(m.robot.clone())
+                        .or_default()
+                        .insert(m.seq, m);
+                }
+            })
+            .wait()
+            .expect("subscribe");
+        StateRecorder {
+            _session: session,
+            _sub: sub,
+            states,
+        }
+    }
+
+    /// The highest tick seen for `robot`.
+    pub fn last_seq(&self, robot: &str) -> Option<u64> {
+        self.states
+            .lock()
+            .unwrap()
+            .get(robot)
+            .and_then(|m| m.keys().next_back().copied())
+    }
+
+    /// Waits until `robot` reached tick `seq`.
+    pub fn wait_seq(&self, robot: &str, seq: u64, t: Duration) -> bool {
+        let start = Instant::now();
+        while start.elapsed() < t {
+            if self.last_seq(robot).is_some_and(|s| s >= seq) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        false
+    }
+}
+
+/// Reads `dir/summary.json`.
+pub fn read_summary(dir: &Path) -> serde_json::Value {
+    let p = dir.join("summary.json");
+    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// A small mixed fleet manifest: `scara` arms on a shared circle and `omni` robots on a
+/// shared ring, lockstep, `duration` s at 1 ms.
+pub fn mixed_manifest(name: &str, scara: usize, omni: usize, duration: f64, mode: &str) -> String {
+    let mut s = format!(
+        "[run]\nname = \"{name}\"\nduration = {duration}\ndt = 0.001\nmode = \"{mode}\"\n\n\
+         [references.circle]\ntype = \"circle\"\ncenter = [1.2, 0.0]\nradius = 0.3\nomega = 0.5\n\n\
+         [references.ring]\ntype = \"circle\"\ncenter = [0.0, 0.0]\nradius = 0.5\nomega = 0.1\n"
+    );
+    for i in 0..scara {
+        s += &format!(
+            "\n[[robots]]\nid = \"arm-{i}\"\nkind = \"scara2\"\ntransform = \"{}\"\nreference = \"circle\"\nphase = {}\n\
+             funnel_x = {{ p = 0.2, q = 0.02, mu = 0.1 }}\nfunnel_v = {{ p = 2.0, q = 0.02, mu = 0.1 }}\nv_bar = 6.0\ntau_bar = 10.0\n\
+             bounds = {{ m_lower = 1.5, m_i = 1.6, v_m = 5.0, d_bar = 2.0, a_r = 6.0 }}\n\
+             disturbance = {{ type = \"sinusoid\", amplitude = [2.0], omega = [1.0] }}\n",
+            if i % 2 == 0 { "sat-cubic" } else { "tanh" },
+            0.7 * i as f64
+        );
+    }
+    for i in 0..omni {
+        s += &format!(
+            "\n[[robots]]\nid = \"omni-{i}\"\nkind = \"omni\"\ntransform = \"{}\"\nreference = \"ring\"\nphase = {}\noffset = [{}, 0.0]\n\
+             funnel_x = {{ p = 0.1, q = 0.01, mu = 0.1 }}\nv_bar = [0.07, 0.07, 0.1]\nbounds = {{ d_bar = 0.005 }}\n\
+             disturbance = {{ type = \"noise\", bound = [0.004], seed = {i}, hold = 0.01 }}\n",
+            if i % 2 == 0 { "sat-cubic" } else { "zero-gauss" },
+            1.3 * i as f64,
+            0.1 * i as f64
+        );
+    }
+    s
+}
