@@ -2,17 +2,25 @@
 //!
 //! ## Layout
 //!
+//! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
 //! * [`summary`]: per-robot run statistics from state and commands (a shadow law, not the
 //!   controllers' telemetry).
+//! * [`monitor`]: edge-triggered runtime monitors (funnels, input bound, ā_r, d̄, stale, deadlines).
+//! * [`record`]: the MCAP recorder, lenient reader and recovery.
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
 //! * [`scenario`]: the paper's runs as ready-made configurations.
+//! * [`plot`]: PNG/SVG figures of a recorded run (funnels, bounds, task space) and comparisons.
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
 
+pub mod analyze;
 pub mod feasibility;
 pub mod fleet;
+pub mod monitor;
+pub mod plot;
+pub mod record;
 pub mod scenario;
 pub mod sim;
 pub mod summary;

@@ -7,7 +7,9 @@ use std::fmt::Write as _;
 
 use controller::reference::Trajectory;
 use controller::{Law, Measurement};
-use protocol::{CmdMsg, RobotConfig, StateMsg, TelemetryMsg};
+use protocol::{CmdMsg, EventMsg, Mode, RobotConfig, StateMsg, TelemetryMsg};
+
+use crate::monitor::{kinds, EdgeMonitor};
 use serde::{Deserialize, Serialize};
 
 /// The statistics of one robot over the ticks the coordinator saw.
@@ -51,8 +53,12 @@ pub struct RobotStats {
     pub rtt_max_us: Option<f64>,
     /// Commands seen.
     pub cmds_seen: u64,
+    /// The last tick a command was seen for.
+    pub last_cmd_seq: Option<u64>,
     /// Telemetry messages seen.
     pub telemetry_seen: u64,
+    /// Monitor intervals (events) by kind.
+    pub events: std::collections::BTreeMap<String, u64>,
 }
 
 /// Accumulates one robot's statistics.
@@ -67,6 +73,18 @@ pub struct RobotTracker {
     sum_sq: Vec<f64>,
     rtts: Vec<u64>,
     saturated: u64,
+    a_r: Vec<f64>,
+    d_bar: Vec<f64>,
+    prev_v_r: Option<(u64, f64, Vec<f64>)>,
+    prev_misses: u64,
+    last_received_ns: Option<u64>,
+    last_t: f64,
+    /// The edge-triggered monitors.
+    pub monitor: EdgeMonitor,
+    /// Time series kept for plots (when enabled with [`RobotTracker::keep_series`]).
+    series: Option<crate::plot::RobotSeries>,
+    cmd_u: std::collections::BTreeMap<u64, Vec<f64>>,
+    seqs: Vec<u64>,
     /// The statistics so far.
     pub stats: RobotStats,
 }
@@ -77,7 +95,26 @@ impl RobotTracker {
         let law = controller::build::law_for(cfg).ok()?;
         let reference = controller::reference::reference_for(cfg).ok()?;
         let n = cfg.dof();
+        let a_r = match (&cfg.bounds.a_r, &law) {
+            (Some(a), _) => a.clone(),
+            (None, Law::TwoStage(l)) => l
+                .v_bar()
+                .iter()
+                .map(|v| v * l.transform().sup_dpsi())
+                .collect(),
+            (None, Law::SingleStage(_)) => vec![f64::INFINITY; n],
+        };
         Some(Self {
+            a_r,
+            d_bar: cfg.bounds.d_bar.clone(),
+            prev_v_r: None,
+            prev_misses: 0,
+            last_received_ns: None,
+            last_t: 0.0,
+            monitor: EdgeMonitor::new(&cfg.id),
+            series: None,
+            cmd_u: Default::default(),
+            seqs: Vec::new(),
             u_bar: law.u_bar().to_vec(),
             law,
             reference,
@@ -106,10 +143,51 @@ impl RobotTracker {
                 rtt_p99_us: None,
                 rtt_max_us: None,
                 cmds_seen: 0,
+                last_cmd_seq: None,
                 telemetry_seen: 0,
+                events: Default::default(),
             },
             cfg: cfg.clone(),
         })
+    }
+
+    /// Keeps the time series for plots from now on.
+    pub fn keep_series(&mut self) {
+        self.series = Some(crate::plot::RobotSeries {
+            robot: self.cfg.id.clone(),
+            kind: format!("{:?}", self.cfg.kind).to_lowercase(),
+            u_bar: self.u_bar.clone(),
+            ..Default::default()
+        });
+    }
+
+    /// The kept time series (commands aligned to the states' ticks), with the monitor
+    /// intervals closed so far.
+    pub fn series(&self) -> Option<crate::plot::RobotSeries> {
+        let mut s = self.series.clone()?;
+        let n = self.u_bar.len();
+        s.u = self
+            .seqs
+            .iter()
+            .map(|k| {
+                self.cmd_u
+                    .get(k)
+                    .cloned()
+                    .unwrap_or_else(|| vec![f64::NAN; n])
+            })
+            .collect();
+        s.events = self
+            .monitor
+            .closed
+            .iter()
+            .map(|e| (e.t_start, e.t_end.unwrap_or(e.t_start), e.kind.clone()))
+            .collect();
+        Some(s)
+    }
+
+    /// Share of the commands so far with some axis at its bound.
+    pub fn saturation_now(&self) -> f64 {
+        self.saturated as f64 / self.stats.cmds_seen.max(1) as f64
     }
 
     /// The round trips seen so far (ns).
@@ -122,12 +200,19 @@ impl RobotTracker {
         &self.cfg
     }
 
-    /// Accounts a state; returns the shadow law's (|e_x|/ρ_x, |e_v|/ρ_v) worst axes this tick.
-    pub fn on_state(&mut self, s: &StateMsg) -> (f64, f64) {
+    /// Accounts a state received at Unix time `received_ns`; returns the monitor events it
+    /// opened or closed.
+    pub fn on_state(&mut self, s: &StateMsg, received_ns: u64) -> Vec<EventMsg> {
+        let mut events = Vec::new();
         let st = &mut self.stats;
         if st.last_seq.is_some_and(|l| s.seq <= l) {
-            return (0.0, 0.0); // a lockstep re-send or reordering: count each tick once
+            return events; // a lockstep re-send or reordering: count each tick once
         }
+        if self.last_received_ns.is_some() {
+            events.extend(self.monitor.update(kinds::STALE, None, false, 0.0, s.t));
+        }
+        self.last_received_ns = Some(received_ns);
+        self.last_t = s.t;
         if let Some(r) = &self.reference {
             r.eval(s.t, &mut self.x_ref, &mut self.v_ref);
         }
@@ -164,21 +249,113 @@ impl RobotTracker {
             st.ticks_outside_v += 1;
             st.time_outside_v += dt;
         }
-        (rx, rv)
+        if self.series.is_some() {
+            let (p, pr) = (
+                task_point(&self.cfg.plant, &s.x),
+                task_point(&self.cfg.plant, &self.x_ref),
+            );
+            if let Some(ser) = self.series.as_mut() {
+                ser.t.push(s.t);
+                ser.e_x.push(out.e_x.as_slice().to_vec());
+                ser.rho_x.push(out.rho_x.as_slice().to_vec());
+                ser.e_v.push(out.e_v.as_slice().to_vec());
+                ser.rho_v.push(out.rho_v.as_slice().to_vec());
+                ser.task.push(p);
+                ser.task_ref.push(pr);
+                self.seqs.push(s.seq);
+            }
+        }
+        let m = &mut self.monitor;
+        for i in 0..out.e_x.len() {
+            let r = out.e_x[i].abs() / out.rho_x[i];
+            events.extend(m.update(kinds::FUNNEL_X, Some(i), r >= 1.0, r, s.t));
+        }
+        for i in 0..out.e_v.len() {
+            let r = out.e_v[i].abs() / out.rho_v[i];
+            events.extend(m.update(kinds::FUNNEL_V, Some(i), r >= 1.0, r, s.t));
+        }
+        if !out.e_v.is_empty() {
+            if let Some((pseq, pt, pv)) = &self.prev_v_r {
+                if *pseq + 1 == s.seq && s.t > *pt {
+                    for i in 0..pv.len() {
+                        let a = (out.v_r[i] - pv[i]).abs() / (s.t - pt);
+                        events.extend(m.update(
+                            kinds::A_R_EXCEEDED,
+                            Some(i),
+                            a > self.a_r[i],
+                            a,
+                            s.t,
+                        ));
+                    }
+                }
+            }
+            self.prev_v_r = Some((s.seq, s.t, out.v_r.as_slice().to_vec()));
+        }
+        for (i, d) in s.d.iter().enumerate() {
+            let bound = self.d_bar.get(i).copied().unwrap_or(0.0);
+            events.extend(m.update(
+                kinds::DISTURBANCE,
+                Some(i),
+                d.abs() > bound * (1.0 + 1e-9),
+                d.abs(),
+                s.t,
+            ));
+        }
+        let missed = s.deadline_misses > self.prev_misses;
+        events.extend(m.update(
+            kinds::DEADLINE,
+            None,
+            missed,
+            (s.deadline_misses - self.prev_misses.min(s.deadline_misses)) as f64,
+            s.t,
+        ));
+        self.prev_misses = s.deadline_misses;
+        self.stats.events = m.counts.clone();
+        events
     }
 
-    /// Accounts a command.
-    pub fn on_cmd(&mut self, c: &CmdMsg) {
+    /// Opens a `stale` interval when no state arrived for `stale_periods` control periods of
+    /// wall time (at least 1 s in lockstep, whose ticks need not keep time) by Unix time `now_ns`.
+    pub fn check_stale(&mut self, now_ns: u64) -> Option<EventMsg> {
+        let last = self.last_received_ns?;
+        let mut limit = self.cfg.run.stale_periods as f64 * self.cfg.run.dt;
+        if self.cfg.run.mode == Mode::Lockstep {
+            limit = limit.max(1.0);
+        }
+        let gap = now_ns.saturating_sub(last) as f64 * 1e-9;
+        let ev = self
+            .monitor
+            .update(kinds::STALE, None, gap > limit, gap, self.last_t);
+        self.stats.events = self.monitor.counts.clone();
+        ev
+    }
+
+    /// Accounts a command; returns the input-bound events it opened or closed.
+    pub fn on_cmd(&mut self, c: &CmdMsg) -> Vec<EventMsg> {
+        let mut events = Vec::new();
         self.stats.cmds_seen += 1;
+        self.stats.last_cmd_seq = Some(self.stats.last_cmd_seq.map_or(c.seq, |s| s.max(c.seq)));
+        if self.series.is_some() {
+            self.cmd_u.insert(c.seq, c.u.clone());
+        }
         let mut sat = false;
-        for (u, b) in c.u.iter().zip(&self.u_bar) {
+        for (i, (u, b)) in c.u.iter().zip(&self.u_bar).enumerate() {
             let r = u.abs() / b;
             self.stats.worst_u_ratio = self.stats.worst_u_ratio.max(r);
             sat |= r >= 0.999;
+            events.extend(self.monitor.update(
+                kinds::INPUT_BOUND,
+                Some(i),
+                r > 1.0 + 1e-12 || !u.is_finite(),
+                r,
+                c.t,
+            ));
         }
         if sat {
             self.saturated += 1;
         }
+        self.stats.events = self.monitor.counts.clone();
+        events
     }
 
     /// Accounts telemetry (a streamed reference's samples are taken from it).
@@ -187,6 +364,13 @@ impl RobotTracker {
         if self.reference.is_none() && t.x_ref.len() == self.x_ref.len() {
             self.x_ref.copy_from_slice(&t.x_ref);
         }
+    }
+
+    /// Closes the open monitor intervals at the last tick seen; returns their events.
+    pub fn close_monitors(&mut self) -> Vec<EventMsg> {
+        let evs = self.monitor.close_all(self.last_t);
+        self.stats.events = self.monitor.counts.clone();
+        evs
     }
 
     /// Finalises derived figures (RMS, percentiles, shares) and returns the statistics.
@@ -235,6 +419,19 @@ impl Percentiles {
             p999_us: pct(0.999),
             max_us: pct(1.0),
         })
+    }
+}
+
+/// Task-space point of configuration `x`: forward kinematics for the SCARA, (x, y) for the
+/// mobile robot.
+fn task_point(plant: &protocol::PlantParams, x: &[f64]) -> [f64; 2] {
+    match plant {
+        protocol::PlantParams::Scara2(p) => {
+            let (s1, c1) = x[0].sin_cos();
+            let (s12, c12) = (x[0] + x[1]).sin_cos();
+            [p.l * c1 + p.l * c12, p.l * s1 + p.l * s12]
+        }
+        protocol::PlantParams::Omni(_) => [x[0], x[1]],
     }
 }
 

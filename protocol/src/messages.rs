@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::codec::{Format, WireMessage};
 
 /// Plant-sim → controller, once per tick: the measured state at tick `seq` (t = seq·dt).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct StateMsg {
     /// Robot id.
     pub robot: String,
@@ -46,7 +46,7 @@ impl WireMessage for StateMsg {
 }
 
 /// Controller → plant-sim: the command answering state `seq`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CmdMsg {
     /// Robot id.
     pub robot: String,
@@ -67,7 +67,7 @@ impl WireMessage for CmdMsg {
 }
 
 /// Controller telemetry: the law's internals for tick `seq`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TelemetryMsg {
     /// Robot id.
     pub robot: String,
@@ -108,7 +108,7 @@ impl WireMessage for TelemetryMsg {
 }
 
 /// A sample of a streamed reference, published by any client on `ppc/<fleet>/ref/<name>`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RefSampleMsg {
     /// Reference name.
     pub name: String,
@@ -129,7 +129,9 @@ impl WireMessage for RefSampleMsg {
 }
 
 /// Time mode of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
     /// Plant-sim waits for the command of tick k before it integrates: deterministic.
@@ -140,7 +142,7 @@ pub enum Mode {
 }
 
 /// Coordinator → all nodes on `ppc/<fleet>/run`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum RunMsg {
     /// Start run `run_id`: every robot's t = 0 is at wall time `t0_unix_ns` (realtime) or
     /// at once (lockstep).
@@ -168,7 +170,7 @@ impl WireMessage for RunMsg {
 }
 
 /// Severity of an event.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Severity {
     /// Informational.
@@ -180,7 +182,7 @@ pub enum Severity {
 }
 
 /// A feasibility or runtime flag, JSON on `ppc/<fleet>/events`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EventMsg {
     /// What kind of event, e.g. `infeasible`, `funnel-x`, `reference-stale`.
     pub kind: String,

@@ -1,6 +1,7 @@
 //! `coordinator`: loads and validates a fleet manifest, serves each robot's config, starts
 //! and watches runs, and checks feasibility.
 
+mod analyze_cmd;
 mod check;
 mod run;
 mod spawn;
@@ -40,6 +41,10 @@ enum Cmd {
     Run(run::RunArgs),
     /// Validate a manifest and print its feasibility report; exit 0 feasible, 3 infeasible, 2 invalid.
     Check(check::CheckArgs),
+    /// Recompute a run's summary from its recording; plots; compare two runs.
+    Analyze(analyze_cmd::AnalyzeArgs),
+    /// Rewrite a recording left by a killed recorder with a proper summary.
+    Recover(analyze_cmd::RecoverArgs),
 }
 
 #[tokio::main]
@@ -56,6 +61,8 @@ async fn main() -> std::process::ExitCode {
     let code = match cli.cmd {
         Cmd::Run(a) => run::run(a, shutdown).await,
         Cmd::Check(a) => check::check(a),
+        Cmd::Analyze(a) => analyze_cmd::analyze_cmd(a),
+        Cmd::Recover(a) => analyze_cmd::recover_cmd(a),
     };
     match code {
         Ok(c) => std::process::ExitCode::from(c as u8),

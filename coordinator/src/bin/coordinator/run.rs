@@ -1,5 +1,5 @@
-//! `coordinator run`: serve configs, (spawn and) wait for the nodes, start the run, watch it,
-//! stop it, print and write the summary.
+//! `coordinator run`: serve configs, (spawn and) wait for the nodes, start the run, record
+//! it, watch it with the runtime monitors, stop it, print and write the summary and plots.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::IsTerminal;
@@ -8,8 +8,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
+use coordinator::analyze::meta;
 use coordinator::feasibility::{fleet_feasibility, table as feasibility_table, RobotFeasibility};
 use coordinator::fleet::Fleet;
+use coordinator::record::{Compression, RecordStats, Recorder, RecorderOptions};
 use coordinator::summary::{table as summary_table, Percentiles, RobotStats, RobotTracker};
 use protocol::node::{unix_now_ns, Shutdown};
 use protocol::zenoh_args::CommonArgs;
@@ -31,7 +33,7 @@ pub struct RunArgs {
     /// Do not spawn local nodes: wait for nodes started elsewhere.
     #[arg(long)]
     pub no_spawn: bool,
-    /// Write summary.json (and later the recording and plots) into this folder.
+    /// Write run.mcap, summary.json and plots into this folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Refuse to start when a robot is infeasible.
@@ -52,6 +54,21 @@ pub struct RunArgs {
     /// Abort when no robot makes progress for this long (s).
     #[arg(long, default_value_t = 30.0)]
     pub stall_timeout: f64,
+    /// Chunk compression of the recording.
+    #[arg(long, value_enum, default_value_t = Compression::Zstd)]
+    pub compression: Compression,
+    /// Start a new recording file after this many bytes.
+    #[arg(long)]
+    pub split_size: Option<u64>,
+    /// Start a new recording file after this many seconds.
+    #[arg(long)]
+    pub split_duration: Option<f64>,
+    /// Recorder queue capacity (messages); when full, messages are dropped and counted.
+    #[arg(long, default_value_t = 1 << 16)]
+    pub record_queue: usize,
+    /// Skip the plots at the end of the run.
+    #[arg(long)]
+    pub no_plots: bool,
     /// Zenoh flags.
     #[command(flatten)]
     pub zenoh: CommonArgs,
@@ -81,6 +98,10 @@ struct Summary<'a> {
     robot_steps_per_s: f64,
     /// Round trips of every robot pooled.
     fleet_rtt: Option<Percentiles>,
+    /// The recorder's counts, when recording.
+    recording: Option<&'a RecordStats>,
+    /// Every monitor interval of the run.
+    events: &'a [EventMsg],
 }
 
 /// What the status queryable answers.
@@ -90,6 +111,7 @@ struct Status {
     phase: String,
     run_id: u64,
     progress: f64,
+    t: f64,
     robots: Vec<RobotStats>,
 }
 
@@ -131,6 +153,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     if args.strict && !infeasible.is_empty() {
         eprintln!("--strict: refusing to start with infeasible robots");
         return Ok(ExitCode::Infeasible);
+    }
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
 
     // Zenoh: when spawning locally with no endpoints given, peers on loopback with multicast off.
@@ -210,32 +235,8 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .declare_token(keys.alive(Role::Coordinator, &format!("c{}", std::process::id())))
         .await
         .map_err(zerr("liveliness token"))?;
-    for f in &infeasible {
-        let axes: Vec<String> = f
-            .report
-            .failing_axes()
-            .map(|a| a.axis.to_string())
-            .collect();
-        let ev = EventMsg {
-            kind: "infeasible".into(),
-            robot: Some(f.robot.clone()),
-            axis: f.report.failing_axes().next().map(|a| a.axis),
-            severity: Severity::Warning,
-            t_start: 0.0,
-            t_end: None,
-            value: None,
-            message: format!(
-                "feasibility conditions fail on axes {}: no funnel guarantee",
-                axes.join(",")
-            ),
-        };
-        events
-            .put(ev.encode())
-            .await
-            .map_err(zerr("publishing an event"))?;
-    }
 
-    // robot traffic → one channel
+    // robot traffic → one channel for the trackers
     let sub = session
         .declare_subscriber(format!("ppc/{}/robot/*/*", fleet.name()))
         .with(zenoh::handlers::FifoChannel::new(1 << 16))
@@ -287,58 +288,84 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         )?);
     }
 
-    let result = watch(
-        &args, &fleet, &session, &sub, &run_pub, &status, &shutdown, &feas,
-    )
-    .await;
+    let ctx = Ctx {
+        args: &args,
+        fleet: &fleet,
+        session: &session,
+        events: &events,
+        run_pub: &run_pub,
+        status: &status,
+        shutdown: &shutdown,
+        feas: &feas,
+    };
+    let result = watch(&ctx, &sub, &infeasible).await;
     if let Ok((run_id, _)) = &result {
         let _ = run_pub.put(RunMsg::Stop { run_id: *run_id }.encode()).await;
     }
     let grace = Duration::from_secs(5);
-    tokio::task::spawn_blocking(move || {
-        reap(&mut nodes, grace);
-    })
-    .await
-    .ok();
+    tokio::task::spawn_blocking(move || reap(&mut nodes, grace))
+        .await
+        .ok();
     let (run_id, outcome) = result?;
     status.lock().unwrap_or_else(|e| e.into_inner()).phase = "done".into();
     let _ = session.close().await;
     match outcome {
-        Outcome::Finished(Finished {
-            stats,
-            attached,
-            rejected,
-            wall_time_s,
-            fleet_rtt,
-            steps,
-        }) => {
-            println!("{}", summary_table(&stats));
+        Outcome::Finished(f) => {
+            println!("{}", summary_table(&f.stats));
+            if let Some(rs) = &f.recording {
+                println!("{}", rs.table());
+            }
             if let Some(dir) = &args.out {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
                 let s = Summary {
                     fleet: fleet.name(),
                     run_id,
                     mode: run.mode,
                     ticks: run.ticks(),
                     dt: run.dt,
-                    attached,
-                    robots: &stats,
+                    attached: f.attached,
+                    robots: &f.stats,
                     feasibility: &feas,
-                    rejected_payloads: rejected,
-                    wall_time_s,
-                    robot_steps_per_s: steps as f64 / wall_time_s.max(1e-9),
-                    fleet_rtt,
+                    rejected_payloads: f.rejected,
+                    wall_time_s: f.wall_time_s,
+                    robot_steps_per_s: f.steps as f64 / f.wall_time_s.max(1e-9),
+                    fleet_rtt: f.fleet_rtt,
+                    recording: f.recording.as_ref(),
+                    events: &f.events,
                 };
                 let path = dir.join("summary.json");
                 std::fs::write(&path, serde_json::to_vec_pretty(&s)?)
                     .with_context(|| format!("writing {}", path.display()))?;
                 eprintln!("wrote {}", path.display());
+                if !args.no_plots {
+                    if let Some(rs) = &f.recording {
+                        if let Some(first) = rs.files.first() {
+                            match crate::analyze_cmd::plots_of(first, &dir.join("plots")) {
+                                Ok(files) => eprintln!(
+                                    "wrote {} plot file(s) into {}",
+                                    files.len(),
+                                    dir.join("plots").display()
+                                ),
+                                Err(e) => eprintln!("plots: {e:#}"),
+                            }
+                        }
+                    }
+                }
             }
             Ok(ExitCode::Ok)
         }
         Outcome::Interrupted => Ok(ExitCode::Interrupted),
     }
+}
+
+struct Ctx<'a> {
+    args: &'a RunArgs,
+    fleet: &'a Fleet,
+    session: &'a zenoh::Session,
+    events: &'a zenoh::pubsub::Publisher<'a>,
+    run_pub: &'a zenoh::pubsub::Publisher<'a>,
+    status: &'a Arc<Mutex<Status>>,
+    shutdown: &'a Shutdown,
+    feas: &'a [RobotFeasibility],
 }
 
 struct Finished {
@@ -348,29 +375,35 @@ struct Finished {
     wall_time_s: f64,
     fleet_rtt: Option<Percentiles>,
     steps: u64,
+    recording: Option<RecordStats>,
+    events: Vec<EventMsg>,
 }
 
 enum Outcome {
-    Finished(Finished),
+    Finished(Box<Finished>),
     Interrupted,
 }
 
-#[allow(clippy::too_many_arguments)]
-async fn watch(
-    args: &RunArgs,
-    fleet: &Fleet,
-    session: &zenoh::Session,
-    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
-    run_pub: &zenoh::pubsub::Publisher<'_>,
-    status: &Arc<Mutex<Status>>,
-    shutdown: &Shutdown,
-    _feas: &[RobotFeasibility],
-) -> anyhow::Result<(u64, Outcome)> {
-    let keys = &fleet.keys;
-    let run = &fleet.manifest.run;
-    let ticks = run.ticks();
-    // 1. every node alive
-    let expected: BTreeSet<(Role, String)> = fleet
+async fn publish_events(ctx: &Ctx<'_>, evs: &[EventMsg], tty: bool) {
+    for e in evs {
+        if let Err(err) = ctx.events.put(e.encode()).await {
+            tracing::warn!("publishing an event: {err}");
+        }
+        if e.t_end.is_none() || e.kind == "stale" {
+            let line = format!("EVENT [{:?}] {}", e.severity, e.message);
+            if tty {
+                eprint!("\r\x1b[2K{line}\n");
+            } else {
+                eprintln!("{line}");
+            }
+        }
+    }
+}
+
+async fn wait_alive(ctx: &Ctx<'_>) -> anyhow::Result<bool> {
+    let keys = &ctx.fleet.keys;
+    let expected: BTreeSet<(Role, String)> = ctx
+        .fleet
         .robots
         .iter()
         .flat_map(|r| {
@@ -382,11 +415,12 @@ async fn watch(
         .collect();
     let started = Instant::now();
     loop {
-        if shutdown.is_triggered() {
-            return Ok((0, Outcome::Interrupted));
+        if ctx.shutdown.is_triggered() {
+            return Ok(false);
         }
         let mut alive = BTreeSet::new();
-        if let Ok(replies) = session
+        if let Ok(replies) = ctx
+            .session
             .liveliness()
             .get(keys.every_alive())
             .timeout(Duration::from_millis(500))
@@ -405,31 +439,90 @@ async fn watch(
             .map(|(r, id)| format!("{}/{id}", r.as_str()))
             .collect();
         if missing.is_empty() {
-            break;
+            eprintln!(
+                "all {} node(s) alive for {} robot(s)",
+                expected.len(),
+                ctx.fleet.robots.len()
+            );
+            return Ok(true);
         }
-        if started.elapsed().as_secs_f64() > args.alive_timeout {
+        if started.elapsed().as_secs_f64() > ctx.args.alive_timeout {
             bail!(
                 "timed out after {:.0} s waiting for nodes; missing: {}",
-                args.alive_timeout,
+                ctx.args.alive_timeout,
                 missing.join(", ")
             );
         }
         tokio::time::sleep(Duration::from_millis(250)).await;
     }
-    eprintln!(
-        "all {} node(s) alive for {} robot(s)",
-        expected.len(),
-        fleet.robots.len()
-    );
+}
 
-    // 2. a run in progress? (a restarted coordinator attaches instead of restarting it)
+fn start_recorder(ctx: &Ctx<'_>, run_id: u64) -> anyhow::Result<Option<Recorder>> {
+    let Some(dir) = &ctx.args.out else {
+        return Ok(None);
+    };
+    let fleet = ctx.fleet;
+    let mut fleet_meta = BTreeMap::new();
+    fleet_meta.insert("name".to_string(), fleet.name().to_string());
+    fleet_meta.insert("source".to_string(), fleet.source.clone());
+    fleet_meta.insert("manifest".to_string(), fleet.text.clone());
+    fleet_meta.insert("run_id".to_string(), run_id.to_string());
+    fleet_meta.insert(
+        "mode".to_string(),
+        format!("{:?}", fleet.manifest.run.mode).to_lowercase(),
+    );
+    let robots: BTreeMap<String, String> = fleet
+        .robots
+        .iter()
+        .map(|r| {
+            (
+                r.id.clone(),
+                String::from_utf8_lossy(&r.encode()).to_string(),
+            )
+        })
+        .collect();
+    let mut feas = BTreeMap::new();
+    feas.insert("json".to_string(), serde_json::to_string(ctx.feas)?);
+    let opts = RecorderOptions {
+        compression: ctx.args.compression,
+        split_size: ctx.args.split_size,
+        split_duration: ctx.args.split_duration.map(Duration::from_secs_f64),
+        queue: ctx.args.record_queue,
+        metadata: vec![
+            (meta::FLEET.into(), fleet_meta),
+            (meta::ROBOTS.into(), robots),
+            (meta::FEASIBILITY.into(), feas),
+        ],
+        ..RecorderOptions::default()
+    };
+    Ok(Some(Recorder::start(
+        &dir.join("run.mcap"),
+        fleet.name(),
+        opts,
+    )?))
+}
+
+async fn watch(
+    ctx: &Ctx<'_>,
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    infeasible: &[&RobotFeasibility],
+) -> anyhow::Result<(u64, Outcome)> {
+    let (fleet, keys) = (ctx.fleet, &ctx.fleet.keys);
+    let run = &fleet.manifest.run;
+    let ticks = run.ticks();
+    if !wait_alive(ctx).await? {
+        return Ok((0, Outcome::Interrupted));
+    }
+    let tty = std::io::stderr().is_terminal();
+
+    // a run in progress? (a restarted coordinator attaches instead of restarting it)
     let mut trackers: BTreeMap<String, RobotTracker> = fleet
         .robots
         .iter()
         .filter_map(|c| RobotTracker::new(c).map(|t| (c.id.clone(), t)))
         .collect();
     let rejects = RejectCounter::default();
-    let mut run_id = None;
+    let mut attach_to = None;
     let probe_until = Instant::now() + Duration::from_millis(700);
     while Instant::now() < probe_until {
         match tokio::time::timeout(Duration::from_millis(100), sub.recv_async()).await {
@@ -438,7 +531,7 @@ async fn watch(
                     if let Ok(s) = StateMsg::decode(sample.encoding(), &sample.payload().to_bytes())
                     {
                         if s.seq < ticks {
-                            run_id = Some(s.run_id);
+                            attach_to = Some(s.run_id);
                             break;
                         }
                     }
@@ -448,63 +541,117 @@ async fn watch(
             Err(_) => {}
         }
     }
-    let attached = run_id.is_some();
-    let run_id = match run_id {
-        Some(id) => {
-            eprintln!("attached to run {id} already in progress");
-            id
+    let attached = attach_to.is_some();
+    let run_id = attach_to.unwrap_or_else(unix_now_ns);
+
+    // record everything of the fleet from here on (the receive path only copies bytes)
+    let recorder = start_recorder(ctx, run_id)?;
+    let _rec_sub = match &recorder {
+        Some(r) => {
+            let input = r.input();
+            Some(
+                ctx.session
+                    .declare_subscriber(keys.all())
+                    .callback(move |s| {
+                        input.offer(
+                            s.key_expr().as_str(),
+                            s.encoding(),
+                            s.payload().to_bytes().to_vec(),
+                        )
+                    })
+                    .await
+                    .map_err(zerr("subscribing the recorder"))?,
+            )
         }
-        None => {
-            let run_id = unix_now_ns();
-            let t0 = unix_now_ns()
-                + if run.mode == Mode::Realtime {
-                    300_000_000
-                } else {
-                    0
-                };
-            run_pub
-                .put(
-                    RunMsg::Start {
-                        run_id,
-                        mode: run.mode,
-                        t0_unix_ns: t0,
-                        ticks,
-                    }
-                    .encode(),
-                )
-                .await
-                .map_err(|e| anyhow::anyhow!("publishing the run start: {e}"))?;
-            eprintln!(
-                "run {run_id} started: {} ticks of {} s, {:?}",
-                ticks, run.dt, run.mode
-            );
-            run_id
-        }
+        None => None,
     };
+    // feasibility flags
+    let mut flags = Vec::new();
+    for f in infeasible {
+        let axes: Vec<String> = f
+            .report
+            .failing_axes()
+            .map(|a| a.axis.to_string())
+            .collect();
+        flags.push(EventMsg {
+            kind: "infeasible".into(),
+            robot: Some(f.robot.clone()),
+            axis: f.report.failing_axes().next().map(|a| a.axis),
+            severity: Severity::Warning,
+            t_start: 0.0,
+            t_end: None,
+            value: None,
+            message: format!(
+                "{}: feasibility conditions fail on axes {}: no funnel guarantee",
+                f.robot,
+                axes.join(",")
+            ),
+        });
+    }
+    publish_events(ctx, &flags, tty).await;
+    if attached {
+        eprintln!("attached to run {run_id} already in progress");
+    } else {
+        let t0 = unix_now_ns()
+            + if run.mode == Mode::Realtime {
+                300_000_000
+            } else {
+                0
+            };
+        ctx.run_pub
+            .put(
+                RunMsg::Start {
+                    run_id,
+                    mode: run.mode,
+                    t0_unix_ns: t0,
+                    ticks,
+                }
+                .encode(),
+            )
+            .await
+            .map_err(|e| anyhow::anyhow!("publishing the run start: {e}"))?;
+        eprintln!(
+            "run {run_id} started: {} ticks of {} s, {:?}",
+            ticks, run.dt, run.mode
+        );
+    }
     {
-        let mut s = status.lock().unwrap_or_else(|e| e.into_inner());
+        let mut s = ctx.status.lock().unwrap_or_else(|e| e.into_inner());
         s.phase = "running".into();
         s.run_id = run_id;
     }
 
-    // 3. watch until every robot reached its last tick
+    // watch until every robot reached its last tick
     let run_started = Instant::now();
-    let tty = std::io::stderr().is_terminal();
     let mut last_progress = Instant::now();
     let mut last_print = Instant::now();
+    let mut last_stale_check = Instant::now();
+    let mut drawn_lines = 0usize;
     let mut printed_pct = -1i64;
-    loop {
-        if shutdown.is_triggered() {
-            let _ = run_pub.put(RunMsg::Stop { run_id }.encode()).await;
-            return Ok((run_id, Outcome::Interrupted));
+    let mut states_done: Option<Instant> = None;
+    let interrupted = loop {
+        if ctx.shutdown.is_triggered() {
+            break true;
         }
-        let done = trackers
-            .values()
-            .all(|t| t.stats.last_seq.is_some_and(|s| s >= ticks));
-        if done {
-            break;
+        // done when every robot's last state arrived and its command (or 1 s has passed)
+        if states_done.is_none()
+            && trackers
+                .values()
+                .all(|t| t.stats.last_seq.is_some_and(|s| s >= ticks))
+        {
+            states_done = Some(Instant::now());
         }
-        match tokio::time::timeout(Duration::from_millis(200), sub.recv_async()).await {
+        if let Some(at) = states_done {
+            if at.elapsed() > Duration::from_secs(1)
+                || trackers
+                    .values()
+                    .all(|t| t.stats.last_cmd_seq.is_some_and(|s| s >= ticks))
+            {
+                break false;
+            }
+        }
+        let mut evs = Vec::new();
+        match tokio::time::timeout(Duration::from_millis(100), sub.recv_async()).await {
             Ok(Ok(sample)) => {
                 let key = sample.key_expr().as_str().to_string();
                 let Some((id, leaf)) = keys.parse_robot(&key) else {
@@ -517,14 +664,14 @@ async fn watch(
                 match leaf {
                     "state" => match StateMsg::decode(sample.encoding(), &bytes) {
                         Ok(s) if s.run_id == run_id && s.robot == id => {
-                            tr.on_state(&s);
+                            evs.extend(tr.on_state(&s, unix_now_ns()));
                             last_progress = Instant::now();
                         }
                         Ok(_) => {}
                         Err(e) => rejects.record(&key, &e),
                     },
                     "cmd" => match CmdMsg::decode(sample.encoding(), &bytes) {
-                        Ok(c) if c.run_id == run_id => tr.on_cmd(&c),
+                        Ok(c) if c.run_id == run_id => evs.extend(tr.on_cmd(&c)),
                         Ok(_) => {}
                         Err(e) => rejects.record(&key, &e),
                     },
@@ -539,7 +686,18 @@ async fn watch(
             Ok(Err(_)) => bail!("robot subscription closed"),
             Err(_) => {}
         }
-        if last_progress.elapsed().as_secs_f64() > args.stall_timeout {
+        if last_stale_check.elapsed() > Duration::from_millis(100) {
+            last_stale_check = Instant::now();
+            let now = unix_now_ns();
+            for t in trackers.values_mut() {
+                evs.extend(t.check_stale(now));
+            }
+        }
+        if !evs.is_empty() {
+            drawn_lines = 0;
+            publish_events(ctx, &evs, tty).await;
+        }
+        if last_progress.elapsed().as_secs_f64() > ctx.args.stall_timeout {
             let behind: Vec<String> = trackers
                 .values()
                 .filter(|t| t.stats.last_seq.is_none_or(|s| s < ticks))
@@ -556,11 +714,11 @@ async fn watch(
                 .collect();
             bail!(
                 "no progress for {:.0} s; robots not finished: {}",
-                args.stall_timeout,
+                ctx.args.stall_timeout,
                 behind.join(", ")
             );
         }
-        if last_print.elapsed() > Duration::from_millis(if tty { 200 } else { 2000 }) {
+        if last_print.elapsed() > Duration::from_millis(if tty { 250 } else { 2000 }) {
             last_print = Instant::now();
             let min_seq = trackers
                 .values()
@@ -568,50 +726,97 @@ async fn watch(
                 .min()
                 .unwrap_or(0);
             let pct = (min_seq * 100).checked_div(ticks).unwrap_or(100) as i64;
-            let worst = trackers
-                .values()
-                .map(|t| t.stats.worst_ex_ratio)
-                .fold(0.0, f64::max);
-            let misses: u64 = trackers.values().map(|t| t.stats.deadline_misses).sum();
+            let t_now = min_seq as f64 * run.dt;
             {
-                let mut s = status.lock().unwrap_or_else(|e| e.into_inner());
+                let mut s = ctx.status.lock().unwrap_or_else(|e| e.into_inner());
                 s.progress = pct as f64 / 100.0;
+                s.t = t_now;
                 s.robots = trackers.values().map(|t| t.stats.clone()).collect();
             }
-            if tty || pct != printed_pct {
-                printed_pct = pct;
-                let bar: String = (0..30)
-                    .map(|i| if i * 100 < pct * 30 { '#' } else { '.' })
-                    .collect();
-                let line = format!("[{bar}] {pct:3}%  t = {:.2}/{:.2} s  worst |e_x|/rho_x = {worst:.3}  deadline misses = {misses}", min_seq as f64 * run.dt, run.duration);
-                if tty {
-                    eprint!("\r{line}");
-                } else {
-                    eprintln!("{line}");
+            let bar: String = (0..30)
+                .map(|i| if i * 100 < pct * 30 { '#' } else { '.' })
+                .collect();
+            let head = format!(
+                "[{bar}] {pct:3}%  t = {t_now:.2}/{:.2} s  mode {:?}",
+                run.duration, run.mode
+            );
+            if tty {
+                // redraw the live view in place
+                let mut view = String::new();
+                if drawn_lines > 0 {
+                    view += &format!("\x1b[{drawn_lines}A");
                 }
+                view += &format!("\r\x1b[2K{head}\n");
+                for t in trackers.values() {
+                    let st = &t.stats;
+                    let ev: u64 = st.events.values().sum();
+                    view += &format!(
+                        "\x1b[2K  {:<12} t = {:>7.2} s  worst |e|/rho = {:>7.4}  saturated {:>5.1} %  misses {:>6}  events {ev}\n",
+                        st.robot,
+                        st.last_seq.unwrap_or(0) as f64 * run.dt,
+                        st.worst_ex_ratio.max(st.worst_ev_ratio),
+                        100.0 * t.saturation_now(),
+                        st.deadline_misses
+                    );
+                }
+                drawn_lines = 1 + trackers.len();
+                eprint!("{view}");
+            } else if pct != printed_pct {
+                printed_pct = pct;
+                let worst = trackers
+                    .values()
+                    .map(|t| t.stats.worst_ex_ratio)
+                    .fold(0.0, f64::max);
+                let misses: u64 = trackers.values().map(|t| t.stats.deadline_misses).sum();
+                eprintln!("{head}  worst |e_x|/rho_x = {worst:.3}  deadline misses = {misses}");
             }
         }
-    }
-    if tty {
-        eprintln!();
+    };
+    if interrupted {
+        let _ = ctx.run_pub.put(RunMsg::Stop { run_id }.encode()).await;
     }
     let wall_time_s = run_started.elapsed().as_secs_f64();
+    let mut closing = Vec::new();
+    for t in trackers.values_mut() {
+        closing.extend(t.close_monitors());
+    }
+    publish_events(ctx, &closing, false).await;
+    // let the last messages (and our own closing events) reach the recorder
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    drop(_rec_sub);
+    let recording = match recorder {
+        Some(r) => Some(
+            tokio::task::spawn_blocking(move || r.finish())
+                .await
+                .map_err(|_| anyhow::anyhow!("recorder thread"))??,
+        ),
+        None => None,
+    };
+    if interrupted {
+        return Ok((run_id, Outcome::Interrupted));
+    }
     let pooled: Vec<u64> = trackers
         .values()
         .flat_map(|t| t.rtts().iter().copied())
+        .collect();
+    let events: Vec<EventMsg> = trackers
+        .values()
+        .flat_map(|t| t.monitor.closed.iter().cloned())
         .collect();
     let stats: Vec<RobotStats> = trackers.values_mut().map(|t| t.finish()).collect();
     let steps = stats.iter().map(|s| s.ticks_seen).sum();
     let rejected = rejects.wrong_encoding() + rejects.malformed();
     Ok((
         run_id,
-        Outcome::Finished(Finished {
+        Outcome::Finished(Box::new(Finished {
             stats,
             attached,
             rejected,
             wall_time_s,
             fleet_rtt: Percentiles::of(&pooled),
             steps,
-        }),
+            recording,
+            events,
+        })),
     ))
 }

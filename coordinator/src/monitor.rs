@@ -1,0 +1,187 @@
+//! Edge-triggered runtime monitors: a condition that becomes true opens an interval (an
+//! event with `t_end = None` is emitted), and when it becomes false the interval closes (the
+//! same event with `t_end` and the worst value is emitted). Never one event per tick.
+
+use std::collections::BTreeMap;
+
+use protocol::{EventMsg, Severity};
+
+/// What the monitors watch, with the event `kind` each one emits.
+pub mod kinds {
+    /// |e_x,i| ≥ ρ_x,i.
+    pub const FUNNEL_X: &str = "funnel-x";
+    /// |e_v,i| ≥ ρ_v,i.
+    pub const FUNNEL_V: &str = "funnel-v";
+    /// |u_i| > ū_i in a command.
+    pub const INPUT_BOUND: &str = "input-bound";
+    /// observed |v̇_r,i| > the ā_r the feasibility report assumed.
+    pub const A_R_EXCEEDED: &str = "a_r-exceeded";
+    /// the plant's ground-truth |d_i| > d̄_i.
+    pub const DISTURBANCE: &str = "disturbance-exceeded";
+    /// no state for `stale_periods` periods (wall time).
+    pub const STALE: &str = "stale";
+    /// the plant counted deadline misses (realtime).
+    pub const DEADLINE: &str = "deadline-miss";
+}
+
+#[derive(Debug, Clone)]
+struct Open {
+    t_start: f64,
+    worst: f64,
+}
+
+/// The open intervals and counts of one robot.
+#[derive(Debug, Clone, Default)]
+pub struct EdgeMonitor {
+    robot: String,
+    open: BTreeMap<(&'static str, Option<usize>), Open>,
+    /// Intervals opened so far, by kind.
+    pub counts: BTreeMap<String, u64>,
+    /// Every closed interval (complete events).
+    pub closed: Vec<EventMsg>,
+}
+
+fn describe(kind: &str) -> &'static str {
+    match kind {
+        kinds::FUNNEL_X => "position error outside its funnel",
+        kinds::FUNNEL_V => "velocity error outside its funnel",
+        kinds::INPUT_BOUND => "command beyond its bound",
+        kinds::A_R_EXCEEDED => {
+            "|dv_r/dt| above the a_r the feasibility report assumed: its guarantee no longer holds"
+        }
+        kinds::DISTURBANCE => {
+            "disturbance above the declared d_bar: the feasibility report no longer applies"
+        }
+        kinds::STALE => "no state received",
+        kinds::DEADLINE => "commands missing their deadline",
+        _ => "condition",
+    }
+}
+
+fn severity(kind: &str) -> Severity {
+    match kind {
+        kinds::FUNNEL_X | kinds::FUNNEL_V | kinds::INPUT_BOUND => Severity::Error,
+        _ => Severity::Warning,
+    }
+}
+
+impl EdgeMonitor {
+    /// Monitors of robot `robot`.
+    pub fn new(robot: &str) -> Self {
+        Self {
+            robot: robot.to_string(),
+            ..Self::default()
+        }
+    }
+
+    /// Updates condition (`kind`, `axis`) at run time `t`; `value` is its magnitude (e.g.
+    /// |e|/ρ). Returns the event to publish when the interval opens or closes.
+    pub fn update(
+        &mut self,
+        kind: &'static str,
+        axis: Option<usize>,
+        active: bool,
+        value: f64,
+        t: f64,
+    ) -> Option<EventMsg> {
+        let key = (kind, axis);
+        match (active, self.open.get_mut(&key)) {
+            (true, Some(o)) => {
+                if value > o.worst {
+                    o.worst = value;
+                }
+                None
+            }
+            (true, None) => {
+                self.open.insert(
+                    key,
+                    Open {
+                        t_start: t,
+                        worst: value,
+                    },
+                );
+                *self.counts.entry(kind.to_string()).or_default() += 1;
+                Some(self.event(kind, axis, t, None, value))
+            }
+            (false, Some(_)) => {
+                let o = self.open.remove(&key)?;
+                let ev = self.event(kind, axis, o.t_start, Some(t), o.worst);
+                self.closed.push(ev.clone());
+                Some(ev)
+            }
+            (false, None) => None,
+        }
+    }
+
+    /// Closes every open interval at `t` (end of run).
+    pub fn close_all(&mut self, t: f64) -> Vec<EventMsg> {
+        let open = std::mem::take(&mut self.open);
+        let evs: Vec<EventMsg> = open
+            .into_iter()
+            .map(|((k, a), o)| self.event(k, a, o.t_start, Some(t), o.worst))
+            .collect();
+        self.closed.extend(evs.iter().cloned());
+        evs
+    }
+
+    fn event(
+        &self,
+        kind: &'static str,
+        axis: Option<usize>,
+        t_start: f64,
+        t_end: Option<f64>,
+        value: f64,
+    ) -> EventMsg {
+        let what = describe(kind);
+        let axis_s = axis.map(|a| format!(" (axis {a})")).unwrap_or_default();
+        let message = match t_end {
+            None => format!("{}: {what}{axis_s} from t = {t_start:.3} s", self.robot),
+            Some(e) => format!(
+                "{}: {what}{axis_s} from t = {t_start:.3} s to {e:.3} s, worst {value:.4}",
+                self.robot
+            ),
+        };
+        EventMsg {
+            kind: kind.to_string(),
+            robot: Some(self.robot.clone()),
+            axis,
+            severity: severity(kind),
+            t_start,
+            t_end,
+            value: Some(value),
+            message,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_interval_per_excursion_not_one_event_per_tick() {
+        let mut m = EdgeMonitor::new("r");
+        let mut evs = Vec::new();
+        for k in 0..100 {
+            let t = k as f64 * 0.01;
+            let ratio = if (20..40).contains(&k) || (60..65).contains(&k) {
+                1.2 + 0.01 * k as f64
+            } else {
+                0.5
+            };
+            evs.extend(m.update(kinds::FUNNEL_X, Some(1), ratio >= 1.0, ratio, t));
+        }
+        assert_eq!(evs.len(), 4, "two opens and two closes");
+        assert_eq!(m.counts[kinds::FUNNEL_X], 2);
+        assert_eq!(m.closed.len(), 2);
+        let first = &m.closed[0];
+        assert!(
+            (first.t_start - 0.20).abs() < 1e-12 && (first.t_end.unwrap() - 0.40).abs() < 1e-12
+        );
+        assert!((first.value.unwrap() - (1.2 + 0.39)).abs() < 1e-12);
+        evs.clear();
+        evs.extend(m.update(kinds::STALE, None, true, 1.0, 2.0));
+        assert_eq!(m.close_all(3.0).len(), 1);
+        assert_eq!(m.closed.last().unwrap().t_end, Some(3.0));
+    }
+}

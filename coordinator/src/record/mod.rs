@@ -1,0 +1,16 @@
+//! MCAP recording of everything a fleet publishes: one channel per key expression, JSON
+//! messages with a JSON Schema derived from the Rust types, the manifest and feasibility
+//! report as metadata records.
+//!
+//! * [`schema`]: key → message type → JSON Schema and JSON conversion.
+//! * [`writer`]: the recorder (bounded queue + writer thread, flush ≤ 1 s, split, counts).
+//! * [`reader`]: lenient reading and `recover`.
+
+pub mod reader;
+pub mod schema;
+pub mod writer;
+
+pub use reader::{read_recording, recover, RecordedMessage, Recording};
+pub use writer::{
+    ChannelCounts, Compression, RecordError, RecordStats, Recorder, RecorderInput, RecorderOptions,
+};

@@ -1,0 +1,185 @@
+//! Reading a recording back — leniently, so a file whose recorder was killed (no summary, no
+//! footer, maybe a torn last record) is read up to its last complete chunk — and `recover`,
+//! which rewrites such a file whole.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use mcap::read::Options;
+
+use super::writer::RecordError;
+
+/// One recorded message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedMessage {
+    /// The channel's topic (the key expression).
+    pub topic: String,
+    /// The channel's schema name.
+    pub schema_name: String,
+    /// The channel's schema (JSON Schema text).
+    pub schema: Vec<u8>,
+    /// Log time (run time, ns).
+    pub log_time: u64,
+    /// Publish time (receipt, Unix ns).
+    pub publish_time: u64,
+    /// The JSON message.
+    pub data: Vec<u8>,
+}
+
+/// A recording as read.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// The file.
+    pub path: PathBuf,
+    /// Metadata records by name.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// Messages in file order.
+    pub messages: Vec<RecordedMessage>,
+    /// Set when the file ended early: why reading stopped.
+    pub truncated: Option<String>,
+    /// Whether the file has a summary section (a cleanly finished file).
+    pub has_summary: bool,
+}
+
+/// Reads `path` leniently.
+pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
+    let bytes = std::fs::read(path).map_err(|e| RecordError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    let mut rec = Recording {
+        path: path.to_path_buf(),
+        ..Recording::default()
+    };
+    rec.has_summary = matches!(mcap::Summary::read(&bytes), Ok(Some(_)));
+    let lenient = Options::IgnoreEndMagic.into();
+    match mcap::read::LinearReader::new_with_options(&bytes, lenient) {
+        Ok(reader) => {
+            for r in reader {
+                match r {
+                    Ok(mcap::records::Record::Metadata(m)) => {
+                        rec.metadata.insert(m.name, m.metadata);
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        rec.truncated.get_or_insert(e.to_string());
+                        break;
+                    }
+                }
+            }
+        }
+        Err(e) => {
+            return Err(RecordError::Mcap {
+                path: path.to_path_buf(),
+                source: e,
+            })
+        }
+    }
+    match mcap::MessageStream::new_with_options(&bytes, lenient) {
+        Ok(stream) => {
+            for m in stream {
+                match m {
+                    Ok(m) => rec.messages.push(RecordedMessage {
+                        topic: m.channel.topic.clone(),
+                        schema_name: m
+                            .channel
+                            .schema
+                            .as_ref()
+                            .map(|s| s.name.clone())
+                            .unwrap_or_default(),
+                        schema: m
+                            .channel
+                            .schema
+                            .as_ref()
+                            .map(|s| s.data.to_vec())
+                            .unwrap_or_default(),
+                        log_time: m.log_time,
+                        publish_time: m.publish_time,
+                        data: m.data.to_vec(),
+                    }),
+                    Err(e) => {
+                        rec.truncated.get_or_insert(e.to_string());
+                        break;
+                    }
+                }
+            }
+        }
+        Err(e) => {
+            return Err(RecordError::Mcap {
+                path: path.to_path_buf(),
+                source: e,
+            })
+        }
+    }
+    if !rec.has_summary && rec.truncated.is_none() {
+        rec.truncated = Some("no summary section (the recorder did not finish)".into());
+    }
+    Ok(rec)
+}
+
+/// Rewrites `src` (e.g. left by a killed recorder) into `dst` with every readable message,
+/// its metadata, and a proper summary. Returns the number of messages kept.
+pub fn recover(src: &Path, dst: &Path) -> Result<usize, RecordError> {
+    let rec = read_recording(src)?;
+    let file = std::fs::File::create(dst).map_err(|e| RecordError::Io {
+        path: dst.to_path_buf(),
+        source: e,
+    })?;
+    let err = |e| RecordError::Mcap {
+        path: dst.to_path_buf(),
+        source: e,
+    };
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .profile("")
+        .library(concat!(
+            "ppc-fleet ",
+            env!("CARGO_PKG_VERSION"),
+            " (recovered)"
+        ))
+        .create(std::io::BufWriter::new(file))
+        .map_err(err)?;
+    for (name, map) in &rec.metadata {
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.clone(),
+            metadata: map.clone(),
+        })
+        .map_err(err)?;
+    }
+    let mut schemas: BTreeMap<String, u16> = BTreeMap::new();
+    let mut channels: BTreeMap<String, u16> = BTreeMap::new();
+    for (i, m) in rec.messages.iter().enumerate() {
+        let sid = match schemas.get(&m.schema_name) {
+            Some(id) => *id,
+            None => {
+                let id = w
+                    .add_schema(&m.schema_name, "jsonschema", &m.schema)
+                    .map_err(err)?;
+                schemas.insert(m.schema_name.clone(), id);
+                id
+            }
+        };
+        let cid = match channels.get(&m.topic) {
+            Some(id) => *id,
+            None => {
+                let id = w
+                    .add_channel(sid, &m.topic, "json", &BTreeMap::new())
+                    .map_err(err)?;
+                channels.insert(m.topic.clone(), id);
+                id
+            }
+        };
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: cid,
+                sequence: i as u32,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            },
+            &m.data,
+        )
+        .map_err(err)?;
+    }
+    w.finish().map_err(err)?;
+    Ok(rec.messages.len())
+}

@@ -1,0 +1,126 @@
+//! Which message type a key carries, and its JSON Schema (derived from the Rust type with
+//! schemars), so MCAP readers of any language can decode the JSON messages with no plugin.
+
+use protocol::{CmdMsg, EventMsg, RefSampleMsg, RunMsg, StateMsg, TelemetryMsg, WireMessage};
+use serde::Serialize;
+
+/// The message types the recorder understands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kind {
+    /// `robot/<id>/state`.
+    State,
+    /// `robot/<id>/cmd`.
+    Cmd,
+    /// `robot/<id>/telemetry`.
+    Telemetry,
+    /// `ref/<name>`.
+    RefSample,
+    /// `events`.
+    Event,
+    /// `run`.
+    Run,
+}
+
+impl Kind {
+    /// The type of a key of fleet `fleet`, from its shape.
+    pub fn of_key(fleet: &str, key: &str) -> Option<Kind> {
+        let rest = key
+            .strip_prefix("ppc/")?
+            .strip_prefix(fleet)?
+            .strip_prefix('/')?;
+        let parts: Vec<&str> = rest.split('/').collect();
+        Some(match parts.as_slice() {
+            ["robot", _, "state"] => Kind::State,
+            ["robot", _, "cmd"] => Kind::Cmd,
+            ["robot", _, "telemetry"] => Kind::Telemetry,
+            ["ref", _] => Kind::RefSample,
+            ["events"] => Kind::Event,
+            ["run"] => Kind::Run,
+            _ => return None,
+        })
+    }
+
+    /// The MCAP schema name (`ppc.State/v1`, …).
+    pub fn schema_name(&self) -> String {
+        match self {
+            Kind::State => StateMsg::schema(),
+            Kind::Cmd => CmdMsg::schema(),
+            Kind::Telemetry => TelemetryMsg::schema(),
+            Kind::RefSample => RefSampleMsg::schema(),
+            Kind::Event => EventMsg::schema(),
+            Kind::Run => RunMsg::schema(),
+        }
+    }
+
+    /// The JSON Schema of the logged JSON.
+    pub fn json_schema(&self) -> serde_json::Value {
+        let s = match self {
+            Kind::State => schemars::schema_for!(StateMsg),
+            Kind::Cmd => schemars::schema_for!(CmdMsg),
+            Kind::Telemetry => schemars::schema_for!(TelemetryMsg),
+            Kind::RefSample => schemars::schema_for!(RefSampleMsg),
+            Kind::Event => schemars::schema_for!(EventMsg),
+            Kind::Run => schemars::schema_for!(RunMsg),
+        };
+        serde_json::to_value(s).unwrap_or(serde_json::Value::Null)
+    }
+
+    /// Decodes a wire payload of this type into (run time in s if it has one, JSON bytes).
+    pub fn to_json(
+        &self,
+        encoding: &zenoh::bytes::Encoding,
+        bytes: &[u8],
+    ) -> Result<(Option<f64>, Vec<u8>), protocol::DecodeError> {
+        fn j<T: Serialize>(t: Option<f64>, m: &T) -> (Option<f64>, Vec<u8>) {
+            (t, serde_json::to_vec(m).unwrap_or_default())
+        }
+        Ok(match self {
+            Kind::State => {
+                let m = StateMsg::decode(encoding, bytes)?;
+                j(Some(m.t), &m)
+            }
+            Kind::Cmd => {
+                let m = CmdMsg::decode(encoding, bytes)?;
+                j(Some(m.t), &m)
+            }
+            Kind::Telemetry => {
+                let m = TelemetryMsg::decode(encoding, bytes)?;
+                j(Some(m.t), &m)
+            }
+            Kind::RefSample => {
+                let m = RefSampleMsg::decode(encoding, bytes)?;
+                j(Some(m.t), &m)
+            }
+            Kind::Event => {
+                let m = EventMsg::decode(encoding, bytes)?;
+                j(Some(m.t_end.unwrap_or(m.t_start)), &m)
+            }
+            Kind::Run => {
+                let m = RunMsg::decode(encoding, bytes)?;
+                j(None, &m)
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_map_to_types_and_schemas_name_the_logged_fields() {
+        assert_eq!(Kind::of_key("f", "ppc/f/robot/a/state"), Some(Kind::State));
+        assert_eq!(Kind::of_key("f", "ppc/f/ref/teleop"), Some(Kind::RefSample));
+        assert_eq!(Kind::of_key("f", "ppc/g/robot/a/state"), None);
+        assert_eq!(Kind::of_key("f", "ppc/f/config/a"), None);
+        let s = Kind::State.json_schema();
+        for f in ["robot", "seq", "t", "x", "v"] {
+            assert!(s["properties"][f].is_object(), "{f} in {s}");
+        }
+        let t = Kind::Telemetry.json_schema();
+        for f in ["robot", "seq", "t", "e_x", "rho_x", "e_v", "rho_v", "v_r"] {
+            assert!(t["properties"][f].is_object(), "{f} in {t}");
+        }
+        assert!(Kind::Cmd.json_schema()["properties"]["u"].is_object());
+    }
+}

@@ -1,0 +1,451 @@
+//! The MCAP recorder: a bounded queue in front of a writer thread, so the Zenoh receive path
+//! only copies bytes. The thread decodes each payload, writes it as JSON on the channel of its
+//! key expression, flushes a complete chunk at least every second (a SIGKILLed recorder
+//! leaves a file readable up to the last flush), and splits files by size or duration.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use super::schema::Kind;
+
+/// Chunk compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Compression {
+    /// None.
+    None,
+    /// LZ4.
+    Lz4,
+    /// Zstandard.
+    #[default]
+    Zstd,
+}
+
+/// Recorder settings.
+#[derive(Debug, Clone)]
+pub struct RecorderOptions {
+    /// Chunk compression.
+    pub compression: Compression,
+    /// Start a new file after this many bytes.
+    pub split_size: Option<u64>,
+    /// Start a new file after this long.
+    pub split_duration: Option<Duration>,
+    /// Queue capacity (messages); a full queue drops and counts.
+    pub queue: usize,
+    /// MCAP chunk size (bytes).
+    pub chunk_size: u64,
+    /// Metadata records written at the start of every file (name → key/value map).
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self {
+            compression: Compression::Zstd,
+            split_size: None,
+            split_duration: None,
+            queue: 1 << 16,
+            chunk_size: 1 << 20,
+            metadata: Vec::new(),
+        }
+    }
+}
+
+/// Per-channel message counts.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ChannelCounts {
+    /// Offered by the receive path.
+    pub received: u64,
+    /// Written to a file.
+    pub written: u64,
+    /// Dropped because the queue was full.
+    pub dropped: u64,
+    /// Refused by the decoder (wrong encoding, malformed).
+    pub rejected: u64,
+}
+
+/// What the recorder did.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecordStats {
+    /// Files written, in order.
+    pub files: Vec<PathBuf>,
+    /// Counts per channel (key expression).
+    pub channels: BTreeMap<String, ChannelCounts>,
+}
+
+impl RecordStats {
+    /// Totals over all channels.
+    pub fn total(&self) -> ChannelCounts {
+        let mut t = ChannelCounts::default();
+        for c in self.channels.values() {
+            t.received += c.received;
+            t.written += c.written;
+            t.dropped += c.dropped;
+            t.rejected += c.rejected;
+        }
+        t
+    }
+
+    /// A per-channel table.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{:<44} {:>9} {:>9} {:>8} {:>8}\n",
+            "channel", "received", "written", "dropped", "rejected"
+        );
+        for (k, c) in &self.channels {
+            s += &format!(
+                "{k:<44} {:>9} {:>9} {:>8} {:>8}\n",
+                c.received, c.written, c.dropped, c.rejected
+            );
+        }
+        let t = self.total();
+        s += &format!(
+            "{:<44} {:>9} {:>9} {:>8} {:>8}\n",
+            "total", t.received, t.written, t.dropped, t.rejected
+        );
+        s
+    }
+}
+
+/// Why recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// File-system error, with the path.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// MCAP error, with the path.
+    #[error("{path}: {source}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: mcap::McapError,
+    },
+    /// The writer thread panicked.
+    #[error("the recorder thread died")]
+    Thread,
+}
+
+struct Item {
+    kind: Kind,
+    key: String,
+    encoding: zenoh::bytes::Encoding,
+    bytes: Vec<u8>,
+    received_ns: u64,
+}
+
+#[derive(Default)]
+struct Counters {
+    received: AtomicU64,
+    dropped: AtomicU64,
+}
+
+/// The handle the receive path uses: cheap to clone.
+#[derive(Clone)]
+pub struct RecorderInput {
+    tx: SyncSender<Item>,
+    fleet: Arc<String>,
+    counters: Arc<Mutex<BTreeMap<String, Arc<Counters>>>>,
+}
+
+impl RecorderInput {
+    /// Offers one received payload; never blocks. Unknown keys are ignored.
+    pub fn offer(&self, key: &str, encoding: &zenoh::bytes::Encoding, bytes: Vec<u8>) {
+        let Some(kind) = Kind::of_key(&self.fleet, key) else {
+            return;
+        };
+        let c = {
+            let mut m = self.counters.lock().unwrap_or_else(|e| e.into_inner());
+            m.entry(key.to_string()).or_default().clone()
+        };
+        c.received.fetch_add(1, Ordering::Relaxed);
+        let item = Item {
+            kind,
+            key: key.to_string(),
+            encoding: encoding.clone(),
+            bytes,
+            received_ns: protocol::node::unix_now_ns(),
+        };
+        match self.tx.try_send(item) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                c.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+/// A running recorder.
+pub struct Recorder {
+    input: Option<RecorderInput>,
+    thread: Option<JoinHandle<Result<WriterTotals, RecordError>>>,
+}
+
+#[derive(Default)]
+struct WriterTotals {
+    files: Vec<PathBuf>,
+    written: BTreeMap<String, u64>,
+    rejected: BTreeMap<String, u64>,
+}
+
+impl Recorder {
+    /// Starts recording fleet `fleet` into `path` (split files get `.1`, `.2`, … before the
+    /// extension). The file is created at once, so an unwritable path fails here.
+    pub fn start(path: &Path, fleet: &str, opts: RecorderOptions) -> Result<Recorder, RecordError> {
+        let (tx, rx) = sync_channel(opts.queue.max(1));
+        let first = open(path, &opts)?;
+        let path = path.to_path_buf();
+        let thread = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || write_loop(path, first, rx, opts))
+            .map_err(|e| RecordError::Io {
+                path: PathBuf::from("<thread>"),
+                source: e,
+            })?;
+        Ok(Recorder {
+            input: Some(RecorderInput {
+                tx,
+                fleet: Arc::new(fleet.to_string()),
+                counters: Arc::default(),
+            }),
+            thread: Some(thread),
+        })
+    }
+
+    /// The handle for the receive path.
+    pub fn input(&self) -> RecorderInput {
+        match &self.input {
+            Some(i) => i.clone(),
+            None => unreachable_input(),
+        }
+    }
+
+    /// Drains the queue, finishes the file (summary and footer) and returns the counts.
+    pub fn finish(mut self) -> Result<RecordStats, RecordError> {
+        let input = self.input.take();
+        let counters = input
+            .as_ref()
+            .map(|i| i.counters.clone())
+            .unwrap_or_default();
+        drop(input); // the writer thread ends when every sender is gone
+        let totals = match self.thread.take() {
+            Some(t) => t.join().map_err(|_| RecordError::Thread)??,
+            None => WriterTotals::default(),
+        };
+        let mut stats = RecordStats {
+            files: totals.files,
+            channels: BTreeMap::new(),
+        };
+        for (k, c) in counters.lock().unwrap_or_else(|e| e.into_inner()).iter() {
+            stats.channels.insert(
+                k.clone(),
+                ChannelCounts {
+                    received: c.received.load(Ordering::Relaxed),
+                    dropped: c.dropped.load(Ordering::Relaxed),
+                    written: totals.written.get(k).copied().unwrap_or(0),
+                    rejected: totals.rejected.get(k).copied().unwrap_or(0),
+                },
+            );
+        }
+        Ok(stats)
+    }
+}
+
+fn unreachable_input() -> RecorderInput {
+    // `input` is only taken by `finish`, which consumes the recorder.
+    let (tx, _rx) = sync_channel(1);
+    RecorderInput {
+        tx,
+        fleet: Arc::new(String::new()),
+        counters: Arc::default(),
+    }
+}
+
+struct Open {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: BTreeMap<String, u16>,
+    schemas: BTreeMap<Kind, u16>,
+    opened: Instant,
+    bytes: u64,
+    seq: u32,
+}
+
+fn numbered(path: &Path, n: usize) -> PathBuf {
+    if n == 0 {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "run".into());
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_string())
+        .unwrap_or_else(|| "mcap".into());
+    path.with_file_name(format!("{stem}.{n}.{ext}"))
+}
+
+fn open(path: &Path, opts: &RecorderOptions) -> Result<Open, RecordError> {
+    let file = File::create(path).map_err(|e| RecordError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    let compression = match opts.compression {
+        Compression::None => None,
+        Compression::Lz4 => Some(mcap::Compression::Lz4),
+        Compression::Zstd => Some(mcap::Compression::Zstd),
+    };
+    let mcap_err = |e| RecordError::Mcap {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let mut writer = mcap::WriteOptions::new()
+        .compression(compression)
+        .chunk_size(Some(opts.chunk_size))
+        .profile("")
+        .library(concat!("ppc-fleet ", env!("CARGO_PKG_VERSION")))
+        .create(BufWriter::new(file))
+        .map_err(mcap_err)?;
+    for (name, map) in &opts.metadata {
+        writer
+            .write_metadata(&mcap::records::Metadata {
+                name: name.clone(),
+                metadata: map.clone(),
+            })
+            .map_err(mcap_err)?;
+    }
+    writer.flush().map_err(mcap_err)?;
+    Ok(Open {
+        path: path.to_path_buf(),
+        writer,
+        channels: BTreeMap::new(),
+        schemas: BTreeMap::new(),
+        opened: Instant::now(),
+        bytes: 0,
+        seq: 0,
+    })
+}
+
+fn close(mut o: Open, totals: &mut WriterTotals) -> Result<(), RecordError> {
+    o.writer.finish().map_err(|e| RecordError::Mcap {
+        path: o.path.clone(),
+        source: e,
+    })?;
+    totals.files.push(o.path.clone());
+    Ok(())
+}
+
+fn write_loop(
+    base: PathBuf,
+    first: Open,
+    rx: Receiver<Item>,
+    opts: RecorderOptions,
+) -> Result<WriterTotals, RecordError> {
+    let mut totals = WriterTotals::default();
+    let mut cur = first;
+    let mut file_no = 0usize;
+    let mut last_flush = Instant::now();
+    loop {
+        let item = match rx.recv_timeout(Duration::from_millis(200)) {
+            Ok(i) => Some(i),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        if let Some(it) = item {
+            let split = opts.split_size.is_some_and(|s| cur.bytes >= s)
+                || opts
+                    .split_duration
+                    .is_some_and(|d| cur.opened.elapsed() >= d);
+            if split {
+                file_no += 1;
+                let next = open(&numbered(&base, file_no), &opts)?;
+                close(std::mem::replace(&mut cur, next), &mut totals)?;
+            }
+            match it.kind.to_json(&it.encoding, &it.bytes) {
+                Ok((t, json)) => {
+                    let mcap_err = |e| RecordError::Mcap {
+                        path: cur.path.clone(),
+                        source: e,
+                    };
+                    let schema = match cur.schemas.get(&it.kind) {
+                        Some(id) => *id,
+                        None => {
+                            let schema =
+                                serde_json::to_vec(&it.kind.json_schema()).unwrap_or_default();
+                            let id = cur
+                                .writer
+                                .add_schema(&it.kind.schema_name(), "jsonschema", &schema)
+                                .map_err(mcap_err)?;
+                            cur.schemas.insert(it.kind, id);
+                            id
+                        }
+                    };
+                    let channel = match cur.channels.get(&it.key) {
+                        Some(id) => *id,
+                        None => {
+                            let id = cur
+                                .writer
+                                .add_channel(schema, &it.key, "json", &BTreeMap::new())
+                                .map_err(|e| RecordError::Mcap {
+                                    path: cur.path.clone(),
+                                    source: e,
+                                })?;
+                            cur.channels.insert(it.key.clone(), id);
+                            id
+                        }
+                    };
+                    // log time = the message's run time; publish time = receipt
+                    let log_time = t
+                        .filter(|t| t.is_finite() && *t >= 0.0)
+                        .map(|t| (t * 1e9).round() as u64)
+                        .unwrap_or(0);
+                    cur.seq = cur.seq.wrapping_add(1);
+                    cur.writer
+                        .write_to_known_channel(
+                            &mcap::records::MessageHeader {
+                                channel_id: channel,
+                                sequence: cur.seq,
+                                log_time,
+                                publish_time: it.received_ns,
+                            },
+                            &json,
+                        )
+                        .map_err(|e| RecordError::Mcap {
+                            path: cur.path.clone(),
+                            source: e,
+                        })?;
+                    cur.bytes += json.len() as u64 + 40;
+                    *totals.written.entry(it.key).or_default() += 1;
+                }
+                Err(e) => {
+                    tracing::debug!(key = %it.key, "recorder refused payload: {e}");
+                    *totals.rejected.entry(it.key).or_default() += 1;
+                }
+            }
+        }
+        if last_flush.elapsed() >= Duration::from_millis(500) {
+            cur.writer.flush().map_err(|e| RecordError::Mcap {
+                path: cur.path.clone(),
+                source: e,
+            })?;
+            last_flush = Instant::now();
+        }
+    }
+    close(cur, &mut totals)?;
+    Ok(totals)
+}
