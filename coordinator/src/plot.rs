@@ -482,6 +482,9 @@ fn event_label(all: &[&str]) -> String {
 // Panels
 // ---------------------------------------------------------------------------------------------
 
+/// One labelled, coloured time series of a run: `(label, (t, value) points, colour)`.
+type TimeRun<'a> = (&'a str, &'a [(f64, f64)], RGBColor);
+
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 fn build_chart<'a, DB: DrawingBackend>(
@@ -865,7 +868,7 @@ fn ratio_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     caption: &str,
     x: (f64, f64),
-    runs: &[(&str, &[(f64, f64)], RGBColor)],
+    runs: &[TimeRun<'_>],
 ) -> Result<(), String> {
     let segs: Vec<_> = runs
         .iter()
@@ -905,7 +908,7 @@ fn task_error_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     caption: &str,
     x: (f64, f64),
-    runs: &[(&str, &[(f64, f64)], RGBColor)],
+    runs: &[TimeRun<'_>],
     events: &[(f64, f64, String)],
 ) -> Result<(), String> {
     let segs: Vec<_> = runs
@@ -1523,6 +1526,24 @@ mod tests {
         let svg = std::fs::metadata(&paths[1]).unwrap().len();
         assert!(svg < 3_000_000, "SVG is {svg} bytes: not downsampled?");
         eprintln!("100k ticks plotted in {elapsed:?}, SVG {svg} bytes");
+    }
+
+    #[test]
+    fn embedded_font_rasterizes_text() {
+        assert!(ensure_font());
+        let (w, h) = (240u32, 60u32);
+        let mut buf = vec![255u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            let style = TextStyle::from((FONT_FAMILY, 32).into_font()).color(&BLACK);
+            root.draw_text("e_x ±ρ", &style, (10, 10)).unwrap();
+            root.present().unwrap();
+        }
+        let dark = buf
+            .chunks(3)
+            .filter(|px| px.iter().all(|&c| c < 100))
+            .count();
+        assert!(dark > 150, "only {dark} dark pixels: glyphs not rendered");
     }
 
     #[test]

@@ -79,6 +79,7 @@ pub fn endpoint(port: u16) -> String {
 /// A running process whose output goes to files; killed on drop.
 pub struct Proc {
     pub name: String,
+    pub args: Vec<String>,
     child: Child,
     out: PathBuf,
     err: PathBuf,
@@ -98,6 +99,7 @@ impl Proc {
             .unwrap_or_else(|e| panic!("starting {bin_name}: {e}"));
         Proc {
             name: name.to_string(),
+            args: args.to_vec(),
             child,
             out,
             err,

@@ -3,3 +3,4 @@
 mod control_core;
 mod fleet;
 mod harness;
+mod recording;

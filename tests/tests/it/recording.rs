@@ -1,0 +1,519 @@
+//! Issue 4: recording, monitors, analysis and plots, with real processes and real MCAP files
+//! read back by the `mcap` crate's reader and checked against their JSON Schemas.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+use crate::harness::*;
+
+/// Runs `manifest` with its own nodes (so the test owns every process) and `--out out`.
+fn run_owned(
+    dir: &TempDir,
+    name: &str,
+    manifest: &str,
+    extra: &[&str],
+) -> (Proc, std::path::PathBuf) {
+    let path = dir.write(&format!("{name}.toml"), manifest);
+    let (pc, pp, pk) = (free_port(), free_port(), free_port());
+    let fleet = name.to_string();
+    let node = |z: Vec<String>| {
+        [
+            vec![
+                "--fleet".to_string(),
+                fleet.clone(),
+                "--exit-on-stop".into(),
+            ],
+            z,
+        ]
+        .concat()
+    };
+    let plant = Proc::start(
+        dir.path(),
+        &format!("{name}-plant"),
+        "plant-sim",
+        &node(zenoh_args(pp, &[pc])),
+    );
+    let ctl = Proc::start(
+        dir.path(),
+        &format!("{name}-ctl"),
+        "controller",
+        &node(zenoh_args(pk, &[pc, pp])),
+    );
+    std::mem::forget((plant, ctl)); // reaped on exit (--exit-on-stop) or by the OS at test end
+    let out = dir.path().join(format!("{name}-out"));
+    let mut args = vec![
+        "run".to_string(),
+        path.display().to_string(),
+        "--no-spawn".into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args.extend(zenoh_args(pc, &[pp, pk]));
+    (
+        Proc::start(
+            dir.path(),
+            &format!("{name}-coordinator"),
+            "coordinator",
+            &args,
+        ),
+        out,
+    )
+}
+
+/// Every message of `file`, by topic, via the mcap crate's strict reader (which fails on a
+/// file without a proper end); checks each against its channel's JSON Schema.
+fn read_strict_and_validate(file: &Path) -> BTreeMap<String, Vec<serde_json::Value>> {
+    let bytes = std::fs::read(file).unwrap();
+    let mut by_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    let mut validators: BTreeMap<String, jsonschema::Validator> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).expect("mcap header") {
+        let m = m.expect("every record reads");
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        assert_eq!(schema.encoding, "jsonschema", "{}", m.channel.topic);
+        assert_eq!(m.channel.message_encoding, "json", "{}", m.channel.topic);
+        let v = validators
+            .entry(m.channel.topic.clone())
+            .or_insert_with(|| {
+                let s: serde_json::Value =
+                    serde_json::from_slice(&schema.data).expect("schema is JSON");
+                jsonschema::validator_for(&s).expect("schema compiles")
+            });
+        let msg: serde_json::Value = serde_json::from_slice(&m.data).expect("message is JSON");
+        if let Err(e) = v.validate(&msg) {
+            panic!(
+                "{}: message does not match its schema: {e}\n{msg}",
+                m.channel.topic
+            );
+        }
+        by_topic
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push(msg);
+    }
+    by_topic
+}
+
+fn jerk_manifest(name: &str, duration: f64) -> String {
+    mixed_manifest(name, 2, 1, duration, "lockstep").replacen(
+        "disturbance = { type = \"sinusoid\", amplitude = [2.0], omega = [1.0] }",
+        "disturbance = { type = \"sum\", terms = [{ type = \"sinusoid\", amplitude = [2.0], omega = [1.0] }, { type = \"impulse\", magnitude = [15.0, -15.0], start = 1.0, duration = 0.2 }] }",
+        1,
+    )
+}
+
+/// The recording holds every channel with the documented field names, every message valid
+/// against its JSON Schema, the manifest and feasibility report as metadata, and exactly the
+/// counts the coordinator reported; the plots are on disk.
+#[test]
+fn recording_reads_back_and_matches_its_schemas() {
+    let dir = TempDir::new("record");
+    let (mut coord, out) = run_owned(
+        &dir,
+        "rec1",
+        &mixed_manifest("rec1", 1, 1, 1.0, "lockstep"),
+        &["--compression", "zstd"],
+    );
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let file = out.join("run.mcap");
+    let by_topic = read_strict_and_validate(&file);
+    let summary = read_summary(&out);
+    for robot in ["arm-0", "omni-0"] {
+        let states = &by_topic[&format!("ppc/rec1/robot/{robot}/state")];
+        assert_eq!(states.len(), 1001, "{robot}: every state recorded once");
+        for f in ["robot", "seq", "t", "x", "v"] {
+            assert!(!states[500][f].is_null(), "state.{f}");
+        }
+        for f in ["robot", "seq", "t", "u"] {
+            assert!(
+                !by_topic[&format!("ppc/rec1/robot/{robot}/cmd")][10][f].is_null(),
+                "cmd.{f}"
+            );
+        }
+        for f in ["robot", "seq", "t", "e_x", "rho_x", "e_v", "rho_v", "v_r"] {
+            assert!(
+                !by_topic[&format!("ppc/rec1/robot/{robot}/telemetry")][10][f].is_null(),
+                "telemetry.{f}"
+            );
+        }
+        for ext in ["png", "svg"] {
+            let p = out.join("plots").join(format!("{robot}.{ext}"));
+            let bytes = std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            assert!(bytes.len() > 10_000, "{} is a real plot", p.display());
+            if ext == "png" {
+                assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+            }
+        }
+    }
+    // counts: what the recorder says it wrote is what the file holds, and nothing was dropped
+    for (topic, c) in summary["recording"]["channels"].as_object().unwrap() {
+        let n = by_topic.get(topic).map(|v| v.len()).unwrap_or(0) as u64;
+        assert_eq!(c["written"].as_u64(), Some(n), "{topic}");
+        assert_eq!(c["dropped"].as_u64(), Some(0), "{topic}");
+        assert_eq!(c["received"].as_u64(), Some(n), "{topic}");
+    }
+    // manifest and feasibility are in the file
+    let bytes = std::fs::read(&file).unwrap();
+    let sum = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a finished file has a summary");
+    let mut names = Vec::new();
+    for idx in &sum.metadata_indexes {
+        let m = mcap::read::metadata(&bytes, idx).unwrap();
+        if m.name == "ppc.fleet" {
+            assert!(m.metadata["manifest"].contains("[[robots]]"));
+        }
+        names.push(m.name);
+    }
+    names.sort();
+    assert_eq!(names, ["ppc.feasibility", "ppc.fleet", "ppc.robots"]);
+    // the coordinator printed received/written/dropped per channel
+    assert!(
+        coord.stdout().contains("dropped") && coord.stdout().contains("ppc/rec1/robot/arm-0/state"),
+        "{}",
+        coord.stdout()
+    );
+}
+
+/// A disturbance beyond the declared d̄: the monitors report the disturbance interval and the
+/// funnel-violation intervals it causes, once each (edge-triggered), and the summary's counts
+/// equal the events on the events channel.
+#[test]
+fn disturbance_beyond_d_bar_is_reported_and_counts_match_the_events() {
+    let dir = TempDir::new("jerk");
+    let (mut coord, out) = run_owned(&dir, "jerk1", &jerk_manifest("jerk1", 4.0), &[]);
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let by_topic = read_strict_and_validate(&out.join("run.mcap"));
+    let summary = read_summary(&out);
+    let events = &by_topic["ppc/jerk1/events"];
+    let closed: Vec<&serde_json::Value> = events.iter().filter(|e| !e["t_end"].is_null()).collect();
+    let mut counted: BTreeMap<(String, String), u64> = BTreeMap::new();
+    for e in &closed {
+        *counted
+            .entry((
+                e["robot"].as_str().unwrap().to_string(),
+                e["kind"].as_str().unwrap().to_string(),
+            ))
+            .or_default() += 1;
+    }
+    for r in summary["robots"].as_array().unwrap() {
+        let id = r["robot"].as_str().unwrap();
+        for (kind, n) in r["events"].as_object().unwrap() {
+            assert_eq!(
+                counted.get(&(id.to_string(), kind.clone())).copied(),
+                n.as_u64(),
+                "{id} {kind}: summary vs events channel"
+            );
+        }
+        let recorded: u64 = counted
+            .iter()
+            .filter(|((rid, _), _)| rid == id)
+            .map(|(_, n)| n)
+            .sum();
+        let summed: u64 = r["events"]
+            .as_object()
+            .unwrap()
+            .values()
+            .filter_map(|v| v.as_u64())
+            .sum();
+        assert_eq!(
+            recorded, summed,
+            "{id}: no event the summary does not count"
+        );
+    }
+    let arm0 = |kind: &str| {
+        closed
+            .iter()
+            .filter(|e| e["robot"] == "arm-0" && e["kind"] == kind)
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    let dist = arm0("disturbance-exceeded");
+    assert!(!dist.is_empty(), "the 15 N·m jerk exceeds d_bar = 2");
+    for e in &dist {
+        let (a, b) = (e["t_start"].as_f64().unwrap(), e["t_end"].as_f64().unwrap());
+        assert!(
+            (1.0..1.01).contains(&a) && (1.19..1.21).contains(&b),
+            "disturbance interval [{a}, {b}] is the jerk"
+        );
+    }
+    let fx = arm0("funnel-x");
+    assert!(
+        !fx.is_empty(),
+        "the jerk pushes the error out of the funnel: {events:?}"
+    );
+    let first = fx
+        .iter()
+        .map(|e| e["t_start"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        (1.0..1.3).contains(&first),
+        "funnel violation starts with the jerk: {first}"
+    );
+    assert!(fx.iter().all(
+        |e| e["value"].as_f64().unwrap() >= 1.0 && e["t_end"].as_f64() > e["t_start"].as_f64()
+    ));
+    // the robot without the jerk has no funnel events
+    assert!(closed
+        .iter()
+        .all(|e| e["robot"] != "omni-0" || (e["kind"] != "funnel-x" && e["kind"] != "funnel-v")));
+    let arm0_summary = summary["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["robot"] == "arm-0")
+        .unwrap();
+    assert!(arm0_summary["time_outside_x"].as_f64().unwrap() > 0.0);
+}
+
+/// `coordinator analyze` on the recorded file alone gives the live summary's numbers, and
+/// `--compare` draws the side-by-side plots.
+#[test]
+fn analyze_recomputes_the_live_summary_from_the_file() {
+    let dir = TempDir::new("analyze");
+    let (mut coord, out) = run_owned(
+        &dir,
+        "ana1",
+        &jerk_manifest("ana1", 2.0),
+        &["--compression", "lz4"],
+    );
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let file = out.join("run.mcap");
+    let plots = dir.path().join("cmp");
+    let mut a = Proc::start(
+        dir.path(),
+        "analyze",
+        "coordinator",
+        &[
+            "analyze".into(),
+            file.display().to_string(),
+            "--json".into(),
+            "--compare".into(),
+            file.display().to_string(),
+            "--plots".into(),
+            plots.display().to_string(),
+        ],
+    );
+    assert!(
+        a.wait_ok(Duration::from_secs(120)).success(),
+        "{}",
+        a.stderr()
+    );
+    let j: serde_json::Value = serde_json::from_str(&a.stdout()).expect("json");
+    let live = read_summary(&out);
+    let fields = [
+        "ticks_seen",
+        "rms_e_x",
+        "worst_ex_ratio",
+        "worst_ev_ratio",
+        "worst_u_ratio",
+        "ticks_outside_x",
+        "ticks_outside_v",
+        "time_outside_x",
+        "saturation_share",
+        "deadline_misses",
+        "cmds_seen",
+        "rtt_p50_us",
+        "rtt_p99_us",
+        "events",
+    ];
+    for lr in live["robots"].as_array().unwrap() {
+        let id = lr["robot"].as_str().unwrap();
+        let ar = j["a"]["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["robot"] == id)
+            .expect("robot analysed");
+        for f in fields {
+            assert_eq!(ar[f], lr[f], "{id}.{f}: analyze vs live");
+        }
+    }
+    assert!(plots.join("arm-0-compare.png").exists() && plots.join("arm-0.svg").exists());
+}
+
+/// SIGKILL the coordinator mid-run: the file it leaves is readable up to its last flush (≤ 1 s
+/// old); `coordinator recover` rewrites it whole. Also: the status queryable answers JSON.
+#[test]
+fn sigkilled_recorder_leaves_a_readable_file_that_recover_makes_whole() {
+    use zenoh::Wait;
+    let dir = TempDir::new("sigkill");
+    let manifest = mixed_manifest("kill1", 1, 1, 30.0, "realtime");
+    let (mut coord, out) = run_owned(&dir, "kill1", &manifest, &[]);
+    let file = out.join("run.mcap");
+    // wait until the run is well under way and several flushes happened
+    let start = std::time::Instant::now();
+    while std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0) < 200_000 {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "recording grows: {}",
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // any Zenoh client can ask the coordinator for the fleet status
+    let port = coord_port(&coord);
+    let session = zenoh::open(
+        protocol::zenoh_args::CommonArgs {
+            connect: vec![endpoint(port)],
+            no_multicast_scouting: true,
+            ..Default::default()
+        }
+        .to_config()
+        .unwrap(),
+    )
+    .wait()
+    .unwrap();
+    let mut status = None;
+    for _ in 0..50 {
+        if let Ok(replies) = session.get("ppc/kill1/status").wait() {
+            if let Ok(r) = replies.recv_timeout(Duration::from_secs(2)) {
+                if let Some(Ok(s)) = r.map(|r| r.into_result()) {
+                    status = Some(
+                        serde_json::from_slice::<serde_json::Value>(&s.payload().to_bytes())
+                            .expect("status is JSON"),
+                    );
+                    break;
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let status = status.expect("status answered");
+    assert_eq!(status["phase"], "running");
+    assert_eq!(status["fleet"], "kill1");
+    std::thread::sleep(Duration::from_millis(1500));
+    coord.kill9();
+    let killed_size = std::fs::metadata(&file).unwrap().len();
+    let bytes = std::fs::read(&file).unwrap();
+    assert!(
+        mcap::Summary::read(&bytes)
+            .map(|s| s.is_none())
+            .unwrap_or(true),
+        "a killed recorder wrote no summary"
+    );
+    assert!(
+        mcap::MessageStream::new(&bytes)
+            .map(|s| s.collect::<Result<Vec<_>, _>>().is_err())
+            .unwrap_or(true),
+        "the strict reader refuses the unfinished file"
+    );
+    // lenient read: every message up to the last flush
+    let lenient: Vec<_> =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .unwrap()
+            .take_while(|m| m.is_ok())
+            .map(|m| m.unwrap())
+            .collect();
+    let states = lenient
+        .iter()
+        .filter(|m| m.channel.topic == "ppc/kill1/robot/arm-0/state")
+        .count();
+    assert!(
+        states > 500,
+        "states up to the last flush are readable: {states}"
+    );
+    let last_t = lenient
+        .iter()
+        .filter(|m| m.channel.topic == "ppc/kill1/robot/arm-0/state")
+        .map(|m| m.log_time)
+        .max()
+        .unwrap() as f64
+        * 1e-9;
+    // recover in place, then the strict reader reads it all, with a summary
+    let mut rec = Proc::start(
+        dir.path(),
+        "recover",
+        "coordinator",
+        &["recover".into(), file.display().to_string()],
+    );
+    assert!(
+        rec.wait_ok(Duration::from_secs(120)).success(),
+        "{}",
+        rec.stderr()
+    );
+    let by_topic = read_strict_and_validate(&file);
+    assert_eq!(
+        by_topic["ppc/kill1/robot/arm-0/state"].len(),
+        states,
+        "recover keeps every readable message"
+    );
+    let bytes = std::fs::read(&file).unwrap();
+    let sum = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("recovered file has a summary");
+    assert_eq!(
+        sum.stats.map(|s| s.message_count),
+        Some(lenient.len() as u64)
+    );
+    assert!(last_t > 1.0 && killed_size > 200_000);
+    // and analyze reads it
+    let mut a = Proc::start(
+        dir.path(),
+        "analyze",
+        "coordinator",
+        &[
+            "analyze".into(),
+            file.display().to_string(),
+            "--json".into(),
+        ],
+    );
+    assert!(
+        a.wait_ok(Duration::from_secs(120)).success(),
+        "{}",
+        a.stderr()
+    );
+}
+
+/// The coordinator's listen port, from its command line in the process table.
+fn coord_port(p: &Proc) -> u16 {
+    p.args
+        .iter()
+        .skip_while(|a| *a != "-l")
+        .nth(1)
+        .and_then(|e| e.rsplit(':').next())
+        .and_then(|s| s.parse().ok())
+        .expect("coordinator -l endpoint")
+}
+
+/// `--split-size` starts new files as rosbag2 does; each is a whole MCAP and together they
+/// hold every state.
+#[test]
+fn split_size_writes_several_whole_files() {
+    let dir = TempDir::new("split-rec");
+    let (mut coord, out) = run_owned(
+        &dir,
+        "spl1",
+        &mixed_manifest("spl1", 1, 0, 2.0, "lockstep"),
+        &[
+            "--split-size",
+            "150000",
+            "--compression",
+            "none",
+            "--no-plots",
+        ],
+    );
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let summary = read_summary(&out);
+    let files: Vec<String> = summary["recording"]["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap().to_string())
+        .collect();
+    assert!(files.len() >= 3, "{files:?}");
+    let mut states = 0;
+    for f in &files {
+        let by_topic = read_strict_and_validate(Path::new(f));
+        states += by_topic
+            .get("ppc/spl1/robot/arm-0/state")
+            .map(|v| v.len())
+            .unwrap_or(0);
+    }
+    assert_eq!(states, 2001);
+}
