@@ -203,6 +203,14 @@ fn main() -> anyhow::Result<()> {
     let cores = std::thread::available_parallelism()
         .map(|c| c.get())
         .unwrap_or(0);
+    let rec = |v: &serde_json::Value, k: &str| -> u64 {
+        v["recording"]["channels"]
+            .as_object()
+            .map(|c| c.values().filter_map(|x| x[k].as_u64()).sum())
+            .unwrap_or(0)
+    };
+    let lock_msgs_per_s =
+        rec(&lock, "received") as f64 / lock["wall_time_s"].as_f64().unwrap_or(f64::NAN);
     let report = serde_json::json!({
         "robots": n, "scara": a.scara, "omni": a.omni, "dt": a.dt, "cores": cores, "payload_bytes": size,
         "lockstep_robot_steps_per_s": steps,
@@ -210,17 +218,25 @@ fn main() -> anyhow::Result<()> {
         "bare_zenoh_rtt_p50_us": z50, "bare_zenoh_rtt_p99_us": z99,
         "ratio_p50": rt50 / z50, "ratio_p99": rt99 / z99,
         "deadline_miss_share": miss_share,
+        "lockstep_mcap": {"received": rec(&lock, "received"), "written": rec(&lock, "written"), "dropped": rec(&lock, "dropped"), "messages_per_s": lock_msgs_per_s},
+        "realtime_mcap": {"received": rec(&rt, "received"), "written": rec(&rt, "written"), "dropped": rec(&rt, "dropped")},
     });
     if a.json {
         println!("{report}");
     } else {
-        println!("| robots | cores | lockstep robot-steps/s | realtime rtt p50 / p99 (µs) | bare Zenoh p50 / p99 (µs, {size} B) | ratio p50 / p99 | deadline misses |");
-        println!("|---|---|---|---|---|---|---|");
+        println!("| robots | cores | lockstep robot-steps/s | realtime rtt p50 / p99 (µs) | bare Zenoh p50 / p99 (µs, {size} B) | ratio p50 / p99 | deadline misses | MCAP lockstep recv/written/dropped (msg/s) | MCAP realtime recv/written/dropped |");
+        println!("|---|---|---|---|---|---|---|---|---|");
         println!(
-            "| {n} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % |",
+            "| {n} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % | {}/{}/{} ({lock_msgs_per_s:.0}) | {}/{}/{} |",
             rt50 / z50,
             rt99 / z99,
-            100.0 * miss_share
+            100.0 * miss_share,
+            rec(&lock, "received"),
+            rec(&lock, "written"),
+            rec(&lock, "dropped"),
+            rec(&rt, "received"),
+            rec(&rt, "written"),
+            rec(&rt, "dropped"),
         );
     }
     Ok(())
