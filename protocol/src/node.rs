@@ -212,3 +212,90 @@ pub fn sleep_until_precise(deadline: Instant) {
         }
     }
 }
+
+/// The flags every node binary takes: which fleet, which of its robots, and Zenoh's.
+#[derive(Debug, Clone, clap::Args)]
+pub struct NodeArgs {
+    /// Fleet name (the manifest's run.name).
+    #[arg(long)]
+    pub fleet: String,
+    /// Robots to host, comma-separated (default: every robot of the fleet).
+    #[arg(long)]
+    pub robots: Option<String>,
+    /// Exit when the coordinator ends the run.
+    #[arg(long)]
+    pub exit_on_stop: bool,
+    /// How long to wait for the coordinator's configs (s).
+    #[arg(long, default_value_t = 60.0)]
+    pub config_timeout: f64,
+    /// Zenoh flags.
+    #[command(flatten)]
+    pub zenoh: crate::zenoh_args::CommonArgs,
+}
+
+/// Why a node could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// `--fleet` is not a valid key chunk.
+    #[error("--fleet: {0}")]
+    Fleet(crate::FieldError),
+    /// A Zenoh flag could not be applied.
+    #[error(transparent)]
+    Config(#[from] crate::zenoh_args::ConfigError),
+    /// The session did not open.
+    #[error("opening the Zenoh session: {0}")]
+    Open(String),
+    /// The configs did not come.
+    #[error(transparent)]
+    Fetch(#[from] FetchError),
+    /// The fleet has no robot for this node.
+    #[error("fleet {0:?} has no robots for this node")]
+    Empty(String),
+}
+
+/// A started node: its session, the fleet's keys and the configs of the robots it hosts.
+pub struct NodeStart {
+    /// The Zenoh session.
+    pub session: Session,
+    /// Keys of the fleet.
+    pub keys: FleetKeys,
+    /// Resolved configs of the hosted robots, sorted by id.
+    pub configs: Vec<RobotConfig>,
+}
+
+impl NodeArgs {
+    /// Opens the session and fetches the hosted robots' configs from the coordinator.
+    pub async fn start(&self, shutdown: &Shutdown) -> Result<NodeStart, NodeError> {
+        let keys = FleetKeys::new(&self.fleet).map_err(NodeError::Fleet)?;
+        let session = zenoh::open(self.zenoh.to_config()?)
+            .await
+            .map_err(|e| NodeError::Open(e.to_string()))?;
+        let wanted = parse_robot_list(self.robots.as_deref());
+        let configs = fetch_configs(
+            &session,
+            &keys,
+            wanted.as_deref(),
+            Duration::from_secs_f64(self.config_timeout),
+            shutdown,
+        )
+        .await?;
+        if configs.is_empty() {
+            return Err(NodeError::Empty(self.fleet.clone()));
+        }
+        Ok(NodeStart {
+            session,
+            keys,
+            configs,
+        })
+    }
+}
+
+/// Logs to stderr under `RUST_LOG`, with `default` when it is unset.
+pub fn init_tracing(default: &str) {
+    let filter =
+        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| default.into());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}

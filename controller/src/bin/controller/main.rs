@@ -8,13 +8,7 @@ use protocol::node::Shutdown;
 
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,zenoh=warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    protocol::node::init_tracing("info,zenoh=warn");
     let args = node::Args::parse();
     let shutdown = Shutdown::new();
     shutdown.on_signals();

@@ -5,14 +5,13 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use controller::reference::Trajectory;
 use controller::{Law, Measurement};
-use protocol::node::{fetch_configs, parse_robot_list, Shutdown};
-use protocol::zenoh_args::CommonArgs;
+use protocol::node::{NodeArgs, NodeStart, Shutdown};
 use protocol::{
-    CmdMsg, EventMsg, FleetKeys, RefSampleMsg, RejectCounter, RobotConfig, Role, RunMsg, Severity,
-    StateMsg, TelemetryMsg, WireMessage,
+    CmdMsg, EventMsg, RefSampleMsg, RejectCounter, RobotConfig, Role, RunMsg, Severity, StateMsg,
+    TelemetryMsg, WireMessage,
 };
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
@@ -25,21 +24,8 @@ use zenoh::Wait;
     about = "Prescribed performance controllers of a PPC fleet"
 )]
 pub struct Args {
-    /// Fleet name (the manifest's run.name).
-    #[arg(long)]
-    pub fleet: String,
-    /// Robots to control, comma-separated (default: every robot of the fleet).
-    #[arg(long)]
-    pub robots: Option<String>,
-    /// Exit when the coordinator ends the run.
-    #[arg(long)]
-    pub exit_on_stop: bool,
-    /// How long to wait for the coordinator's configs (s).
-    #[arg(long, default_value_t = 60.0)]
-    pub config_timeout: f64,
-    /// Zenoh flags.
     #[command(flatten)]
-    pub zenoh: CommonArgs,
+    pub node: NodeArgs,
 }
 
 /// The latest sample of a streamed reference.
@@ -174,22 +160,12 @@ impl RobotCtl {
 }
 
 pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
-    let keys = FleetKeys::new(&args.fleet).context("--fleet")?;
-    let session = zenoh::open(args.zenoh.to_config()?)
-        .await
-        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
-    let wanted = parse_robot_list(args.robots.as_deref());
-    let configs = fetch_configs(
-        &session,
-        &keys,
-        wanted.as_deref(),
-        Duration::from_secs_f64(args.config_timeout),
-        &shutdown,
-    )
-    .await?;
-    if configs.is_empty() {
-        bail!("fleet {:?} has no robots to control", args.fleet);
-    }
+    let args = args.node;
+    let NodeStart {
+        session,
+        keys,
+        configs,
+    } = args.start(&shutdown).await?;
     tracing::info!(fleet = %args.fleet, robots = ?configs.iter().map(|c| &c.id).collect::<Vec<_>>(), "controller hosting");
     let rejects = Arc::new(RejectCounter::default());
     let events = || {

@@ -49,12 +49,7 @@ enum Cmd {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    protocol::node::init_tracing("warn");
     let cli = Cli::parse();
     let shutdown = Shutdown::new();
     shutdown.on_signals();

@@ -2,12 +2,11 @@
 //! one tick thread per run stepping every hosted robot.
 
 use std::sync::{Arc, Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use anyhow::{bail, Context};
-use protocol::node::{fetch_configs, parse_robot_list, Shutdown};
-use protocol::zenoh_args::CommonArgs;
-use protocol::{CmdMsg, FleetKeys, RejectCounter, Role, RunMsg, WireMessage};
+use anyhow::Context;
+use protocol::node::{NodeArgs, NodeStart, Shutdown};
+use protocol::{CmdMsg, RejectCounter, Role, RunMsg, WireMessage};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::Wait;
 
@@ -17,21 +16,8 @@ use crate::ticker::{run_ticks, RobotRun};
 #[derive(Debug, clap::Parser)]
 #[command(name = "plant-sim", about = "Simulated robots of a PPC fleet")]
 pub struct Args {
-    /// Fleet name (the manifest's run.name).
-    #[arg(long)]
-    pub fleet: String,
-    /// Robots to host, comma-separated (default: every robot of the fleet).
-    #[arg(long)]
-    pub robots: Option<String>,
-    /// Exit when the coordinator ends the run.
-    #[arg(long)]
-    pub exit_on_stop: bool,
-    /// How long to wait for the coordinator's configs (s).
-    #[arg(long, default_value_t = 60.0)]
-    pub config_timeout: f64,
-    /// Zenoh flags.
     #[command(flatten)]
-    pub zenoh: CommonArgs,
+    pub node: NodeArgs,
 }
 
 /// The latest command per hosted robot, filled by the subscriber callbacks.
@@ -57,23 +43,12 @@ pub struct Slot {
 }
 
 pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
-    let keys = FleetKeys::new(&args.fleet).context("--fleet")?;
-    let config = args.zenoh.to_config()?;
-    let session = zenoh::open(config)
-        .await
-        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
-    let wanted = parse_robot_list(args.robots.as_deref());
-    let configs = fetch_configs(
-        &session,
-        &keys,
-        wanted.as_deref(),
-        Duration::from_secs_f64(args.config_timeout),
-        &shutdown,
-    )
-    .await?;
-    if configs.is_empty() {
-        bail!("fleet {:?} has no robots to host", args.fleet);
-    }
+    let args = args.node;
+    let NodeStart {
+        session,
+        keys,
+        configs,
+    } = args.start(&shutdown).await?;
     // fail early on a config this node cannot simulate
     for c in &configs {
         plant_sim::build::plant_for(c)
