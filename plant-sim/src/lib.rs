@@ -6,6 +6,7 @@
 //! ## Layout
 //!
 //! * [`model`]: the [`ElModel`] (M, V + G → acceleration) and [`VelocityModel`] traits.
+//! * [`chain`]: rigid-body dynamics of serial chains (Newton–Euler), and the Panda model.
 //! * [`scara`]: the paper's two-link SCARA arm.
 //! * [`omni`]: the kinematic omnidirectional robot.
 //! * [`cholesky`]: allocation-free Cholesky solve for forward dynamics.
@@ -17,6 +18,7 @@
 
 pub mod actuator;
 pub mod build;
+pub mod chain;
 pub mod cholesky;
 pub mod integrator;
 pub mod model;
