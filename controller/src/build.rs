@@ -51,7 +51,7 @@ pub fn law_for(cfg: &RobotConfig) -> Result<Law, ParamError> {
         LawKind::SingleStage => {
             let frame = match cfg.kind {
                 RobotKind::Omni => Frame::PlanarBody { heading: 2 },
-                RobotKind::Scara2 => Frame::World,
+                RobotKind::Scara2 | RobotKind::Panda => Frame::World,
             };
             Law::SingleStage(SingleStageLaw::new(fx, &cfg.v_bar, psi, frame)?)
         }

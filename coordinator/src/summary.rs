@@ -432,6 +432,8 @@ fn task_point(plant: &protocol::PlantParams, x: &[f64]) -> [f64; 2] {
             [p.l * c1 + p.l * c12, p.l * s1 + p.l * s12]
         }
         protocol::PlantParams::Omni(_) => [x[0], x[1]],
+        // no task-space view yet for the 7-DOF arm: joints 1 and 2
+        protocol::PlantParams::Panda(_) => [x[0], x[1]],
     }
 }
 

@@ -13,6 +13,19 @@ pub fn model_for(cfg: &RobotConfig) -> Result<PlantModel, ModelError> {
         PlantParams::Omni(p) => PlantModel::Velocity(Box::new(
             OmniKinematic::new(p.clone()).map_err(|e| e.within("omni"))?,
         )),
+        PlantParams::Panda(p) => {
+            if !(p.viscous.is_finite() && p.viscous >= 0.0) {
+                return Err(ModelError::new(
+                    "panda.viscous",
+                    p.viscous,
+                    "must be finite and >= 0",
+                ));
+            }
+            let mut arm = crate::chain::panda(p.friction, p.viscous)
+                .map_err(|e| ModelError::new("panda", f64::NAN, e.to_string()))?;
+            arm.set_gravity_compensation(p.gravity_compensated);
+            PlantModel::El(Box::new(arm))
+        }
     })
 }
 
@@ -24,12 +37,23 @@ pub fn plant_for(cfg: &RobotConfig) -> Result<Plant, ModelError> {
         .clone()
         .ok_or_else(|| ModelError::new("x0", f64::NAN, "initial configuration not resolved"))?;
     let v0 = cfg.v0.clone().unwrap_or_else(|| vec![0.0; n]);
-    Plant::new(
+    let mut plant = Plant::new(
         model_for(cfg)?,
         &x0,
         &v0,
         cfg.run.dt,
         cfg.run.substeps,
         cfg.disturbance.clone(),
-    )
+    )?;
+    if let PlantParams::Panda(p) = &cfg.plant {
+        // joint ranges are reported, never clipped
+        plant.set_joint_range(
+            crate::chain::PANDA_Q_MIN.to_vec(),
+            crate::chain::PANDA_Q_MAX.to_vec(),
+        );
+        if let Some(pl) = &p.payload {
+            plant.schedule_payload(pl.at, pl.link, pl.mass, pl.com);
+        }
+    }
+    Ok(plant)
 }

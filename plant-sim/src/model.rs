@@ -15,6 +15,11 @@ pub trait ElModel: Send + Sync + std::fmt::Debug {
     fn tau_limit(&self) -> &[f64];
     /// Joint friction torque opposing motion, added to the bias; zero by default.
     fn friction(&self, _v: &[f64], _f: &mut [f64]) {}
+    /// Attaches a point-mass payload (link, mass, position in the link frame); `false` when
+    /// the model has no links to attach it to.
+    fn set_payload(&mut self, _payload: Option<(usize, f64, [f64; 3])>) -> bool {
+        false
+    }
 }
 
 /// A velocity-input (kinematic) system ẋ = f(x, u) + d.

@@ -22,6 +22,11 @@ pub struct Plant {
     actuator: Actuator,
     disturbance: Disturbance,
     d_now: Vec<f64>,
+    /// A payload to attach at a run time: (t, link, mass, com).
+    payload_at: Option<(f64, usize, f64, [f64; 3])>,
+    /// Joint-range violations counted (ticks with some joint outside its range).
+    range_violations: u64,
+    q_range: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 impl Plant {
@@ -80,12 +85,48 @@ impl Plant {
             actuator,
             disturbance,
             d_now,
+            payload_at: None,
+            range_violations: 0,
+            q_range: None,
+        })
+    }
+
+    /// Attaches a payload (link, mass, com in the link frame) once run time reaches `at`.
+    pub fn schedule_payload(&mut self, at: f64, link: usize, mass: f64, com: [f64; 3]) {
+        self.payload_at = Some((at, link, mass, com));
+    }
+
+    /// Reports (never clips) joints outside `[min, max]`.
+    pub fn set_joint_range(&mut self, min: Vec<f64>, max: Vec<f64>) {
+        self.q_range = Some((min, max));
+    }
+
+    /// Ticks at which some joint was outside its range.
+    pub fn range_violations(&self) -> u64 {
+        self.range_violations
+    }
+
+    /// Whether some joint is outside its range now.
+    pub fn out_of_range(&self) -> bool {
+        self.q_range.as_ref().is_some_and(|(lo, hi)| {
+            self.x
+                .iter()
+                .enumerate()
+                .any(|(i, q)| *q < lo[i] || *q > hi[i])
         })
     }
 
     /// Advances one period dt under command `u` (clamped by the actuator, held over the period).
     pub fn step(&mut self, u: &[f64]) -> Result<(), PlantError> {
         let n = self.model.dof();
+        if let Some((at, link, mass, com)) = self.payload_at {
+            if self.t >= at {
+                if let PlantModel::El(m) = &mut self.model {
+                    m.set_payload(Some((link, mass, com)));
+                }
+                self.payload_at = None;
+            }
+        }
         let applied = self.actuator.apply(u);
         self.rk4
             .step(
@@ -115,6 +156,9 @@ impl Plant {
                     self.v[i] += self.d_now[i];
                 }
             }
+        }
+        if self.out_of_range() {
+            self.range_violations += 1;
         }
         Ok(())
     }

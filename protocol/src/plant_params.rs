@@ -48,6 +48,46 @@ impl Default for OmniParams {
     }
 }
 
+/// A payload attached to a link during the run (a point mass in that link's frame).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadChange {
+    /// Link index, 0-based (6 = the Panda's link 7).
+    pub link: usize,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Position in the link frame (m).
+    #[serde(default)]
+    pub com: [f64; 3],
+    /// Run time at which it is attached (s).
+    pub at: f64,
+}
+
+/// Parameters of the simulated Franka Emika Panda.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PandaParams {
+    /// Gaz et al. sigmoid joint friction on.
+    pub friction: bool,
+    /// Extra viscous friction on every joint (N·m·s/rad).
+    pub viscous: f64,
+    /// The actuators add G(q) to the command, as libfranka's torque interface does.
+    pub gravity_compensated: bool,
+    /// A payload attached mid-run.
+    pub payload: Option<PayloadChange>,
+}
+
+impl Default for PandaParams {
+    fn default() -> Self {
+        Self {
+            friction: true,
+            viscous: 0.0,
+            gravity_compensated: true,
+            payload: None,
+        }
+    }
+}
+
 /// The plant of one robot, by kind.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
@@ -56,4 +96,6 @@ pub enum PlantParams {
     Scara2(Scara2Params),
     /// Kinematic omnidirectional robot.
     Omni(OmniParams),
+    /// Franka Emika Panda (7 joints).
+    Panda(PandaParams),
 }

@@ -191,8 +191,9 @@ impl SerialChain {
         }
         for l in &links {
             let i = &l.inertial;
-            if !(i.mass.is_finite() && i.mass >= 0.0)
-                || !i.com.iter().chain(i.inertia.iter()).all(|x| x.is_finite())
+            if !(i.mass.is_finite()
+                && i.mass >= 0.0
+                && i.com.iter().chain(i.inertia.iter()).all(|x| x.is_finite()))
             {
                 return Err(ChainError::BadLink {
                     link: l.name.clone(),
@@ -392,6 +393,11 @@ impl ElModel for SerialChain {
         for (i, l) in self.links.iter().enumerate() {
             f[i] = l.friction.torque(v[i]);
         }
+    }
+
+    fn set_payload(&mut self, payload: Option<(usize, f64, [f64; 3])>) -> bool {
+        SerialChain::set_payload(self, payload.map(|(k, m, p)| (k, m, Vector3::from(p))));
+        true
     }
 }
 

@@ -135,6 +135,7 @@ impl RobotConfig {
         let plant = match r.kind {
             RobotKind::Scara2 => PlantParams::Scara2(r.scara.clone().unwrap_or_default()),
             RobotKind::Omni => PlantParams::Omni(r.omni.clone().unwrap_or_default()),
+            RobotKind::Panda => PlantParams::Panda(r.panda.clone().unwrap_or_default()),
         };
         let reference = match def {
             ReferenceDef::Streamed { dim, timeout } => ResolvedReference::Streamed {
@@ -195,6 +196,8 @@ impl RobotConfig {
                         heading: r.heading,
                         heading_rate: r.heading_rate,
                     },
+                    // refused by validation: the panda tracks joint-space references
+                    PlantParams::Panda(_) => return None,
                 }
             }
         };

@@ -187,6 +187,8 @@ pub enum RobotKind {
     Scara2,
     /// The kinematic omnidirectional robot (n = 3, body-velocity input).
     Omni,
+    /// The Franka Emika Panda (n = 7, torque input on top of gravity compensation).
+    Panda,
 }
 
 impl RobotKind {
@@ -195,20 +197,21 @@ impl RobotKind {
         match self {
             RobotKind::Scara2 => 2,
             RobotKind::Omni => 3,
+            RobotKind::Panda => 7,
         }
     }
 
     /// The law that fits the kind's input.
     pub fn default_law(&self) -> LawKind {
         match self {
-            RobotKind::Scara2 => LawKind::TwoStage,
+            RobotKind::Scara2 | RobotKind::Panda => LawKind::TwoStage,
             RobotKind::Omni => LawKind::SingleStage,
         }
     }
 
     /// Whether the input is a torque (EL plant).
     pub fn torque_input(&self) -> bool {
-        matches!(self, RobotKind::Scara2)
+        matches!(self, RobotKind::Scara2 | RobotKind::Panda)
     }
 }
 
@@ -351,6 +354,9 @@ pub struct RobotDef {
     /// Omni parameters (kind = "omni").
     #[serde(default)]
     pub omni: Option<OmniParams>,
+    /// Panda parameters (kind = "panda").
+    #[serde(default)]
+    pub panda: Option<crate::PandaParams>,
     /// Initial configuration; default x_ref(0).
     #[serde(default)]
     pub x0: Option<Vec<f64>>,

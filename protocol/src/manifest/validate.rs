@@ -244,6 +244,9 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
                 );
             }
         }
+        Some(def) if r.kind == RobotKind::Panda && def.task_path().is_some() => {
+            is.push(format!("{rp}.reference"), format!("{:?} is a task-space path; the panda tracks joint-space references (type = \"joint-sinusoid\")", r.reference));
+        }
         Some(def) => {
             if let (Some(off), Some(_)) = (&r.offset, def.task_path()) {
                 if off.len() != 2 {
@@ -352,6 +355,19 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
                 );
             }
             finite(is, &format!("{rp}.{f}"), v);
+        }
+    }
+    if let Some(p) = r.panda.as_ref().and_then(|p| p.payload.as_ref()) {
+        let ok = p.link < n
+            && p.mass.is_finite()
+            && p.mass >= 0.0
+            && p.at.is_finite()
+            && p.com.iter().all(|c| c.is_finite());
+        if !ok {
+            is.push(
+                format!("{rp}.panda.payload"),
+                format!("link must be < {n}, mass finite and >= 0, at and com finite"),
+            );
         }
     }
     if let Err(e) = r.disturbance.validate(n) {

@@ -322,3 +322,47 @@ fn nan_measurement_in_closed_loop_gives_zero_command_not_panic() {
     s.plant.step(out.u.as_slice()).unwrap();
     assert!(s.plant.x().iter().all(|x| x.is_finite()));
 }
+
+/// Issue 5 (in progress): the Panda scenarios, simulated in process from their manifests.
+/// Every one keeps |τ| ≤ τ̄ at every step; the nominal one stays inside both funnels.
+#[test]
+fn panda_scenarios_bound_the_torque_and_nominal_keeps_its_funnels() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/fleets");
+    for (name, nominal) in [
+        ("panda-nominal", true),
+        ("panda-payload", false),
+        ("panda-disturbed", false),
+    ] {
+        let mut fleet = coordinator::fleet::Fleet::load_file(&root.join(format!("{name}.toml")))
+            .expect("scenario manifest is valid");
+        let cfg = &mut fleet.robots[0];
+        cfg.run.duration = match name {
+            "panda-payload" => 11.0,
+            "panda-disturbed" => 9.0,
+            _ => 20.0,
+        };
+        let trace = coordinator::sim::simulate_config(cfg).expect("simulates");
+        let tau_bar = cfg.tau_bar.clone().unwrap();
+        for r in &trace.rows {
+            for (u, b) in r.u.iter().zip(&tau_bar) {
+                assert!(
+                    u.is_finite() && u.abs() <= *b,
+                    "{name}: |tau| = {u} > {b} at t = {}",
+                    r.t
+                );
+            }
+        }
+        println!(
+            "{name}: worst |e_x|/rho_x {:.4}, |e_v|/rho_v {:.4}, |tau|/tau_bar {:.4}",
+            trace.worst_ex_ratio(),
+            trace.worst_ev_ratio(),
+            trace.worst_u_ratio()
+        );
+        if nominal {
+            assert!(
+                trace.worst_ex_ratio() < 1.0 && trace.worst_ev_ratio() < 1.0,
+                "{name}: in its funnels"
+            );
+        }
+    }
+}
