@@ -36,11 +36,12 @@ impl Law {
         }
     }
 
-    /// The command bound ū: τ̄ for the two-stage law, v̄ for the single-stage law.
+    /// The command bound ū: τ̄ for the two-stage law; for the single-stage law the bound of
+    /// the sent command (v̄, or ‖(v̄_x, v̄_y)‖ on the linear axes of a body-frame robot).
     pub fn u_bar(&self) -> &[f64] {
         match self {
             Law::TwoStage(l) => l.tau_bar().as_slice(),
-            Law::SingleStage(l) => l.v_bar().as_slice(),
+            Law::SingleStage(l) => l.body_bound().as_slice(),
         }
     }
 }

@@ -33,6 +33,8 @@ pub struct SingleStageLaw {
     v_bar: DVector<f64>,
     psi: BoundedTransform,
     frame: Frame,
+    /// The largest value each component of the sent command can take.
+    u_bound: DVector<f64>,
     out: LawOutput,
 }
 
@@ -55,11 +57,19 @@ impl SingleStageLaw {
                 ));
             }
         }
+        let v_bar = DVector::from_column_slice(v_bar);
+        let mut u_bound = v_bar.clone();
+        if let Frame::PlanarBody { .. } = frame {
+            let lin = v_bar[0].hypot(v_bar[1]);
+            u_bound[0] = lin;
+            u_bound[1] = lin;
+        }
         Ok(Self {
             rho_x,
-            v_bar: DVector::from_column_slice(v_bar),
+            v_bar,
             psi,
             frame,
+            u_bound,
             out: LawOutput::new(n, false),
         })
     }
@@ -91,14 +101,8 @@ impl SingleStageLaw {
 
     /// The largest value any component of the sent command u can take: v̄ per axis for a
     /// world-frame robot; for a body frame, ‖(v̄_x, v̄_y)‖ on the two linear axes.
-    pub fn body_bound(&self) -> DVector<f64> {
-        let mut b = self.v_bar.clone();
-        if let Frame::PlanarBody { .. } = self.frame {
-            let lin = self.v_bar[0].hypot(self.v_bar[1]);
-            b[0] = lin;
-            b[1] = lin;
-        }
-        b
+    pub fn body_bound(&self) -> &DVector<f64> {
+        &self.u_bound
     }
 
     /// One step: the body- (or world-) frame velocity command and internals. No allocation.
@@ -171,7 +175,7 @@ mod tests {
         #[test]
         fn body_command_within_body_bound(x in proptest::collection::vec(-10.0f64..10.0, 3), r in proptest::collection::vec(-10.0f64..10.0, 3), t in 0.0f64..50.0) {
             let mut law = omni();
-            let b = law.body_bound();
+            let b = law.body_bound().clone();
             let out = law.step(t, &Measurement { x: &x, v: &[] }, &r);
             for i in 0..3 {
                 prop_assert!(out.u[i].abs() <= b[i] + 1e-15);
