@@ -136,6 +136,22 @@ impl RejectCounter {
     pub fn malformed(&self) -> u64 {
         self.malformed.load(Ordering::Relaxed)
     }
+
+    /// All refused payloads.
+    pub fn total(&self) -> u64 {
+        self.wrong_encoding() + self.malformed()
+    }
+
+    /// Logs the totals once, at shutdown, when anything was refused.
+    pub fn report(&self) {
+        if self.total() > 0 {
+            tracing::warn!(
+                wrong_encoding = self.wrong_encoding(),
+                malformed = self.malformed(),
+                "refused payloads"
+            );
+        }
+    }
 }
 
 #[cfg(test)]

@@ -301,13 +301,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     }
     drop(tokens);
     drop(keep);
-    if rejects.wrong_encoding() + rejects.malformed() > 0 {
-        tracing::warn!(
-            wrong_encoding = rejects.wrong_encoding(),
-            malformed = rejects.malformed(),
-            "refused payloads"
-        );
-    }
+    rejects.report();
     session
         .close()
         .await

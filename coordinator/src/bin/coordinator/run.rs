@@ -805,7 +805,7 @@ async fn watch(
         .collect();
     let stats: Vec<RobotStats> = trackers.values_mut().map(|t| t.finish()).collect();
     let steps = stats.iter().map(|s| s.ticks_seen).sum();
-    let rejected = rejects.wrong_encoding() + rejects.malformed();
+    let rejected = rejects.total();
     Ok((
         run_id,
         Outcome::Finished(Box::new(Finished {
