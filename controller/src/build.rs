@@ -46,12 +46,16 @@ pub fn law_for(cfg: &RobotConfig) -> Result<Law, ParamError> {
                 cfg.funnel_v.as_ref().ok_or_else(|| missing("funnel_v"))?,
             )?;
             let tau = cfg.tau_bar.as_ref().ok_or_else(|| missing("tau_bar"))?;
-            Law::TwoStage(TwoStageLaw::new(fx, fv, &cfg.v_bar, tau, psi)?)
+            let law = TwoStageLaw::new(fx, fv, &cfg.v_bar, tau, psi)?;
+            Law::TwoStage(match cfg.kind {
+                RobotKind::OmniDynamic => law.in_frame(Frame::PlanarBody { heading: 2 })?,
+                _ => law,
+            })
         }
         LawKind::SingleStage => {
             let frame = match cfg.kind {
                 RobotKind::Omni => Frame::PlanarBody { heading: 2 },
-                RobotKind::Scara2 | RobotKind::Panda => Frame::World,
+                _ => Frame::World,
             };
             Law::SingleStage(SingleStageLaw::new(fx, &cfg.v_bar, psi, frame)?)
         }

@@ -22,30 +22,29 @@ pub struct RobotFeasibility {
 
 /// The reports of every robot of the fleet.
 pub fn fleet_feasibility(fleet: &Fleet) -> Vec<RobotFeasibility> {
-    fleet
-        .robots
-        .iter()
-        .filter_map(|cfg| {
-            let (v_r_bar, measured) = match (
-                &cfg.bounds.v_r_bar,
-                controller::reference::reference_for(cfg).ok().flatten(),
-            ) {
-                (Some(v), _) => (v.clone(), false),
-                (None, Some(r)) => {
-                    let samples = ((cfg.run.duration / cfg.run.dt) as usize).clamp(1000, 200_000);
-                    (r.speed_bound(cfg.run.duration, samples), true)
-                }
-                (None, None) => (vec![0.0; cfg.dof()], false),
-            };
-            let report = controller::build::feasibility_for(cfg, &v_r_bar).ok()?;
-            Some(RobotFeasibility {
-                robot: cfg.id.clone(),
-                v_r_bar,
-                v_r_measured: measured,
-                report,
-            })
-        })
-        .collect()
+    fleet.robots.iter().filter_map(robot_feasibility).collect()
+}
+
+/// One robot's report (`None` when its law cannot be built).
+pub fn robot_feasibility(cfg: &protocol::RobotConfig) -> Option<RobotFeasibility> {
+    let (v_r_bar, measured) = match (
+        &cfg.bounds.v_r_bar,
+        controller::reference::reference_for(cfg).ok().flatten(),
+    ) {
+        (Some(v), _) => (v.clone(), false),
+        (None, Some(r)) => {
+            let samples = ((cfg.run.duration / cfg.run.dt) as usize).clamp(1000, 200_000);
+            (r.speed_bound(cfg.run.duration, samples), true)
+        }
+        (None, None) => (vec![0.0; cfg.dof()], false),
+    };
+    let report = controller::build::feasibility_for(cfg, &v_r_bar).ok()?;
+    Some(RobotFeasibility {
+        robot: cfg.id.clone(),
+        v_r_bar,
+        v_r_measured: measured,
+        report,
+    })
 }
 
 fn f(v: f64) -> String {

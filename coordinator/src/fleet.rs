@@ -38,7 +38,7 @@ impl Fleet {
                 message: e.to_string(),
             }],
         })?;
-        Self::load_str(&source, &text)
+        Self::load_str_in(&source, &text, path.parent())
     }
 
     /// The embedded default fleet.
@@ -46,19 +46,34 @@ impl Fleet {
         Self::load_str("<embedded demo>", DEFAULT_MANIFEST)
     }
 
-    /// Loads and validates manifest text.
+    /// Loads and validates manifest text; URDF paths are relative to the working directory.
     pub fn load_str(source: &str, text: &str) -> Result<Fleet, ManifestError> {
+        Self::load_str_in(source, text, None)
+    }
+
+    /// Loads and validates manifest text whose URDF paths are relative to `base`.
+    pub fn load_str_in(
+        source: &str,
+        text: &str,
+        base: Option<&Path>,
+    ) -> Result<Fleet, ManifestError> {
         let err = |issues: Vec<ManifestIssue>| ManifestError {
             source_name: source.to_string(),
             issues,
         };
-        let manifest = Manifest::from_toml(text).map_err(|e| {
+        let mut manifest = Manifest::from_toml(text).map_err(|e| {
             err(vec![ManifestIssue {
                 path: "(toml)".into(),
                 message: e.trim().to_string(),
             }])
         })?;
-        let mut issues = validate(&manifest);
+        let mut issues = load_urdfs(&mut manifest, base);
+        let unread: Vec<String> = issues.iter().map(|i| i.path.clone()).collect();
+        issues.extend(
+            validate(&manifest)
+                .into_iter()
+                .filter(|i| !unread.contains(&i.path)),
+        );
         if !issues.is_empty() {
             return Err(err(issues));
         }
@@ -131,6 +146,41 @@ impl Fleet {
     pub fn robot(&self, id: &str) -> Option<&RobotConfig> {
         self.robots.iter().find(|r| r.id == id)
     }
+}
+
+/// Reads every URDF robot's file (relative to `base`), so its joints are known to the
+/// validation and its text travels in the robot's config to nodes on other machines.
+fn load_urdfs(manifest: &mut Manifest, base: Option<&Path>) -> Vec<ManifestIssue> {
+    let mut issues = Vec::new();
+    for (i, r) in manifest.robots.iter_mut().enumerate() {
+        let rp = robot_path(i, r);
+        let Some(u) = r.urdf.as_mut() else { continue };
+        let path = match base {
+            Some(b) => b.join(&u.path),
+            None => Path::new(&u.path).to_path_buf(),
+        };
+        let xml = match std::fs::read_to_string(&path) {
+            Ok(x) => x,
+            Err(e) => {
+                issues.push(ManifestIssue {
+                    path: format!("{rp}.urdf.path"),
+                    message: format!("{}: {e}", path.display()),
+                });
+                continue;
+            }
+        };
+        match plant_sim::chain::chain_from_urdf(&xml, u.gravity.into()) {
+            Ok(chain) => {
+                u.dof = chain.links().len();
+                u.xml = xml;
+            }
+            Err(e) => issues.push(ManifestIssue {
+                path: format!("{rp}.urdf.path"),
+                message: format!("{}: {e}", path.display()),
+            }),
+        }
+    }
+    issues
 }
 
 #[cfg(test)]

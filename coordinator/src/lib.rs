@@ -5,6 +5,7 @@
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
+//! * [`model_bounds`]: m̲, m̲_i, V_M estimated from the plant models, against the manifest.
 //! * [`summary`]: per-robot run statistics from state and commands (a shadow law, not the
 //!   controllers' telemetry).
 //! * [`monitor`]: edge-triggered runtime monitors (funnels, input bound, ā_r, d̄, stale, deadlines).
@@ -18,6 +19,7 @@
 pub mod analyze;
 pub mod feasibility;
 pub mod fleet;
+pub mod model_bounds;
 pub mod monitor;
 pub mod plot;
 pub mod record;

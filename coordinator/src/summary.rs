@@ -431,9 +431,11 @@ fn task_point(plant: &protocol::PlantParams, x: &[f64]) -> [f64; 2] {
             let (s12, c12) = (x[0] + x[1]).sin_cos();
             [p.l * c1 + p.l * c12, p.l * s1 + p.l * s12]
         }
-        protocol::PlantParams::Omni(_) => [x[0], x[1]],
-        // no task-space view yet for the 7-DOF arm: joints 1 and 2
-        protocol::PlantParams::Panda(_) => [x[0], x[1]],
+        protocol::PlantParams::Omni(_) | protocol::PlantParams::OmniDynamic(_) => [x[0], x[1]],
+        // no task-space view for chains: joints 1 and 2
+        protocol::PlantParams::Panda(_) | protocol::PlantParams::Urdf(_) => {
+            [x[0], x.get(1).copied().unwrap_or(0.0)]
+        }
     }
 }
 

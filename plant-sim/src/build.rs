@@ -2,7 +2,8 @@
 
 use protocol::{PlantParams, RobotConfig};
 
-use crate::{ModelError, OmniKinematic, Plant, PlantModel, Scara2};
+use crate::chain::chain_from_urdf;
+use crate::{ModelError, OmniDynamic, OmniKinematic, Plant, PlantModel, Scara2};
 
 /// The model of `cfg`'s plant.
 pub fn model_for(cfg: &RobotConfig) -> Result<PlantModel, ModelError> {
@@ -26,6 +27,22 @@ pub fn model_for(cfg: &RobotConfig) -> Result<PlantModel, ModelError> {
             arm.set_gravity_compensation(p.gravity_compensated);
             PlantModel::El(Box::new(arm))
         }
+        PlantParams::OmniDynamic(p) => PlantModel::El(Box::new(
+            OmniDynamic::new(p.clone()).map_err(|e| e.within("omni_dynamic"))?,
+        )),
+        PlantParams::Urdf(u) => {
+            let mut arm = chain_from_urdf(&u.xml, nalgebra::Vector3::from(u.gravity))
+                .map_err(|e| ModelError::new("urdf.path", f64::NAN, format!("{}: {e}", u.path)))?;
+            if arm.links().len() != u.dof {
+                return Err(ModelError::new(
+                    "urdf.dof",
+                    u.dof as f64,
+                    format!("{} has {} movable joints", u.path, arm.links().len()),
+                ));
+            }
+            arm.set_gravity_compensation(u.gravity_compensated);
+            PlantModel::El(Box::new(arm))
+        }
     })
 }
 
@@ -45,12 +62,15 @@ pub fn plant_for(cfg: &RobotConfig) -> Result<Plant, ModelError> {
         cfg.run.substeps,
         cfg.disturbance.clone(),
     )?;
+    // joint ranges are reported, never clipped
+    let range = match plant.model() {
+        PlantModel::El(m) => m.q_range().map(|(lo, hi)| (lo.to_vec(), hi.to_vec())),
+        PlantModel::Velocity(_) => None,
+    };
+    if let Some((lo, hi)) = range {
+        plant.set_joint_range(lo, hi);
+    }
     if let PlantParams::Panda(p) = &cfg.plant {
-        // joint ranges are reported, never clipped
-        plant.set_joint_range(
-            crate::chain::PANDA_Q_MIN.to_vec(),
-            crate::chain::PANDA_Q_MAX.to_vec(),
-        );
         if let Some(pl) = &p.payload {
             plant.schedule_payload(pl.at, pl.link, pl.mass, pl.com);
         }

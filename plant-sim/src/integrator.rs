@@ -19,6 +19,7 @@ pub struct Rk4 {
     rhs: Vec<f64>,
     d: Vec<f64>,
     fric: Vec<f64>,
+    tau: Vec<f64>,
 }
 
 impl Rk4 {
@@ -33,6 +34,7 @@ impl Rk4 {
             rhs: vec![0.0; dof],
             d: vec![0.0; dof],
             fric: vec![0.0; dof],
+            tau: vec![0.0; dof],
         }
     }
 
@@ -103,8 +105,9 @@ impl Rk4 {
                 m.bias(x, v, &mut self.rhs);
                 self.fric.fill(0.0);
                 m.friction(v, &mut self.fric);
+                m.generalized_input(x, u, &mut self.tau);
                 for i in 0..n {
-                    self.rhs[i] = u[i] + self.d[i] - self.rhs[i] - self.fric[i];
+                    self.rhs[i] = self.tau[i] + self.d[i] - self.rhs[i] - self.fric[i];
                 }
                 m.mass_matrix(x, &mut self.mass);
                 cholesky_solve_in_place(&mut self.mass, &mut self.rhs)?;

@@ -9,6 +9,9 @@
 //! * [`chain`]: rigid-body dynamics of serial chains (Newton–Euler), and the Panda model.
 //! * [`scara`]: the paper's two-link SCARA arm.
 //! * [`omni`]: the kinematic omnidirectional robot.
+//! * [`omni_dynamic`]: the omnidirectional robot in Euler–Lagrange form (force/torque input).
+//! * [`bounds`]: the model bounds of the feasibility conditions (m̲, m̲_i, V_M), estimated
+//!   from a model over its operating region.
 //! * [`cholesky`]: allocation-free Cholesky solve for forward dynamics.
 //! * [`integrator`]: fixed-step RK4 with zero-order hold on the input.
 //! * `Disturbance` (from `protocol`): disturbance scenarios (sinusoid, step, impulse, noise, sums).
@@ -17,17 +20,20 @@
 //! * [`plant`]: [`Plant`], one simulated robot stepped one control period at a time.
 
 pub mod actuator;
+pub mod bounds;
 pub mod build;
 pub mod chain;
 pub mod cholesky;
 pub mod integrator;
 pub mod model;
 pub mod omni;
+pub mod omni_dynamic;
 pub mod plant;
 pub mod scara;
 
 pub use model::{ElModel, PlantModel, VelocityModel};
 pub use omni::{OmniKinematic, OmniParams};
+pub use omni_dynamic::{OmniDynamic, OmniDynamicParams};
 pub use plant::Plant;
 pub use protocol::Disturbance;
 pub use scara::{Scara2, Scara2Params};

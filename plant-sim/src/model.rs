@@ -15,6 +15,15 @@ pub trait ElModel: Send + Sync + std::fmt::Debug {
     fn tau_limit(&self) -> &[f64];
     /// Joint friction torque opposing motion, added to the bias; zero by default.
     fn friction(&self, _v: &[f64], _f: &mut [f64]) {}
+    /// The generalized force B(x) u that the actuator command u produces; u itself by
+    /// default. (The dynamic omni robot takes body-frame forces: B = R(θ).)
+    fn generalized_input(&self, _x: &[f64], u: &[f64], tau: &mut [f64]) {
+        tau.copy_from_slice(u);
+    }
+    /// Joint position range (min, max), when the model has one; reported, never enforced.
+    fn q_range(&self) -> Option<(&[f64], &[f64])> {
+        None
+    }
     /// Attaches a point-mass payload (link, mass, position in the link frame); `false` when
     /// the model has no links to attach it to.
     fn set_payload(&mut self, _payload: Option<(usize, f64, [f64; 3])>) -> bool {

@@ -27,6 +27,23 @@ pub struct Plant {
     /// Joint-range violations counted (ticks with some joint outside its range).
     range_violations: u64,
     q_range: Option<(Vec<f64>, Vec<f64>)>,
+    /// Per joint: outside its range after the last step.
+    outside: Vec<bool>,
+    /// Joints that left or re-entered their range in the last step.
+    range_changes: Vec<RangeChange>,
+}
+
+/// A joint crossing its position range in the last step (reported, never clipped).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeChange {
+    /// Joint index.
+    pub joint: usize,
+    /// `true`: it left the range; `false`: it came back.
+    pub left: bool,
+    /// Its position after the step.
+    pub q: f64,
+    /// The limit it crossed (the nearer one).
+    pub limit: f64,
 }
 
 impl Plant {
@@ -88,6 +105,8 @@ impl Plant {
             payload_at: None,
             range_violations: 0,
             q_range: None,
+            outside: vec![false; n],
+            range_changes: Vec::with_capacity(n),
         })
     }
 
@@ -104,6 +123,11 @@ impl Plant {
     /// Ticks at which some joint was outside its range.
     pub fn range_violations(&self) -> u64 {
         self.range_violations
+    }
+
+    /// The joints that left or re-entered their range during the last [`Plant::step`].
+    pub fn range_changes(&self) -> &[RangeChange] {
+        &self.range_changes
     }
 
     /// Whether some joint is outside its range now.
@@ -157,8 +181,28 @@ impl Plant {
                 }
             }
         }
-        if self.out_of_range() {
-            self.range_violations += 1;
+        self.range_changes.clear();
+        if let Some((lo, hi)) = &self.q_range {
+            for (j, q) in self.x.iter().enumerate() {
+                let out = *q < lo[j] || *q > hi[j];
+                if out != self.outside[j] {
+                    self.outside[j] = out;
+                    let limit = if (q - lo[j]).abs() < (q - hi[j]).abs() {
+                        lo[j]
+                    } else {
+                        hi[j]
+                    };
+                    self.range_changes.push(RangeChange {
+                        joint: j,
+                        left: out,
+                        q: *q,
+                        limit,
+                    });
+                }
+            }
+            if self.outside.iter().any(|o| *o) {
+                self.range_violations += 1;
+            }
         }
         Ok(())
     }

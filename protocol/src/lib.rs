@@ -36,7 +36,10 @@ pub use manifest::{LawKind, Manifest, RobotConfig, RobotKind};
 pub use messages::{
     CmdMsg, EventMsg, Mode, RefSampleMsg, RunMsg, Severity, StateMsg, TelemetryMsg,
 };
-pub use plant_params::{OmniParams, PandaParams, PayloadChange, PlantParams, Scara2Params};
+pub use plant_params::{
+    OmniDynamicParams, OmniParams, PandaParams, PayloadChange, PlantParams, Scara2Params,
+    UrdfParams,
+};
 pub use task_path::TaskPath;
 
 use serde::{Deserialize, Serialize};

@@ -48,6 +48,65 @@ impl Default for OmniParams {
     }
 }
 
+/// Parameters of the dynamic omnidirectional robot: a rigid planar body of mass m and yaw
+/// inertia I_z driven by body-frame force and torque (u_x, u_y in N, u_θ in N·m):
+///
+/// M q̈ + D q̇ = R(θ) u + d,  q = (x, y, θ),  M = diag(m, m, I_z),  D = diag(b, b, b_θ).
+///
+/// The defaults are a 20 kg service-robot base (a 0.6 m disc: I_z ≈ ½ m r² = 0.9) with
+/// 20 N per body axis and 5 N·m in yaw, light rolling damping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OmniDynamicParams {
+    /// m (kg).
+    pub mass: f64,
+    /// I_z (kg·m²).
+    pub inertia_z: f64,
+    /// b, isotropic linear damping (N·s/m), so D is the same in the body and world frames.
+    pub damping: f64,
+    /// b_θ, yaw damping (N·m·s/rad).
+    pub damping_theta: f64,
+    /// |u_i| ≤ u_max[i] in the body frame (N, N, N·m).
+    pub u_max: [f64; 3],
+}
+
+impl Default for OmniDynamicParams {
+    fn default() -> Self {
+        Self {
+            mass: 20.0,
+            inertia_z: 0.9,
+            damping: 2.0,
+            damping_theta: 0.2,
+            u_max: [20.0, 20.0, 5.0],
+        }
+    }
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// A serial-chain arm loaded from a URDF file (`kind = "urdf"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UrdfParams {
+    /// The URDF file, relative to the manifest's directory.
+    pub path: String,
+    /// Gravity in the base frame (m/s²).
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// The actuators add G(q) to the command (as a gravity-compensating torque interface).
+    #[serde(default)]
+    pub gravity_compensated: bool,
+    /// Movable joints: filled in by the coordinator when it reads the file.
+    #[serde(default)]
+    pub dof: usize,
+    /// The file's text: filled in by the coordinator, so nodes on other machines need no
+    /// copy of the file.
+    #[serde(default)]
+    pub xml: String,
+}
+
 /// A payload attached to a link during the run (a point mass in that link's frame).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -98,4 +157,8 @@ pub enum PlantParams {
     Omni(OmniParams),
     /// Franka Emika Panda (7 joints).
     Panda(PandaParams),
+    /// Dynamic omnidirectional robot (force/torque input).
+    OmniDynamic(OmniDynamicParams),
+    /// A serial-chain arm from URDF.
+    Urdf(UrdfParams),
 }

@@ -2,12 +2,14 @@
 //! single-stage law for velocity-input robots. Both are plain structs with
 //! `step(t, measurement, reference) -> &LawOutput`, no I/O and no allocation per step.
 
+mod frame;
 mod output;
 mod single_stage;
 mod two_stage;
 
+pub use frame::Frame;
 pub use output::{LawOutput, Measurement};
-pub use single_stage::{Frame, SingleStageLaw};
+pub use single_stage::SingleStageLaw;
 pub use two_stage::TwoStageLaw;
 
 /// Any of the laws, so a node can host a mixed fleet behind one type.
@@ -36,11 +38,11 @@ impl Law {
         }
     }
 
-    /// The command bound ū: τ̄ for the two-stage law; for the single-stage law the bound of
-    /// the sent command (v̄, or ‖(v̄_x, v̄_y)‖ on the linear axes of a body-frame robot).
+    /// The bound ū of the sent command: τ̄ (two-stage) or v̄ (single-stage) per axis, or
+    /// ‖(·_x, ·_y)‖ on the linear axes of a body-frame robot.
     pub fn u_bar(&self) -> &[f64] {
         match self {
-            Law::TwoStage(l) => l.tau_bar().as_slice(),
+            Law::TwoStage(l) => l.body_bound().as_slice(),
             Law::SingleStage(l) => l.body_bound().as_slice(),
         }
     }

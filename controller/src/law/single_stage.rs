@@ -7,18 +7,7 @@ use crate::error::{check_positive, ParamError};
 use crate::funnel::Funnel;
 use crate::transform::BoundedTransform;
 
-/// In which frame the robot takes its velocity command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Frame {
-    /// The command is applied as is: ẋ = u + d.
-    World,
-    /// A planar robot with pose (x, y, θ) at indices (0, 1, `heading`) and body-frame
-    /// inputs (v_x, v_y, ω): ẋ = R(θ) u + d, so the law sends u = R(θ)ᵀ u_w.
-    PlanarBody {
-        /// Index of θ in the configuration (2 for (x, y, θ)).
-        heading: usize,
-    },
-}
+use super::Frame;
 
 /// u_w = −v̄ ⊙ Ψ(ε_x), ε_x = e_x / ρ_x, then u = R(θ)ᵀ u_w for a body-frame robot
 /// (the paper's Stage I applied directly as the input, as for its mobile robot).
@@ -48,22 +37,9 @@ impl SingleStageLaw {
     ) -> Result<Self, ParamError> {
         let n = rho_x.dim();
         check_positive("v_bar", v_bar, n)?;
-        if let Frame::PlanarBody { heading } = frame {
-            if n < 3 || heading >= n || heading < 2 {
-                return Err(ParamError::new(
-                    "frame.heading",
-                    heading as f64,
-                    format!("a planar body frame needs (x, y, θ) with θ at index ≥ 2 < n = {n}"),
-                ));
-            }
-        }
+        frame.check(n)?;
         let v_bar = DVector::from_column_slice(v_bar);
-        let mut u_bound = v_bar.clone();
-        if let Frame::PlanarBody { .. } = frame {
-            let lin = v_bar[0].hypot(v_bar[1]);
-            u_bound[0] = lin;
-            u_bound[1] = lin;
-        }
+        let u_bound = frame.sent_bound(&v_bar);
         Ok(Self {
             rho_x,
             v_bar,
@@ -123,13 +99,7 @@ impl SingleStageLaw {
             o.v_r[i] = -self.v_bar[i] * self.psi.psi(eps_x);
         }
         o.u.copy_from(&o.v_r);
-        if let Frame::PlanarBody { heading } = self.frame {
-            // u = R(θ)ᵀ u_w with R(θ) = [[c, −s], [s, c]] on the linear part.
-            let (s, c) = m.x[heading].sin_cos();
-            let (wx, wy) = (o.v_r[0], o.v_r[1]);
-            o.u[0] = c * wx + s * wy;
-            o.u[1] = -s * wx + c * wy;
-        }
+        self.frame.to_sent(m.x, &mut o.u);
         o
     }
 }

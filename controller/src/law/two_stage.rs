@@ -7,10 +7,16 @@ use crate::error::{check_positive, ParamError};
 use crate::funnel::Funnel;
 use crate::transform::BoundedTransform;
 
+use super::Frame;
+
 /// The two-stage prescribed performance law under input constraints (paper Sec. III):
 ///
 /// * Stage I (eq. velcon):  ε_x = e_x / ρ_x,  v_r = −v̄ ⊙ Ψ(ε_x)
 /// * Stage II (eq. con):    e_v = v − v_r,  ε_v = e_v / ρ_v,  τ = −τ̄ ⊙ Ψ(ε_v)
+///
+/// For a planar body-frame robot ([`TwoStageLaw::in_frame`]) the world-axis τ is then
+/// rotated into the body frame, u = R(θ)ᵀ τ, whose linear components are bounded by
+/// ‖(τ̄_x, τ̄_y)‖ ([`TwoStageLaw::body_bound`]).
 ///
 /// Model-free: it uses only x, v and x_ref. Because |Ψ| ≤ 1, |v_r| ≤ v̄ and |τ| ≤ τ̄ for
 /// every input; unusable inputs (NaN, wrong length) give τ = 0 and a [`StepFault`](crate::StepFault).
@@ -21,6 +27,8 @@ pub struct TwoStageLaw {
     v_bar: DVector<f64>,
     tau_bar: DVector<f64>,
     psi: BoundedTransform,
+    frame: Frame,
+    u_bound: DVector<f64>,
     out: LawOutput,
 }
 
@@ -50,6 +58,8 @@ impl TwoStageLaw {
             v_bar: DVector::from_column_slice(v_bar),
             tau_bar: DVector::from_column_slice(tau_bar),
             psi,
+            frame: Frame::World,
+            u_bound: DVector::from_column_slice(tau_bar),
             out: LawOutput::new(n, true),
         })
     }
@@ -84,6 +94,26 @@ impl TwoStageLaw {
         self.psi
     }
 
+    /// The same law sending its command in `frame` (a planar body frame for the dynamic
+    /// omnidirectional robot).
+    pub fn in_frame(mut self, frame: Frame) -> Result<Self, ParamError> {
+        frame.check(self.dim())?;
+        self.u_bound = frame.sent_bound(&self.tau_bar);
+        self.frame = frame;
+        Ok(self)
+    }
+
+    /// The frame of the sent command.
+    pub fn frame(&self) -> Frame {
+        self.frame
+    }
+
+    /// The largest value each component of the sent command can take: τ̄, or
+    /// ‖(τ̄_x, τ̄_y)‖ on the linear axes of a body-frame robot.
+    pub fn body_bound(&self) -> &DVector<f64> {
+        &self.u_bound
+    }
+
     /// One step at run time `t` (s since the run's t = 0) with measurement (x, v) and
     /// reference x_ref(t). Returns the command τ and the internals. No allocation.
     pub fn step(&mut self, t: f64, m: &Measurement<'_>, x_ref: &[f64]) -> &LawOutput {
@@ -111,6 +141,7 @@ impl TwoStageLaw {
             o.eps_v[i] = eps_v;
             o.u[i] = tau;
         }
+        self.frame.to_sent(m.x, &mut o.u);
         o
     }
 }

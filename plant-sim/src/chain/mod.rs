@@ -2,15 +2,18 @@
 //!
 //! * recursive Newton–Euler ([`SerialChain::inverse_dynamics`]) for τ = M q̈ + V + G + τ_f,
 //!   and for V + G with q̈ = 0;
-//! * M(q) column by column from Newton–Euler with q̇ = 0, g = 0, q̈ = e_j (the "unit vector"
-//!   method, O(n³); see the README for why not CRBA yet);
+//! * M(q) by the composite-rigid-body algorithm ([`SerialChain::crba`], O(n²)); the
+//!   Newton–Euler "unit vector" method ([`SerialChain::mass_matrix_by_rnea`], O(n³)) is kept as
+//!   an independent check;
 //! * forward dynamics through the crate's in-place Cholesky solve (via [`crate::ElModel`]).
 //!
 //! Fixed-size stack buffers (at most [`MAX_DOF`] joints): no heap allocation per evaluation.
 
 mod panda;
+mod urdf;
 
 pub use panda::{panda, PANDA_QD_MAX, PANDA_Q_MAX, PANDA_Q_MIN, PANDA_TAU_MAX};
+pub use urdf::{chain_from_urdf, UrdfError};
 
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
@@ -326,6 +329,86 @@ impl SerialChain {
         }
     }
 
+    /// M(q) by the composite-rigid-body algorithm (Featherstone, *Rigid Body Dynamics
+    /// Algorithms*, §6.2), in each joint's frame with 3-vectors:
+    ///
+    /// * composite body of links i..n in frame i: mass m_c, first moment h_c = m_c c_c and
+    ///   rotational inertia J_c about the frame origin, accumulated from the tip
+    ///   (J' = R J Rᵀ + m(|p|²1 − ppᵀ) + 2(p·Rh)1 − p(Rh)ᵀ − (Rh)pᵀ, h' = R h + m p);
+    /// * the spatial force that a unit rate of joint i causes on that composite body —
+    ///   revolute: (n, f) = (J_c z, z × h_c); prismatic: (h_c × z, m_c z) —
+    ///   projected on joint i gives M_ii and, carried to each parent frame
+    ///   (f ← R f, n ← R n + p × R f), on joint j < i gives M_ji = M_ij.
+    pub fn crba(&self, q: &[f64], m: &mut DMatrix<f64>) {
+        let n = self.links.len();
+        let z = Vector3::z();
+        let mut rots = [Matrix3::zeros(); MAX_DOF];
+        let mut ps = [Vector3::zeros(); MAX_DOF];
+        for i in 0..n {
+            let (r, p) = self.joint_transform(i, q[i]);
+            rots[i] = r;
+            ps[i] = p;
+        }
+        // composite (mass, first moment, inertia about origin) of links i..n, frame i
+        let mut mc = [0.0; MAX_DOF];
+        let mut hc = [Vector3::zeros(); MAX_DOF];
+        let mut jc = [Matrix3::zeros(); MAX_DOF];
+        for i in (0..n).rev() {
+            let b = &self.effective[i];
+            let c = b.com;
+            mc[i] = b.mass;
+            hc[i] = b.mass * c;
+            jc[i] = b.inertia + b.mass * (Matrix3::identity() * c.dot(&c) - c * c.transpose());
+            if i + 1 < n {
+                let (r, p) = (rots[i + 1], ps[i + 1]);
+                let (mk, rh) = (mc[i + 1], r * hc[i + 1]);
+                mc[i] += mk;
+                hc[i] += rh + mk * p;
+                jc[i] += r * jc[i + 1] * r.transpose()
+                    + mk * (Matrix3::identity() * p.dot(&p) - p * p.transpose())
+                    + Matrix3::identity() * (2.0 * p.dot(&rh))
+                    - p * rh.transpose()
+                    - rh * p.transpose();
+            }
+        }
+        let project = |k: usize, nn: &Vector3<f64>, ff: &Vector3<f64>| match self.links[k].kind {
+            JointKind::Revolute => nn.dot(&z),
+            JointKind::Prismatic => ff.dot(&z),
+        };
+        for i in 0..n {
+            let (mut nn, mut ff) = match self.links[i].kind {
+                JointKind::Revolute => (jc[i] * z, z.cross(&hc[i])),
+                JointKind::Prismatic => (hc[i].cross(&z), mc[i] * z),
+            };
+            m[(i, i)] = project(i, &nn, &ff);
+            for j in (0..i).rev() {
+                let (r, p) = (rots[j + 1], ps[j + 1]);
+                ff = r * ff;
+                nn = r * nn + p.cross(&ff);
+                let v = project(j, &nn, &ff);
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+    }
+
+    /// M(q) column by column from Newton–Euler with q̇ = 0, g = 0, q̈ = e_j (O(n³)); an
+    /// independent check of [`SerialChain::crba`].
+    pub fn mass_matrix_by_rnea(&self, x: &[f64], m: &mut DMatrix<f64>) {
+        let n = self.links.len();
+        let zero = [0.0; MAX_DOF];
+        let mut e = [0.0; MAX_DOF];
+        let mut col = [0.0; MAX_DOF];
+        for j in 0..n {
+            e[j] = 1.0;
+            self.rnea(x, &zero[..n], &e[..n], false, &mut col[..n]);
+            for i in 0..n {
+                m[(i, j)] = col[i];
+            }
+            e[j] = 0.0;
+        }
+    }
+
     /// Total kinetic plus potential energy (potential relative to the base origin).
     pub fn energy(&self, q: &[f64], qd: &[f64]) -> f64 {
         let n = self.links.len();
@@ -357,26 +440,7 @@ impl ElModel for SerialChain {
     }
 
     fn mass_matrix(&self, x: &[f64], m: &mut DMatrix<f64>) {
-        let n = self.links.len();
-        let zero = [0.0; MAX_DOF];
-        let mut e = [0.0; MAX_DOF];
-        let mut col = [0.0; MAX_DOF];
-        for j in 0..n {
-            e[j] = 1.0;
-            self.rnea(x, &zero[..n], &e[..n], false, &mut col[..n]);
-            for i in 0..n {
-                m[(i, j)] = col[i];
-            }
-            e[j] = 0.0;
-        }
-        // exact symmetry (the columns agree to rounding)
-        for i in 0..n {
-            for j in 0..i {
-                let s = 0.5 * (m[(i, j)] + m[(j, i)]);
-                m[(i, j)] = s;
-                m[(j, i)] = s;
-            }
-        }
+        self.crba(x, m);
     }
 
     fn bias(&self, x: &[f64], v: &[f64], h: &mut [f64]) {
@@ -393,6 +457,10 @@ impl ElModel for SerialChain {
         for (i, l) in self.links.iter().enumerate() {
             f[i] = l.friction.torque(v[i]);
         }
+    }
+
+    fn q_range(&self) -> Option<(&[f64], &[f64])> {
+        Some((&self.q_min, &self.q_max))
     }
 
     fn set_payload(&mut self, payload: Option<(usize, f64, [f64; 3])>) -> bool {

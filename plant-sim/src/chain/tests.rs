@@ -65,6 +65,24 @@ proptest! {
         prop_assert!(s.abs() < 1e-6, "wᵀ(Ṁ − 2C)w = {s}");
     }
 
+    /// The composite-rigid-body M equals the Newton–Euler unit-vector M, for the Panda with a
+    /// payload and for a chain mixing revolute and prismatic joints with skewed frames.
+    #[test]
+    fn crba_equals_newton_euler_mass_matrix(q in q_in_range(), mass_kg in 0.0f64..2.0, s in proptest::collection::vec(-1.5f64..1.5, 4)) {
+        let mut c = arm();
+        c.set_payload(Some((6, mass_kg, Vector3::new(0.01, -0.02, 0.1))));
+        let (mut a, mut b) = (DMatrix::zeros(7, 7), DMatrix::zeros(7, 7));
+        c.crba(&q, &mut a);
+        c.mass_matrix_by_rnea(&q, &mut b);
+        prop_assert!((&a - &b).abs().max() < 1e-12 * (1.0 + b.abs().max()), "CRBA {a} vs RNEA {b}");
+        let mixed = mixed_chain();
+        let (mut a, mut b) = (DMatrix::zeros(4, 4), DMatrix::zeros(4, 4));
+        mixed.crba(&s, &mut a);
+        mixed.mass_matrix_by_rnea(&s, &mut b);
+        prop_assert!((&a - &b).abs().max() < 1e-12 * (1.0 + b.abs().max()), "mixed CRBA {a} vs RNEA {b}");
+        prop_assert!(a.symmetric_eigen().eigenvalues.min() > 0.0);
+    }
+
     /// G(q) = ∂P/∂q.
     #[test]
     fn gravity_is_the_gradient_of_potential_energy(q in q_in_range()) {
@@ -95,6 +113,31 @@ proptest! {
             prop_assert!((back[i] - tau[i]).abs() < 1e-9 * (1.0 + tau[i].abs()), "τ[{i}] {} vs {}", back[i], tau[i]);
         }
     }
+}
+
+/// R-P-R-P with skewed fixed rotations, off-axis centres of mass and full inertia tensors.
+fn mixed_chain() -> SerialChain {
+    let body = |m: f64, c: [f64; 3]| Inertial {
+        mass: m,
+        com: Vector3::from(c),
+        inertia: Matrix3::new(0.05, 0.004, -0.002, 0.004, 0.04, 0.003, -0.002, 0.003, 0.03),
+    };
+    let mut links = vec![
+        Link::mdh("r1", 0.0, 0.2, 0.0, body(2.0, [0.05, 0.02, -0.1])),
+        Link::mdh("p2", 0.1, 0.0, -0.7, body(1.5, [0.0, 0.03, 0.1])),
+        Link::mdh("r3", 0.0, 0.15, 1.1, body(1.0, [0.08, -0.01, 0.02])),
+        Link::mdh("p4", 0.05, 0.0, 0.4, body(0.7, [0.01, 0.02, 0.05])),
+    ];
+    links[1].kind = JointKind::Prismatic;
+    links[3].kind = JointKind::Prismatic;
+    SerialChain::new(
+        links,
+        Vector3::new(0.0, 0.0, -9.81),
+        vec![50.0; 4],
+        vec![-2.0; 4],
+        vec![2.0; 4],
+    )
+    .unwrap()
 }
 
 /// No gravity, friction or input: the total energy is conserved over 10 s (RK4, dt = 1 ms).

@@ -130,12 +130,16 @@ impl RobotConfig {
     /// structural issue; a dimension mismatch left here shows up as NaN and is refused by
     /// the law and plant builders.
     pub fn resolve(m: &Manifest, r: &RobotDef) -> Option<RobotConfig> {
-        let n = r.kind.dof();
+        let n = r.dof();
         let def = m.references.get(&r.reference)?;
         let plant = match r.kind {
             RobotKind::Scara2 => PlantParams::Scara2(r.scara.clone().unwrap_or_default()),
             RobotKind::Omni => PlantParams::Omni(r.omni.clone().unwrap_or_default()),
             RobotKind::Panda => PlantParams::Panda(r.panda.clone().unwrap_or_default()),
+            RobotKind::OmniDynamic => {
+                PlantParams::OmniDynamic(r.omni_dynamic.clone().unwrap_or_default())
+            }
+            RobotKind::Urdf => PlantParams::Urdf(r.urdf.clone()?),
         };
         let reference = match def {
             ReferenceDef::Streamed { dim, timeout } => ResolvedReference::Streamed {
@@ -191,13 +195,15 @@ impl RobotConfig {
                         l2: p.l,
                         elbow: r.elbow,
                     },
-                    PlantParams::Omni(_) => ResolvedReference::PlanarPose {
-                        path,
-                        heading: r.heading,
-                        heading_rate: r.heading_rate,
-                    },
-                    // refused by validation: the panda tracks joint-space references
-                    PlantParams::Panda(_) => return None,
+                    PlantParams::Omni(_) | PlantParams::OmniDynamic(_) => {
+                        ResolvedReference::PlanarPose {
+                            path,
+                            heading: r.heading,
+                            heading_rate: r.heading_rate,
+                        }
+                    }
+                    // refused by validation: chains track joint-space references
+                    PlantParams::Panda(_) | PlantParams::Urdf(_) => return None,
                 }
             }
         };
@@ -235,6 +241,9 @@ impl RobotConfig {
 
     /// Configuration dimension.
     pub fn dof(&self) -> usize {
-        self.kind.dof()
+        match &self.plant {
+            PlantParams::Urdf(u) => u.dof,
+            _ => self.kind.fixed_dof().unwrap_or(0),
+        }
     }
 }

@@ -189,29 +189,34 @@ pub enum RobotKind {
     Omni,
     /// The Franka Emika Panda (n = 7, torque input on top of gravity compensation).
     Panda,
+    /// The dynamic omnidirectional robot (n = 3, body-frame force/torque input).
+    OmniDynamic,
+    /// A serial-chain arm loaded from URDF (n = its movable joints, torque input).
+    Urdf,
 }
 
 impl RobotKind {
-    /// Configuration dimension.
-    pub fn dof(&self) -> usize {
+    /// Configuration dimension, when the kind fixes it (`None` for URDF arms: the file does).
+    pub fn fixed_dof(&self) -> Option<usize> {
         match self {
-            RobotKind::Scara2 => 2,
-            RobotKind::Omni => 3,
-            RobotKind::Panda => 7,
+            RobotKind::Scara2 => Some(2),
+            RobotKind::Omni | RobotKind::OmniDynamic => Some(3),
+            RobotKind::Panda => Some(7),
+            RobotKind::Urdf => None,
         }
     }
 
     /// The law that fits the kind's input.
     pub fn default_law(&self) -> LawKind {
         match self {
-            RobotKind::Scara2 | RobotKind::Panda => LawKind::TwoStage,
             RobotKind::Omni => LawKind::SingleStage,
+            _ => LawKind::TwoStage,
         }
     }
 
     /// Whether the input is a torque (EL plant).
     pub fn torque_input(&self) -> bool {
-        matches!(self, RobotKind::Scara2 | RobotKind::Panda)
+        !matches!(self, RobotKind::Omni)
     }
 }
 
@@ -357,6 +362,12 @@ pub struct RobotDef {
     /// Panda parameters (kind = "panda").
     #[serde(default)]
     pub panda: Option<crate::PandaParams>,
+    /// Dynamic omni parameters (kind = "omni-dynamic").
+    #[serde(default)]
+    pub omni_dynamic: Option<crate::OmniDynamicParams>,
+    /// The URDF arm (kind = "urdf").
+    #[serde(default)]
+    pub urdf: Option<crate::UrdfParams>,
     /// Initial configuration; default x_ref(0).
     #[serde(default)]
     pub x0: Option<Vec<f64>>,
@@ -367,6 +378,16 @@ pub struct RobotDef {
 
 fn default_transform() -> String {
     "sat-cubic".to_string()
+}
+
+impl RobotDef {
+    /// Configuration dimension: the kind's, or a URDF arm's movable joints (0 until the
+    /// coordinator has read the file).
+    pub fn dof(&self) -> usize {
+        self.kind
+            .fixed_dof()
+            .unwrap_or_else(|| self.urdf.as_ref().map(|u| u.dof).unwrap_or(0))
+    }
 }
 
 impl Manifest {

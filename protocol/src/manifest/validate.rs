@@ -194,12 +194,12 @@ pub fn validate(m: &Manifest) -> Vec<ManifestIssue> {
 }
 
 fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
-    let n = r.kind.dof();
+    let n = r.dof();
     let law = r.law.unwrap_or(r.kind.default_law());
     match (r.kind, law) {
-        (RobotKind::Scara2, LawKind::SingleStage) => is.push(
+        (k, LawKind::SingleStage) if k.torque_input() => is.push(
             format!("{rp}.law"),
-            "single-stage needs a velocity-input robot; scara2 takes torques",
+            format!("single-stage needs a velocity-input robot; a {k:?} takes torques"),
         ),
         (RobotKind::Omni, LawKind::TwoStage) => is.push(
             format!("{rp}.law"),
@@ -244,8 +244,11 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
                 );
             }
         }
-        Some(def) if r.kind == RobotKind::Panda && def.task_path().is_some() => {
-            is.push(format!("{rp}.reference"), format!("{:?} is a task-space path; the panda tracks joint-space references (type = \"joint-sinusoid\")", r.reference));
+        Some(def)
+            if matches!(r.kind, RobotKind::Panda | RobotKind::Urdf)
+                && def.task_path().is_some() =>
+        {
+            is.push(format!("{rp}.reference"), format!("{:?} is a task-space path; a {:?} arm tracks joint-space references (type = \"joint-sinusoid\")", r.reference, r.kind));
         }
         Some(def) => {
             if let (Some(off), Some(_)) = (&r.offset, def.task_path()) {
@@ -337,14 +340,37 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
             );
         }
     }
-    match r.kind {
-        RobotKind::Scara2 if r.omni.is_some() => {
-            is.push(format!("{rp}.omni"), "omni parameters on a scara2 robot")
+    if r.kind == RobotKind::Urdf {
+        match &r.urdf {
+            None => is.push(
+                format!("{rp}.urdf"),
+                "kind = \"urdf\" needs [robots.urdf] with a path",
+            ),
+            Some(u) if u.dof == 0 => is.push(
+                format!("{rp}.urdf.path"),
+                format!("{:?} was not loaded (no movable joints read)", u.path),
+            ),
+            Some(u) => finite(is, &format!("{rp}.urdf.gravity"), &u.gravity),
         }
-        RobotKind::Omni if r.scara.is_some() => {
-            is.push(format!("{rp}.scara"), "scara parameters on an omni robot")
+    }
+    let stray = [
+        ("scara", r.scara.is_some(), RobotKind::Scara2),
+        ("omni", r.omni.is_some(), RobotKind::Omni),
+        ("panda", r.panda.is_some(), RobotKind::Panda),
+        (
+            "omni_dynamic",
+            r.omni_dynamic.is_some(),
+            RobotKind::OmniDynamic,
+        ),
+        ("urdf", r.urdf.is_some(), RobotKind::Urdf),
+    ];
+    for (table, present, kind) in stray {
+        if present && r.kind != kind {
+            is.push(
+                format!("{rp}.{table}"),
+                format!("{table} parameters on a {:?} robot", r.kind),
+            );
         }
-        _ => {}
     }
     for (f, v) in [("x0", &r.x0), ("v0", &r.v0)] {
         if let Some(v) = v {

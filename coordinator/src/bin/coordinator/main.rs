@@ -20,6 +20,9 @@ pub enum ExitCode {
     Invalid = 2,
     /// Some robot is infeasible (`check`, or `run --strict`).
     Infeasible = 3,
+    /// `check --estimate-bounds`: feasible as declared, but some declared model bound is
+    /// more optimistic than the plant model allows.
+    Optimistic = 4,
     /// Interrupted by a signal.
     Interrupted = 130,
 }
@@ -39,7 +42,8 @@ struct Cli {
 enum Cmd {
     /// Run a fleet: serve configs, spawn (or wait for) the nodes, start, watch, summarise.
     Run(run::RunArgs),
-    /// Validate a manifest and print its feasibility report; exit 0 feasible, 3 infeasible, 2 invalid.
+    /// Validate a manifest and print its feasibility report; exit 0 feasible, 3 infeasible, 2 invalid,
+    /// 4 declared bounds optimistic (with --estimate-bounds).
     Check(check::CheckArgs),
     /// Recompute a run's summary from its recording; plots; compare two runs.
     Analyze(analyze_cmd::AnalyzeArgs),

@@ -123,6 +123,14 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         tokens.push(token);
     }
     let publishers = Arc::new(publishers);
+    let events = Arc::new(
+        session
+            .declare_publisher(keys.events())
+            .encoding(protocol::EventMsg::encoding())
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?,
+    );
 
     let run_sub = session
         .declare_subscriber(keys.run())
@@ -163,10 +171,10 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                         }
                         tracing::info!(run_id, ?mode, ticks, "run start");
                         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-                        let (inbox, pubs, sd, st) = (inbox.clone(), publishers.clone(), shutdown.clone(), stop.clone());
+                        let (inbox, pubs, sd, st, ev) = (inbox.clone(), publishers.clone(), shutdown.clone(), stop.clone(), events.clone());
                         let handle = std::thread::Builder::new()
                             .name("tick".into())
-                            .spawn(move || run_ticks(run_id, mode, t0_unix_ns, ticks, robots, &inbox, &pubs, &sd, &st))
+                            .spawn(move || run_ticks(run_id, mode, t0_unix_ns, ticks, robots, &inbox, &pubs, &ev, &sd, &st))
                             .context("spawning the tick thread")?;
                         current = Some((run_id, handle, stop));
                     }
@@ -193,6 +201,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     drop(tokens);
     drop(subscribers);
     drop(publishers);
+    drop(events);
     rejects.report();
     session
         .close()

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use plant_sim::Plant;
 use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
-use protocol::{Mode, RobotConfig, StateMsg, WireMessage};
+use protocol::{EventMsg, Mode, RobotConfig, Severity, StateMsg, WireMessage};
 use zenoh::pubsub::Publisher;
 use zenoh::Wait;
 
@@ -24,16 +24,23 @@ pub struct RobotRun {
     plant: Plant,
     misses: u64,
     failed: bool,
+    /// Per joint: when it left its range, while it is outside.
+    left_at: Vec<Option<(f64, f64)>>,
 }
+
+/// Event kind of a joint outside its position range (published by the plant).
+pub const JOINT_RANGE: &str = "joint-range";
 
 impl RobotRun {
     pub fn new(index: usize, cfg: RobotConfig, plant: Plant) -> Self {
+        let n = cfg.dof();
         Self {
             index,
             cfg,
             plant,
             misses: 0,
             failed: false,
+            left_at: vec![None; n],
         }
     }
 
@@ -53,10 +60,50 @@ impl RobotRun {
         }
     }
 
-    fn step(&mut self, u: &[f64]) {
+    fn step(&mut self, u: &[f64], events: &Publisher<'static>) {
         if let Err(e) = self.plant.step(u) {
             tracing::error!(robot = %self.cfg.id, "plant failed: {e}; robot stopped");
             self.failed = true;
+            return;
+        }
+        let t = self.plant.t();
+        for c in self.plant.range_changes() {
+            let ev = if c.left {
+                self.left_at[c.joint] = Some((t, c.limit));
+                tracing::warn!(robot = %self.cfg.id, joint = c.joint, q = c.q, limit = c.limit, t, "joint left its range");
+                EventMsg {
+                    kind: JOINT_RANGE.into(),
+                    robot: Some(self.cfg.id.clone()),
+                    axis: Some(c.joint),
+                    severity: Severity::Error,
+                    t_start: t,
+                    t_end: None,
+                    value: Some(c.q),
+                    message: format!(
+                        "joint {} left its range at q = {:.4} rad (limit {:.4}); not clipped",
+                        c.joint, c.q, c.limit
+                    ),
+                }
+            } else {
+                let (t0, limit) = self.left_at[c.joint].take().unwrap_or((t, c.limit));
+                EventMsg {
+                    kind: JOINT_RANGE.into(),
+                    robot: Some(self.cfg.id.clone()),
+                    axis: Some(c.joint),
+                    severity: Severity::Error,
+                    t_start: t0,
+                    t_end: Some(t),
+                    value: Some(limit),
+                    message: format!(
+                        "joint {} back in range at t = {t:.3} s after {:.3} s outside (limit {limit:.4})",
+                        c.joint,
+                        t - t0
+                    ),
+                }
+            };
+            if let Err(e) = events.put(ev.encode()).wait() {
+                tracing::warn!(robot = %self.cfg.id, "publishing a joint-range event: {e}");
+            }
         }
     }
 }
@@ -91,6 +138,7 @@ pub fn run_ticks(
     mut robots: Vec<RobotRun>,
     inbox: &Inbox,
     pubs: &[Publisher<'static>],
+    events: &Publisher<'static>,
     shutdown: &Shutdown,
     stop: &AtomicBool,
 ) {
@@ -155,7 +203,7 @@ pub fn run_ticks(
                 drop(slots);
                 for (r, u) in robots.iter_mut().zip(cmds) {
                     if !r.failed {
-                        r.step(&u);
+                        r.step(&u, events);
                     }
                 }
             }
@@ -189,7 +237,7 @@ pub fn run_ticks(
                     }
                     for r in robots.iter_mut().filter(|r| !r.failed) {
                         let u = held[r.index].clone();
-                        r.step(&u);
+                        r.step(&u, events);
                     }
                 }
                 for r in robots.iter().filter(|r| !r.failed) {
