@@ -358,6 +358,15 @@ impl RobotTracker {
         events
     }
 
+    /// Accounts an event a node published (a plant's joint-range event): counted once, when
+    /// it opens.
+    pub fn on_node_event(&mut self, e: &EventMsg) {
+        if e.t_end.is_none() {
+            *self.monitor.counts.entry(e.kind.clone()).or_default() += 1;
+            self.stats.events = self.monitor.counts.clone();
+        }
+    }
+
     /// Accounts telemetry (a streamed reference's samples are taken from it).
     pub fn on_telemetry(&mut self, t: &TelemetryMsg) {
         self.stats.telemetry_seen += 1;

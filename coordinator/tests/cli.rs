@@ -54,3 +54,59 @@ fn check_exits_3_on_an_infeasible_manifest() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+fn deploy(rel: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../deploy/fleets")
+        .join(rel)
+}
+
+/// The paper's declared SCARA bounds (m̲ = 1.5, m̲_i = 1.6, V_M = 5) are more optimistic
+/// than the paper's own model allows: flagged, exit 4, and the model's m̲ ≤ 0 on axis 0 is
+/// named. The dynamic omni robot's declared bounds are its model's: exit 0.
+#[test]
+fn estimate_bounds_flags_optimistic_declarations() {
+    let out = coordinator()
+        .args(["check", "--estimate-bounds", "--samples", "2000", "--json"])
+        .arg(deploy("scara-nominal.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let est = &j["estimated_bounds"];
+    assert_eq!(est["optimistic"], true);
+    let r = &est["robots"][0];
+    let flags: Vec<&str> = r["optimistic"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    for f in ["m_lower[0]", "m_i[0]", "m_i[1]", "v_m[0]", "v_m[1]"] {
+        assert!(flags.contains(&f), "{f} not flagged: {flags:?}");
+    }
+    assert!(
+        !flags.contains(&"m_lower[1]"),
+        "axis 1's m̲ = 1.5 holds: {flags:?}"
+    );
+    assert!(r["estimated"]["m_lower"][0].as_f64().unwrap() < 0.0);
+    assert!(r["no_report"].as_str().unwrap().contains("Assumption 3"));
+
+    let out = coordinator()
+        .args(["check", "--estimate-bounds", "--samples", "2000"])
+        .arg(deploy("omni-dynamic-nominal.toml"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    assert!(
+        text.contains("feasible under the estimated bounds"),
+        "{text}"
+    );
+    assert!(text.contains("declared bounds are consistent"), "{text}");
+}

@@ -181,6 +181,10 @@ pub enum Severity {
     Error,
 }
 
+/// The event kind a plant publishes when a joint leaves its position range (an open
+/// interval) and when it comes back (the closed one). Joints are never clipped.
+pub const JOINT_RANGE_EVENT: &str = "joint-range";
+
 /// A feasibility or runtime flag, JSON on `ppc/<fleet>/events`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EventMsg {

@@ -54,7 +54,7 @@ impl Default for OmniParams {
 /// M q̈ + D q̇ = R(θ) u + d,  q = (x, y, θ),  M = diag(m, m, I_z),  D = diag(b, b, b_θ).
 ///
 /// The defaults are a 20 kg service-robot base (a 0.6 m disc: I_z ≈ ½ m r² = 0.9) with
-/// 20 N per body axis and 5 N·m in yaw, light rolling damping.
+/// 30 N per body axis and 5 N·m in yaw, light rolling damping.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OmniDynamicParams {
@@ -77,7 +77,7 @@ impl Default for OmniDynamicParams {
             inertia_z: 0.9,
             damping: 2.0,
             damping_theta: 0.2,
-            u_max: [20.0, 20.0, 5.0],
+            u_max: [30.0, 30.0, 5.0],
         }
     }
 }

@@ -3,4 +3,5 @@
 mod control_core;
 mod fleet;
 mod harness;
+mod models;
 mod recording;

@@ -243,6 +243,13 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .await
         .map_err(zerr("subscribing to robot traffic"))?;
 
+    // events the nodes publish (a plant's joint-range events)
+    let node_events = session
+        .declare_subscriber(keys.events())
+        .with(zenoh::handlers::FifoChannel::new(1 << 12))
+        .await
+        .map_err(zerr("subscribing to node events"))?;
+
     let mut nodes: Vec<Node> = Vec::new();
     if spawning {
         let dir = bin_dir(args.bin_dir.as_deref())?;
@@ -298,7 +305,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         shutdown: &shutdown,
         feas: &feas,
     };
-    let result = watch(&ctx, &sub, &infeasible).await;
+    let result = watch(&ctx, &sub, &node_events, &infeasible).await;
     if let Ok((run_id, _)) = &result {
         let _ = run_pub.put(RunMsg::Stop { run_id: *run_id }.encode()).await;
     }
@@ -502,9 +509,13 @@ fn start_recorder(ctx: &Ctx<'_>, run_id: u64) -> anyhow::Result<Option<Recorder>
     )?))
 }
 
+type SampleSub =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
 async fn watch(
     ctx: &Ctx<'_>,
-    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    sub: &SampleSub,
+    node_events: &SampleSub,
     infeasible: &[&RobotFeasibility],
 ) -> anyhow::Result<(u64, Outcome)> {
     let (fleet, keys) = (ctx.fleet, &ctx.fleet.keys);
@@ -685,6 +696,26 @@ async fn watch(
             }
             Ok(Err(_)) => bail!("robot subscription closed"),
             Err(_) => {}
+        }
+        while let Ok(Some(sample)) = node_events.try_recv() {
+            let bytes = sample.payload().to_bytes();
+            match EventMsg::decode(sample.encoding(), &bytes) {
+                Ok(e) if e.kind == protocol::JOINT_RANGE_EVENT => {
+                    if let Some(tr) = e.robot.as_deref().and_then(|r| trackers.get_mut(r)) {
+                        tr.on_node_event(&e);
+                        drawn_lines = 0;
+                        eprintln!(
+                            "{}EVENT [{:?}] {}: {}",
+                            if tty { "\x1b[2K" } else { "" },
+                            e.severity,
+                            e.robot.as_deref().unwrap_or("-"),
+                            e.message
+                        );
+                    }
+                }
+                Ok(_) => {}
+                Err(err) => rejects.record(&keys.events(), &err),
+            }
         }
         if last_stale_check.elapsed() > Duration::from_millis(100) {
             last_stale_check = Instant::now();

@@ -28,9 +28,6 @@ pub struct RobotRun {
     left_at: Vec<Option<(f64, f64)>>,
 }
 
-/// Event kind of a joint outside its position range (published by the plant).
-pub const JOINT_RANGE: &str = "joint-range";
-
 impl RobotRun {
     pub fn new(index: usize, cfg: RobotConfig, plant: Plant) -> Self {
         let n = cfg.dof();
@@ -72,7 +69,7 @@ impl RobotRun {
                 self.left_at[c.joint] = Some((t, c.limit));
                 tracing::warn!(robot = %self.cfg.id, joint = c.joint, q = c.q, limit = c.limit, t, "joint left its range");
                 EventMsg {
-                    kind: JOINT_RANGE.into(),
+                    kind: protocol::JOINT_RANGE_EVENT.into(),
                     robot: Some(self.cfg.id.clone()),
                     axis: Some(c.joint),
                     severity: Severity::Error,
@@ -87,7 +84,7 @@ impl RobotRun {
             } else {
                 let (t0, limit) = self.left_at[c.joint].take().unwrap_or((t, c.limit));
                 EventMsg {
-                    kind: JOINT_RANGE.into(),
+                    kind: protocol::JOINT_RANGE_EVENT.into(),
                     robot: Some(self.cfg.id.clone()),
                     axis: Some(c.joint),
                     severity: Severity::Error,
