@@ -28,5 +28,8 @@ pub mod transform;
 pub use error::{ParamError, StepFault};
 pub use feasibility::{FeasibilityReport, ModelBounds};
 pub use funnel::Funnel;
-pub use law::{Frame, Law, LawOutput, Measurement, SingleStageLaw, TwoStageLaw};
+pub use law::{
+    classic_transform, ClassicPpcLaw, Frame, Law, LawOutput, Measurement, MpcLaw, PidLaw,
+    SingleStageLaw, TwoStageLaw,
+};
 pub use transform::{BoundedTransform, TransformCategory};

@@ -3,6 +3,7 @@
 //! ## Layout
 //!
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
+//! * [`compare`]: the paper's comparison table (bounded law vs classic PPC, PID, MPC).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
 //! * [`model_bounds`]: m̲, m̲_i, V_M estimated from the plant models, against the manifest.
@@ -17,6 +18,7 @@
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
 
 pub mod analyze;
+pub mod compare;
 pub mod feasibility;
 pub mod fleet;
 pub mod model_bounds;

@@ -34,6 +34,8 @@ pub struct TraceRow {
     pub v_r: Vec<f64>,
     /// The law's command.
     pub u: Vec<f64>,
+    /// What the law asked for before its own output limit (= u for most laws).
+    pub u_demand: Vec<f64>,
     /// The input the actuator applied over [t, t + dt).
     pub u_applied: Vec<f64>,
     /// Ground-truth disturbance d(t).
@@ -49,6 +51,8 @@ pub struct Trace {
     pub rows: Vec<TraceRow>,
     /// The law's command bound ū.
     pub u_bar: Vec<f64>,
+    /// Mean wall time of one law step in this run (s).
+    pub law_step_s: f64,
 }
 
 /// Worst |a_i|/|b_i| over rows and axes, from a pair of row accessors.
@@ -110,9 +114,11 @@ pub fn simulate(
     let mut x_ref = vec![0.0; n];
     let mut v_ref = vec![0.0; n];
     let mut rows = Vec::with_capacity(ticks as usize);
+    let mut law_time = std::time::Duration::ZERO;
     for _ in 0..ticks {
         let t = plant.t();
         reference.eval(t, &mut x_ref, &mut v_ref);
+        let started = std::time::Instant::now();
         let out = law.step(
             t,
             &Measurement {
@@ -121,6 +127,7 @@ pub fn simulate(
             },
             &x_ref,
         );
+        law_time += started.elapsed();
         let mut row = TraceRow {
             t,
             x: plant.x().as_slice().to_vec(),
@@ -133,6 +140,7 @@ pub fn simulate(
             rho_v: out.rho_v.as_slice().to_vec(),
             v_r: out.v_r.as_slice().to_vec(),
             u: out.u.as_slice().to_vec(),
+            u_demand: out.u_demand.as_slice().to_vec(),
             u_applied: Vec::new(),
             d: plant.disturbance_now().to_vec(),
             fault: out.fault.is_some(),
@@ -144,6 +152,7 @@ pub fn simulate(
     Ok(Trace {
         rows,
         u_bar: law.u_bar().to_vec(),
+        law_step_s: law_time.as_secs_f64() / ticks.max(1) as f64,
     })
 }
 

@@ -102,7 +102,8 @@ impl RobotTracker {
                 .iter()
                 .map(|v| v * l.transform().sup_dpsi())
                 .collect(),
-            (None, Law::SingleStage(_)) => vec![f64::INFINITY; n],
+            // no ā_r assumption to monitor (single-stage law, baselines)
+            (None, _) => vec![f64::INFINITY; n],
         };
         Some(Self {
             a_r,

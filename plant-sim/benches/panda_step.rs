@@ -1,5 +1,6 @@
-//! One Panda step: forward dynamics (M by Newton–Euler columns, bias, Cholesky) and one RK4
-//! step at dt = 1 ms. `cargo bench -p ppc-plant-sim --bench panda_step`.
+//! One Panda step: forward dynamics (M by the composite-rigid-body algorithm, bias by
+//! Newton–Euler, Cholesky) and one RK4 step at dt = 1 ms; M alone by CRBA and by the
+//! Newton–Euler unit-vector method, for the ratio. `cargo bench -p ppc-plant-sim --bench panda_step`.
 
 use std::hint::black_box;
 
@@ -24,6 +25,18 @@ fn bench(c: &mut Criterion) {
             let mut qdd: [f64; 7] = std::array::from_fn(|i| tau[i] - h[i]);
             cholesky_solve_in_place(&mut m, &mut qdd).unwrap();
             black_box(qdd)
+        })
+    });
+    c.bench_function("panda/mass_matrix_crba", |b| {
+        b.iter(|| {
+            arm.crba(black_box(&q), &mut m);
+            black_box(m[(0, 0)])
+        })
+    });
+    c.bench_function("panda/mass_matrix_newton_euler_columns", |b| {
+        b.iter(|| {
+            arm.mass_matrix_by_rnea(black_box(&q), &mut m);
+            black_box(m[(0, 0)])
         })
     });
     let mut plant = Plant::new(

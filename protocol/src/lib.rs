@@ -15,6 +15,7 @@
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
 //! * [`error`]: [`FieldError`], the one field-naming error of the workspace.
 
+pub mod baseline_params;
 pub mod codec;
 pub mod disturbance;
 pub mod error;
@@ -27,6 +28,7 @@ pub mod plant_params;
 pub mod task_path;
 pub mod zenoh_args;
 
+pub use baseline_params::{ClassicParams, MpcParams, PidParams};
 pub use codec::{DecodeError, RejectCounter, WireMessage};
 pub use disturbance::Disturbance;
 pub use error::FieldError;

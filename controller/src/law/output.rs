@@ -36,6 +36,12 @@ pub struct LawOutput {
     pub rho_v: DVector<f64>,
     /// ε_v = e_v / ρ_v (eq. norm_err2; two-stage only).
     pub eps_v: DVector<f64>,
+    /// What the law asked for before its own output limit (PID), in the frame of `u`;
+    /// equal to `u` for the laws without one. The comparison table's max‖u‖.
+    pub u_demand: DVector<f64>,
+    /// Classic PPC only: the first axis whose |ε| ≥ 1 this step, where its transform
+    /// ln((1 + ε)/(1 − ε)) is undefined (the law then holds its bounded fallback).
+    pub violation: Option<usize>,
     /// Set when the inputs were unusable; the command is then zero.
     pub fault: Option<StepFault>,
 }
@@ -52,6 +58,8 @@ impl LawOutput {
             e_v: DVector::zeros(m),
             rho_v: DVector::zeros(m),
             eps_v: DVector::zeros(m),
+            u_demand: DVector::zeros(n),
+            violation: None,
             fault: None,
         }
     }
@@ -60,6 +68,7 @@ impl LawOutput {
     pub(crate) fn fail(&mut self, fault: StepFault) -> &Self {
         for v in [
             &mut self.u,
+            &mut self.u_demand,
             &mut self.e_x,
             &mut self.eps_x,
             &mut self.v_r,
@@ -68,6 +77,7 @@ impl LawOutput {
         ] {
             v.fill(0.0);
         }
+        self.violation = None;
         self.fault = Some(fault);
         self
     }

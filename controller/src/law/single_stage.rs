@@ -100,6 +100,7 @@ impl SingleStageLaw {
         }
         o.u.copy_from(&o.v_r);
         self.frame.to_sent(m.x, &mut o.u);
+        o.u_demand.copy_from(&o.u);
         o
     }
 }

@@ -142,6 +142,7 @@ impl TwoStageLaw {
             o.u[i] = tau;
         }
         self.frame.to_sent(m.x, &mut o.u);
+        o.u_demand.copy_from(&o.u);
         o
     }
 }

@@ -101,6 +101,15 @@ pub struct RobotConfig {
     pub disturbance: Disturbance,
     /// Plant parameters.
     pub plant: PlantParams,
+    /// Classic PPC gains (law = ppc-classic).
+    #[serde(default)]
+    pub classic: Option<crate::ClassicParams>,
+    /// PID gains (law = pid).
+    #[serde(default)]
+    pub pid: Option<crate::PidParams>,
+    /// MPC settings (law = mpc).
+    #[serde(default)]
+    pub mpc: Option<crate::MpcParams>,
     /// Initial configuration (`None`: x_ref(0), filled in by the coordinator).
     pub x0: Option<Vec<f64>>,
     /// Initial velocity (`None`: 0).
@@ -212,7 +221,7 @@ impl RobotConfig {
             id: r.id.clone(),
             kind: r.kind,
             run: m.run.clone(),
-            law: r.law.unwrap_or(r.kind.default_law()),
+            law: r.resolved_law(),
             transform: r.transform.clone(),
             reference,
             funnel_x: funnel(&r.funnel_x, n),
@@ -229,6 +238,9 @@ impl RobotConfig {
             },
             disturbance: r.disturbance.clone(),
             plant,
+            classic: r.classic.clone(),
+            pid: r.pid.clone(),
+            mpc: r.mpc.clone(),
             x0: r.x0.clone(),
             v0: r.v0.clone(),
         })

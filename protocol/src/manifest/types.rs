@@ -228,6 +228,25 @@ pub enum LawKind {
     TwoStage,
     /// The single-stage law (velocity-input robots).
     SingleStage,
+    /// The paper's bounded law in the form that fits the robot's input (two-stage for
+    /// torque, single-stage for velocity); resolved to one of those two.
+    PpcBounded,
+    /// Classic PPC (Bechlioulis–Rovithakis), table `classic`.
+    PpcClassic,
+    /// PID with output limits and anti-windup, table `pid`.
+    Pid,
+    /// Linear MPC (velocity-input robots), table `mpc`.
+    Mpc,
+}
+
+impl LawKind {
+    /// Whether this is one of the paper's bounded laws (with feasibility conditions).
+    pub fn is_paper_law(&self) -> bool {
+        matches!(
+            self,
+            LawKind::TwoStage | LawKind::SingleStage | LawKind::PpcBounded
+        )
+    }
 }
 
 /// A per-axis value: one number for every axis, or one per axis.
@@ -368,6 +387,15 @@ pub struct RobotDef {
     /// The URDF arm (kind = "urdf").
     #[serde(default)]
     pub urdf: Option<crate::UrdfParams>,
+    /// Classic PPC gains (law = "ppc-classic").
+    #[serde(default)]
+    pub classic: Option<crate::ClassicParams>,
+    /// PID gains (law = "pid").
+    #[serde(default)]
+    pub pid: Option<crate::PidParams>,
+    /// MPC settings (law = "mpc").
+    #[serde(default)]
+    pub mpc: Option<crate::MpcParams>,
     /// Initial configuration; default x_ref(0).
     #[serde(default)]
     pub x0: Option<Vec<f64>>,
@@ -381,6 +409,14 @@ fn default_transform() -> String {
 }
 
 impl RobotDef {
+    /// The law after resolving `ppc-bounded` (and no law) to the kind's bounded law.
+    pub fn resolved_law(&self) -> LawKind {
+        match self.law {
+            None | Some(LawKind::PpcBounded) => self.kind.default_law(),
+            Some(k) => k,
+        }
+    }
+
     /// Configuration dimension: the kind's, or a URDF arm's movable joints (0 until the
     /// coordinator has read the file).
     pub fn dof(&self) -> usize {

@@ -195,7 +195,7 @@ pub fn validate(m: &Manifest) -> Vec<ManifestIssue> {
 
 fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
     let n = r.dof();
-    let law = r.law.unwrap_or(r.kind.default_law());
+    let law = r.resolved_law();
     match (r.kind, law) {
         (k, LawKind::SingleStage) if k.torque_input() => is.push(
             format!("{rp}.law"),
@@ -205,7 +205,52 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
             format!("{rp}.law"),
             "two-stage needs a torque-input robot; omni takes velocities",
         ),
+        (k, LawKind::Mpc) if k.torque_input() => is.push(
+            format!("{rp}.law"),
+            format!("mpc is built for velocity-input robots (its model is the integrator x⁺ = x + dt u); a {k:?} takes torques"),
+        ),
         _ => {}
+    }
+    for (table, present, needed) in [
+        ("classic", r.classic.is_some(), LawKind::PpcClassic),
+        ("pid", r.pid.is_some(), LawKind::Pid),
+        ("mpc", r.mpc.is_some(), LawKind::Mpc),
+    ] {
+        if law == needed && !present {
+            is.push(
+                format!("{rp}.{table}"),
+                format!("law = {:?} needs its [robots.{table}] parameters", law),
+            );
+        }
+        if present && law != needed {
+            is.push(
+                format!("{rp}.{table}"),
+                format!("{table} parameters on a robot whose law is {law:?}"),
+            );
+        }
+    }
+    if let Some(c) = &r.classic {
+        per_axis(is, &format!("{rp}.classic.k_x"), &c.k_x, n);
+        match (&c.k_v, r.kind.torque_input()) {
+            (Some(k), _) => per_axis(is, &format!("{rp}.classic.k_v"), k, n),
+            (None, true) => is.push(
+                format!("{rp}.classic.k_v"),
+                "classic PPC on a torque-input robot has a velocity stage: give k_v",
+            ),
+            _ => {}
+        }
+    }
+    if let Some(p) = &r.pid {
+        for (f, v) in [("kp", &p.kp), ("ki", &p.ki), ("kd", &p.kd)] {
+            per_axis(is, &format!("{rp}.pid.{f}"), v, n);
+        }
+        if let Some(u) = &p.u_limit {
+            per_axis(is, &format!("{rp}.pid.u_limit"), u, n);
+        }
+    }
+    if let Some(m) = &r.mpc {
+        per_axis(is, &format!("{rp}.mpc.q"), &m.q, n);
+        per_axis(is, &format!("{rp}.mpc.r"), &m.r, n);
     }
     match m.references.get(&r.reference) {
         None => {
@@ -294,11 +339,14 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
             per_axis(is, &format!("{rp}.bounds.{f}"), v, n);
         }
     }
-    if law == LawKind::TwoStage {
+    // what each law needs: a velocity funnel for the two-stage forms, τ̄ on torque robots
+    let two_stage_form =
+        law == LawKind::TwoStage || (law == LawKind::PpcClassic && r.kind.torque_input());
+    if two_stage_form {
         match &r.funnel_v {
             None => is.push(
                 format!("{rp}.funnel_v"),
-                "the two-stage law needs a velocity funnel",
+                "a two-stage law needs a velocity funnel",
             ),
             Some(fv) => {
                 for (f, d) in [("p", &fv.p), ("q", &fv.q), ("mu", &fv.mu)] {
@@ -306,13 +354,27 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
                 }
             }
         }
+    } else if r.funnel_v.is_some() {
+        is.push(
+            format!("{rp}.funnel_v"),
+            format!("the {law:?} law on this robot has no velocity funnel"),
+        );
+    }
+    if r.kind.torque_input() {
         match &r.tau_bar {
             None => is.push(
                 format!("{rp}.tau_bar"),
-                "the two-stage law needs a torque bound",
+                "a torque-input robot's law needs a torque bound",
             ),
             Some(t) => per_axis(is, &format!("{rp}.tau_bar"), t, n),
         }
+    } else if r.tau_bar.is_some() {
+        is.push(
+            format!("{rp}.tau_bar"),
+            "a velocity-input robot has no torque bound",
+        );
+    }
+    if law == LawKind::TwoStage {
         for (f, v) in [
             ("m_lower", &r.bounds.m_lower),
             ("m_i", &r.bounds.m_i),
@@ -325,32 +387,6 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
                 ),
                 Some(v) => per_axis(is, &format!("{rp}.bounds.{f}"), v, n),
             }
-        }
-    } else {
-        if r.funnel_v.is_some() {
-            is.push(
-                format!("{rp}.funnel_v"),
-                "the single-stage law has no velocity funnel",
-            );
-        }
-        if r.tau_bar.is_some() {
-            is.push(
-                format!("{rp}.tau_bar"),
-                "the single-stage law has no torque bound",
-            );
-        }
-    }
-    if r.kind == RobotKind::Urdf {
-        match &r.urdf {
-            None => is.push(
-                format!("{rp}.urdf"),
-                "kind = \"urdf\" needs [robots.urdf] with a path",
-            ),
-            Some(u) if u.dof == 0 => is.push(
-                format!("{rp}.urdf.path"),
-                format!("{:?} was not loaded (no movable joints read)", u.path),
-            ),
-            Some(u) => finite(is, &format!("{rp}.urdf.gravity"), &u.gravity),
         }
     }
     let stray = [

@@ -3,6 +3,7 @@
 
 mod analyze_cmd;
 mod check;
+mod compare_cmd;
 mod run;
 mod spawn;
 
@@ -45,6 +46,8 @@ enum Cmd {
     /// Validate a manifest and print its feasibility report; exit 0 feasible, 3 infeasible, 2 invalid,
     /// 4 declared bounds optimistic (with --estimate-bounds).
     Check(check::CheckArgs),
+    /// The paper's comparison table: bounded PPC vs classic PPC, PID and MPC, in process.
+    Compare(compare_cmd::CompareArgs),
     /// Recompute a run's summary from its recording; plots; compare two runs.
     Analyze(analyze_cmd::AnalyzeArgs),
     /// Rewrite a recording left by a killed recorder with a proper summary.
@@ -60,6 +63,7 @@ async fn main() -> std::process::ExitCode {
     let code = match cli.cmd {
         Cmd::Run(a) => run::run(a, shutdown).await,
         Cmd::Check(a) => check::check(a),
+        Cmd::Compare(a) => compare_cmd::compare_cmd(a),
         Cmd::Analyze(a) => analyze_cmd::analyze_cmd(a),
         Cmd::Recover(a) => analyze_cmd::recover_cmd(a),
     };
