@@ -3,6 +3,7 @@
 //! ## Layout
 //!
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
+//! * [`batch`]: batch-mode messages split back into per-robot ones.
 //! * [`compare`]: the paper's comparison table (bounded law vs classic PPC, PID, MPC).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
@@ -18,6 +19,7 @@
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
 
 pub mod analyze;
+pub mod batch;
 pub mod compare;
 pub mod feasibility;
 pub mod fleet;

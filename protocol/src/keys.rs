@@ -10,6 +10,9 @@
 //! ppc/<fleet>/events                 coordinator and nodes: feasibility and runtime flags
 //! ppc/<fleet>/status                 coordinator queryable (fleet status, JSON)
 //! ppc/<fleet>/alive/<role>/<id>      liveliness tokens
+//! ppc/<fleet>/batch/<plant>/state            batch mode: a plant node's states of one tick
+//! ppc/<fleet>/batch/<plant>/cmd/<controller> batch mode: a controller's answer to it
+//! ppc/<fleet>/batch/<controller>/telemetry   batch mode: a controller's telemetry
 //! ```
 
 use crate::FieldError;
@@ -82,6 +85,44 @@ impl FleetKeys {
     /// `ppc/<fleet>/**`: everything of the fleet.
     pub fn all(&self) -> String {
         format!("{ROOT}/{}/**", self.fleet)
+    }
+
+    /// `ppc/<fleet>/batch/<plant>/state`.
+    pub fn batch_state(&self, plant: &str) -> String {
+        format!("{ROOT}/{}/batch/{plant}/state", self.fleet)
+    }
+
+    /// Every plant node's state batches: `ppc/<fleet>/batch/*/state`.
+    pub fn batch_states(&self) -> String {
+        format!("{ROOT}/{}/batch/*/state", self.fleet)
+    }
+
+    /// `ppc/<fleet>/batch/<plant>/cmd/<controller>`.
+    pub fn batch_cmd(&self, plant: &str, controller: &str) -> String {
+        format!("{ROOT}/{}/batch/{plant}/cmd/{controller}", self.fleet)
+    }
+
+    /// Every controller's answers to plant node `plant`: `ppc/<fleet>/batch/<plant>/cmd/*`.
+    pub fn batch_cmds_for(&self, plant: &str) -> String {
+        format!("{ROOT}/{}/batch/{plant}/cmd/*", self.fleet)
+    }
+
+    /// `ppc/<fleet>/batch/<controller>/telemetry`.
+    pub fn batch_telemetry(&self, controller: &str) -> String {
+        format!("{ROOT}/{}/batch/{controller}/telemetry", self.fleet)
+    }
+
+    /// All batch traffic: `ppc/<fleet>/batch/**`.
+    pub fn batch_all(&self) -> String {
+        format!("{ROOT}/{}/batch/**", self.fleet)
+    }
+
+    /// The leaf of a batch key: `state`, `cmd` or `telemetry`.
+    pub fn parse_batch<'a>(&self, key: &'a str) -> Option<&'a str> {
+        let rest = key.strip_prefix(&format!("{ROOT}/{}/batch/", self.fleet))?;
+        let mut parts = rest.split('/');
+        let _node = parts.next()?;
+        parts.next()
     }
 
     /// `ppc/<fleet>/robot/<id>/state`.

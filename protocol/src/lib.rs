@@ -36,8 +36,8 @@ pub use joint_sinusoid::JointSinusoid;
 pub use keys::{FleetKeys, Role};
 pub use manifest::{LawKind, Manifest, RobotConfig, RobotKind};
 pub use messages::{
-    CmdMsg, EventMsg, Mode, RefSampleMsg, RunMsg, Severity, StateMsg, TelemetryMsg,
-    JOINT_RANGE_EVENT,
+    CmdBatchMsg, CmdMsg, EventMsg, Mode, RefSampleMsg, RunMsg, Severity, StateBatchMsg, StateMsg,
+    TelemetryBatchMsg, TelemetryMsg, JOINT_RANGE_EVENT,
 };
 pub use plant_params::{
     OmniDynamicParams, OmniParams, PandaParams, PayloadChange, PlantParams, Scara2Params,

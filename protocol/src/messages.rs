@@ -181,6 +181,53 @@ pub enum Severity {
     Error,
 }
 
+/// Plant-sim → controllers, once per tick in batch mode: the states of every robot the plant
+/// node `node` hosts, on `ppc/<fleet>/batch/<node>/state`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct StateBatchMsg {
+    /// The plant node's id.
+    pub node: String,
+    /// The states, one per hosted robot (all of the same run and tick).
+    pub states: Vec<StateMsg>,
+}
+
+impl WireMessage for StateBatchMsg {
+    const TYPE: &'static str = "StateBatch";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
+/// Controller → plant node, in batch mode: the commands answering one state batch for the
+/// robots this controller hosts, on `ppc/<fleet>/batch/<plant-node>/cmd/<controller-node>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct CmdBatchMsg {
+    /// The controller node's id.
+    pub node: String,
+    /// The commands.
+    pub cmds: Vec<CmdMsg>,
+}
+
+impl WireMessage for CmdBatchMsg {
+    const TYPE: &'static str = "CmdBatch";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
+/// Controller telemetry in batch mode, on `ppc/<fleet>/batch/<controller-node>/telemetry`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct TelemetryBatchMsg {
+    /// The controller node's id.
+    pub node: String,
+    /// One entry per robot due for telemetry at this tick.
+    pub items: Vec<TelemetryMsg>,
+}
+
+impl WireMessage for TelemetryBatchMsg {
+    const TYPE: &'static str = "TelemetryBatch";
+    const VERSION: u32 = 1;
+    const FORMAT: Format = Format::Postcard;
+}
+
 /// The event kind a plant publishes when a joint leaves its position range (an open
 /// interval) and when it comes back (the closed one). Joints are never clipped.
 pub const JOINT_RANGE_EVENT: &str = "joint-range";

@@ -299,3 +299,36 @@ pub fn init_tracing(default: &str) {
         .with_writer(std::io::stderr)
         .try_init();
 }
+
+/// CPU time and peak memory of a process, from Linux's `/proc` (`None` elsewhere).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ProcessUsage {
+    /// User + system CPU time (s), at 100 clock ticks per second (Linux's USER_HZ).
+    pub cpu_s: f64,
+    /// Peak resident set size (KiB, `VmHWM`).
+    pub peak_rss_kib: u64,
+    /// Resident set size now (KiB, `VmRSS`).
+    pub rss_kib: u64,
+}
+
+/// The usage of process `pid` (`"self"` for this one).
+pub fn process_usage(pid: &str) -> Option<ProcessUsage> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // fields after the parenthesised command name: state is field 3, utime 14, stime 15
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let kib = |name: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<u64>().ok())
+    };
+    Some(ProcessUsage {
+        cpu_s: ticks / 100.0,
+        peak_rss_kib: kib("VmHWM:")?,
+        rss_kib: kib("VmRSS:")?,
+    })
+}

@@ -1,10 +1,13 @@
 //! `fleet-bench`: the fleet's throughput and latency beside bare Zenoh, measured in one run.
 //!
-//! 1. bare Zenoh: `zenoh-pingpong` between two processes, payload = one encoded SCARA state,
-//!    one ping per control period;
-//! 2. lockstep: the fleet (coordinator + plant-sim + controller processes) as fast as it goes:
-//!    robot-steps per second;
-//! 3. realtime at dt: state→command round trip p50/p99 and deadline misses.
+//! 1. bare Zenoh: `zenoh-pingpong` between two processes, payload = one encoded state message
+//!    (or one state batch in `--batch` mode), one ping per control period;
+//! 2. lockstep: the fleet (coordinator + plant-sim + controller processes, started here) as
+//!    fast as it goes: robot-steps per second;
+//! 3. realtime at dt, the coordinator recording: state→command round trip p50/p99/p99.9/max,
+//!    deadline misses (fleet and worst robot), messages per second, MCAP received / written /
+//!    dropped, CPU time and peak memory of each process, and memory growth after the first
+//!    minute (sampled every second).
 //!
 //! It prints a Markdown table and, with `--json`, one JSON object. Figures, not assertions:
 //! the machine is shared and noisy.
@@ -29,6 +32,19 @@ struct Args {
     /// Omni robots in the fleet.
     #[arg(long, default_value_t = 0)]
     omni: usize,
+    /// Panda arms in the fleet (7 joints each).
+    #[arg(long, default_value_t = 0)]
+    panda: usize,
+    /// Batch the robot traffic (`[run] batch = true`): one state and one command message per
+    /// tick and node pair instead of one per robot.
+    #[arg(long)]
+    batch: bool,
+    /// Telemetry every K ticks (`[run] telemetry_every`).
+    #[arg(long, default_value_t = 1)]
+    telemetry_every: u64,
+    /// Recorder compression (none, lz4, zstd).
+    #[arg(long, default_value = "zstd")]
+    compression: String,
     /// Lockstep run length (simulated s).
     #[arg(long, default_value_t = 5.0)]
     lockstep_duration: f64,
@@ -48,10 +64,12 @@ struct Args {
 
 fn manifest(a: &Args, mode: &str, duration: f64) -> String {
     let mut s = format!(
-        "[run]\nname = \"bench\"\nduration = {duration}\ndt = {}\nmode = \"{mode}\"\n\n\
+        "[run]\nname = \"bench\"\nduration = {duration}\ndt = {}\nmode = \"{mode}\"\nbatch = {}\ntelemetry_every = {}\n\n\
          [references.circle]\ntype = \"circle\"\ncenter = [1.2, 0.0]\nradius = 0.3\nomega = 0.5\n\n\
-         [references.ring]\ntype = \"circle\"\ncenter = [0.0, 0.0]\nradius = 0.5\nomega = 0.1\n",
-        a.dt
+         [references.ring]\ntype = \"circle\"\ncenter = [0.0, 0.0]\nradius = 0.5\nomega = 0.1\n\n\
+         [references.ready]\ntype = \"joint-sinusoid\"\noffset = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]\n\
+         amplitude = [0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]\nomega = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5]\n",
+        a.dt, a.batch, a.telemetry_every
     );
     for i in 0..a.scara {
         s += &format!(
@@ -69,6 +87,14 @@ fn manifest(a: &Args, mode: &str, duration: f64) -> String {
             0.01 * i as f64
         );
     }
+    for i in 0..a.panda {
+        s += &format!(
+            "\n[[robots]]\nid = \"panda-{i}\"\nkind = \"panda\"\nreference = \"ready\"\nphase = {}\n\
+             funnel_x = {{ p = 1.0, q = 0.1, mu = 0.5 }}\nfunnel_v = {{ p = 2.0, q = 0.1, mu = 0.5 }}\nv_bar = 6.0\ntau_bar = 8.0\n\
+             bounds = {{ m_lower = 1.0, m_i = 1.0, v_m = 2.0, d_bar = 0.5, a_r = 6.0 }}\n",
+            0.01 * i as f64
+        );
+    }
     s
 }
 
@@ -78,36 +104,124 @@ fn free_port() -> anyhow::Result<u16> {
         .port())
 }
 
+/// One process's usage: final CPU time and peak memory, and its resident set sampled once a
+/// second (for the growth after the first minute).
+#[derive(Debug, Default, Clone, serde::Serialize)]
+struct Usage {
+    cpu_s: f64,
+    peak_rss_kib: u64,
+    rss_samples_kib: Vec<u64>,
+}
+
+impl Usage {
+    /// Resident set growth from 60 s (or the first sample) to the end, as a fraction.
+    fn growth_after_first_minute(&self) -> Option<f64> {
+        let from = *self
+            .rss_samples_kib
+            .get(60)
+            .or(self.rss_samples_kib.first())?;
+        let to = *self.rss_samples_kib.last()?;
+        Some((to as f64 - from as f64) / from.max(1) as f64)
+    }
+}
+
+fn zargs(listen: u16, peers: &[u16]) -> Vec<String> {
+    let mut v = vec![
+        "--no-multicast-scouting".to_string(),
+        "-l".into(),
+        format!("tcp/127.0.0.1:{listen}"),
+    ];
+    for p in peers {
+        v.extend(["-e".to_string(), format!("tcp/127.0.0.1:{p}")]);
+    }
+    v
+}
+
+/// Runs the fleet in `mode`: starts plant-sim and controller here (so their usage can be read
+/// from /proc), then `coordinator run --no-spawn`, sampling every process's memory once a
+/// second. Returns the summary and the usage by process.
 fn run_fleet(
     dir: &Path,
     bins: &Path,
     a: &Args,
     mode: &str,
     duration: f64,
-) -> anyhow::Result<serde_json::Value> {
+) -> anyhow::Result<(serde_json::Value, std::collections::BTreeMap<String, Usage>)> {
     let m = dir.join(format!("{mode}.toml"));
     std::fs::write(&m, manifest(a, mode, duration))?;
     let out = dir.join(mode);
-    let status = Command::new(bins.join("coordinator"))
-        .args(["run"])
-        .arg(&m)
-        .arg("--out")
-        .arg(&out)
-        .arg("--bin-dir")
-        .arg(bins)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .context("running the coordinator")?;
+    let (pc, pp, pk) = (free_port()?, free_port()?, free_port()?);
+    let spawn = |bin: &str, args: Vec<String>| {
+        Command::new(bins.join(bin))
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .with_context(|| format!("starting {bin}"))
+    };
+    let node = |z: Vec<String>| [vec!["--fleet".to_string(), "bench".into()], z].concat();
+    let mut plant = spawn("plant-sim", node(zargs(pp, &[pc])))?;
+    let mut ctl = spawn("controller", node(zargs(pk, &[pc, pp])))?;
+    let mut coord_args = vec![
+        "run".to_string(),
+        m.display().to_string(),
+        "--no-spawn".into(),
+        "--out".into(),
+        out.display().to_string(),
+        "--compression".into(),
+        a.compression.clone(),
+    ];
+    coord_args.extend(zargs(pc, &[pp, pk]));
+    let mut coord = spawn("coordinator", coord_args)?;
+    let pids = [
+        ("plant-sim", plant.id()),
+        ("controller", ctl.id()),
+        ("coordinator", coord.id()),
+    ];
+    let mut usage: std::collections::BTreeMap<String, Usage> = pids
+        .iter()
+        .map(|(n, _)| (n.to_string(), Usage::default()))
+        .collect();
+    let status = loop {
+        if let Some(st) = coord.try_wait()? {
+            break st;
+        }
+        for (name, pid) in pids {
+            if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
+                let e = usage.entry(name.to_string()).or_default();
+                e.rss_samples_kib.push(u.rss_kib);
+                e.cpu_s = u.cpu_s;
+                e.peak_rss_kib = u.peak_rss_kib;
+            }
+        }
+        std::thread::sleep(Duration::from_secs(1));
+    };
+    for (name, pid) in &pids[..2] {
+        if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
+            let e = usage.entry(name.to_string()).or_default();
+            e.cpu_s = u.cpu_s;
+            e.peak_rss_kib = u.peak_rss_kib;
+        }
+    }
+    for c in [&mut plant, &mut ctl] {
+        let _ = c.kill();
+        let _ = c.wait();
+    }
     if !status.success() {
         bail!(
             "{mode} run failed ({status}); rerun `coordinator run {}` to see why",
             m.display()
         );
     }
-    Ok(serde_json::from_str(&std::fs::read_to_string(
-        out.join("summary.json"),
-    )?)?)
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json"))?)?;
+    if let Some(u) = summary.get("coordinator_usage") {
+        let e = usage.entry("coordinator".into()).or_default();
+        e.cpu_s = u["cpu_s"].as_f64().unwrap_or(e.cpu_s);
+        e.peak_rss_kib = u["peak_rss_kib"].as_u64().unwrap_or(e.peak_rss_kib);
+    }
+    Ok((summary, usage))
 }
 
 fn bare_zenoh(
@@ -163,12 +277,12 @@ fn main() -> anyhow::Result<()> {
     };
     let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let n = a.scara + a.omni;
+    let n = a.scara + a.omni + a.panda;
     if n == 0 {
-        bail!("--scara and --omni are both 0: nothing to run");
+        bail!("--scara, --omni and --panda are all 0: nothing to run");
     }
-    // the payload of one SCARA state message
-    let size = StateMsg {
+    // the payload of one state message (one batch of n in batch mode; SCARA-sized states)
+    let one = StateMsg {
         robot: "arm-0".into(),
         run_id: u64::MAX,
         seq: 1 << 20,
@@ -180,26 +294,46 @@ fn main() -> anyhow::Result<()> {
         deadline_misses: 0,
         clamps: 0,
         rtt_ns: 100_000,
-    }
-    .encode()
-    .len();
+    };
+    let size = if a.batch {
+        protocol::StateBatchMsg {
+            node: "plant-123456".into(),
+            states: vec![one; n],
+        }
+        .encode()
+        .len()
+    } else {
+        one.encode().len()
+    };
     let interval = (a.dt * 1e6) as u64;
     let count = ((a.realtime_duration / a.dt) as usize).clamp(1000, 20_000);
     let bare = bare_zenoh(&bins, size, interval, count)?;
-    let lock = run_fleet(&dir, &bins, &a, "lockstep", a.lockstep_duration)?;
-    let rt = run_fleet(&dir, &bins, &a, "realtime", a.realtime_duration)?;
+    let (lock, _) = run_fleet(&dir, &bins, &a, "lockstep", a.lockstep_duration)?;
+    let (rt, usage) = run_fleet(&dir, &bins, &a, "realtime", a.realtime_duration)?;
     let _ = std::fs::remove_dir_all(&dir);
 
     let steps = lock["robot_steps_per_s"].as_f64().unwrap_or(0.0);
     let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-    let (rt50, rt99) = (f(&rt["fleet_rtt"], "p50_us"), f(&rt["fleet_rtt"], "p99_us"));
+    let rtt = &rt["fleet_rtt"];
+    let (rt50, rt99, rt999, rtmax) = (
+        f(rtt, "p50_us"),
+        f(rtt, "p99_us"),
+        f(rtt, "p999_us"),
+        f(rtt, "max_us"),
+    );
     let (z50, z99) = (f(&bare, "p50_us"), f(&bare, "p99_us"));
-    let ticks = rt["ticks"].as_u64().unwrap_or(0);
-    let misses: u64 = rt["robots"]
+    let ticks = rt["ticks"].as_u64().unwrap_or(0).max(1);
+    let per_robot: Vec<u64> = rt["robots"]
         .as_array()
-        .map(|r| r.iter().filter_map(|x| x["deadline_misses"].as_u64()).sum())
-        .unwrap_or(0);
-    let miss_share = misses as f64 / (ticks.max(1) * n as u64) as f64;
+        .map(|r| {
+            r.iter()
+                .filter_map(|x| x["deadline_misses"].as_u64())
+                .collect()
+        })
+        .unwrap_or_default();
+    let misses: u64 = per_robot.iter().sum();
+    let miss_share = misses as f64 / (ticks * n as u64) as f64;
+    let worst_robot_share = per_robot.iter().copied().max().unwrap_or(0) as f64 / ticks as f64;
     let cores = std::thread::available_parallelism()
         .map(|c| c.get())
         .unwrap_or(0);
@@ -209,34 +343,60 @@ fn main() -> anyhow::Result<()> {
             .map(|c| c.values().filter_map(|x| x[k].as_u64()).sum())
             .unwrap_or(0)
     };
-    let lock_msgs_per_s =
-        rec(&lock, "received") as f64 / lock["wall_time_s"].as_f64().unwrap_or(f64::NAN);
+    let wall = |v: &serde_json::Value| v["wall_time_s"].as_f64().unwrap_or(f64::NAN);
+    let lock_msgs_per_s = rec(&lock, "received") as f64 / wall(&lock);
+    let rt_msgs_per_s = rec(&rt, "received") as f64 / wall(&rt);
+    let growth: serde_json::Map<String, serde_json::Value> = usage
+        .iter()
+        .map(|(k, u)| (k.clone(), serde_json::json!(u.growth_after_first_minute())))
+        .collect();
     let report = serde_json::json!({
-        "robots": n, "scara": a.scara, "omni": a.omni, "dt": a.dt, "cores": cores, "payload_bytes": size,
+        "robots": n, "scara": a.scara, "omni": a.omni, "panda": a.panda, "batch": a.batch,
+        "telemetry_every": a.telemetry_every, "dt": a.dt, "cores": cores, "payload_bytes": size,
         "lockstep_robot_steps_per_s": steps,
         "realtime_rtt_p50_us": rt50, "realtime_rtt_p99_us": rt99,
+        "realtime_rtt_p999_us": rt999, "realtime_rtt_max_us": rtmax,
         "bare_zenoh_rtt_p50_us": z50, "bare_zenoh_rtt_p99_us": z99,
         "ratio_p50": rt50 / z50, "ratio_p99": rt99 / z99,
-        "deadline_miss_share": miss_share,
+        "deadline_miss_share": miss_share, "worst_robot_miss_share": worst_robot_share,
+        "realtime_messages_per_s": rt_msgs_per_s,
         "lockstep_mcap": {"received": rec(&lock, "received"), "written": rec(&lock, "written"), "dropped": rec(&lock, "dropped"), "messages_per_s": lock_msgs_per_s},
         "realtime_mcap": {"received": rec(&rt, "received"), "written": rec(&rt, "written"), "dropped": rec(&rt, "dropped")},
+        "tracker_lost": rt["tracker_lost"],
+        "processes": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!({"cpu_s": u.cpu_s, "peak_rss_mib": u.peak_rss_kib as f64 / 1024.0}))).collect::<serde_json::Map<_, _>>(),
+        "rss_growth_after_first_minute": growth,
+        "realtime_wall_s": wall(&rt),
     });
     if a.json {
         println!("{report}");
     } else {
-        println!("| robots | cores | lockstep robot-steps/s | realtime rtt p50 / p99 (µs) | bare Zenoh p50 / p99 (µs, {size} B) | ratio p50 / p99 | deadline misses | MCAP lockstep recv/written/dropped (msg/s) | MCAP realtime recv/written/dropped |");
-        println!("|---|---|---|---|---|---|---|---|---|");
+        let u = |k: &str| {
+            usage
+                .get(k)
+                .map(|u| {
+                    format!(
+                        "{:.1} s / {:.0} MiB",
+                        u.cpu_s,
+                        u.peak_rss_kib as f64 / 1024.0
+                    )
+                })
+                .unwrap_or_else(|| "-".into())
+        };
+        println!("| robots | batch | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B) | ratio p50 / p99 | misses fleet / worst robot | msg/s | MCAP recv / written / dropped | CPU / peak RSS: plant, controller, coordinator |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
         println!(
-            "| {n} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % | {}/{}/{} ({lock_msgs_per_s:.0}) | {}/{}/{} |",
+            "| {n} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % | {rt_msgs_per_s:.0} | {} / {} / {} | {}, {}, {} |",
+            if a.batch { "yes" } else { "no" },
             rt50 / z50,
             rt99 / z99,
             100.0 * miss_share,
-            rec(&lock, "received"),
-            rec(&lock, "written"),
-            rec(&lock, "dropped"),
+            100.0 * worst_robot_share,
             rec(&rt, "received"),
             rec(&rt, "written"),
             rec(&rt, "dropped"),
+            u("plant-sim"),
+            u("controller"),
+            u("coordinator"),
         );
     }
     Ok(())

@@ -56,6 +56,12 @@ pub struct RunSettings {
     /// A robot is stale after this many periods without a state.
     #[serde(default = "default_stale")]
     pub stale_periods: u64,
+    /// Batch the robot traffic: each plant-sim publishes one state message per tick for all
+    /// the robots it hosts (`ppc/<fleet>/batch/<node>/state`) and each controller answers
+    /// with one command message per state batch; the recorder splits them back into the
+    /// per-robot channels. Off by default (one message per robot and tick).
+    #[serde(default)]
+    pub batch: bool,
 }
 
 impl RunSettings {

@@ -11,8 +11,16 @@ use crate::harness::*;
 /// tick for tick, to 1e-9 (they are in fact bit-identical: same code, same order, lossless
 /// f64 on the wire).
 fn assert_equals_simulation(manifest: &str, rec: &StateRecorder) {
-    let fleet = Fleet::load_str("test", manifest).expect("valid manifest");
     let states = rec.states.lock().unwrap();
+    assert_states_equal_simulation(manifest, &states);
+}
+
+type States =
+    std::collections::BTreeMap<String, std::collections::BTreeMap<u64, protocol::StateMsg>>;
+
+/// As [`assert_equals_simulation`], for states by robot and tick from any source.
+fn assert_states_equal_simulation(manifest: &str, states: &States) {
+    let fleet = Fleet::load_str("test", manifest).expect("valid manifest");
     for cfg in &fleet.robots {
         let trace = simulate_config(cfg).expect("simulates");
         let got = states
@@ -240,19 +248,21 @@ fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
 
 /// `--robots` split: two plant-sim processes and two controller processes serve one fleet,
 /// with a different split on each side.
-#[test]
-fn robots_split_across_two_plant_sims_and_two_controllers() {
-    let dir = TempDir::new("split");
-    let manifest = mixed_manifest("split1", 2, 2, 1.0, "lockstep");
+fn split_fleet(name: &str, batch: bool) {
+    let dir = TempDir::new(name);
+    let mut manifest = mixed_manifest(name, 2, 2, 1.0, "lockstep");
+    if batch {
+        manifest = manifest.replacen("[run]\n", "[run]\nbatch = true\n", 1);
+    }
     let path = dir.write("fleet.toml", &manifest);
     let ports: Vec<u16> = (0..5).map(|_| free_port()).collect();
     let (pc, p1, p2, k1, k2) = (ports[0], ports[1], ports[2], ports[3], ports[4]);
-    let rec = StateRecorder::connect("split1", &[p1, p2]);
+    let rec = StateRecorder::connect(name, &[p1, p2]);
     let node = |robots: &str, z: Vec<String>| {
         [
             vec![
                 "--fleet".to_string(),
-                "split1".into(),
+                name.into(),
                 "--exit-on-stop".into(),
                 "--robots".into(),
                 robots.into(),
@@ -319,8 +329,38 @@ fn robots_split_across_two_plant_sims_and_two_controllers() {
         nodes[0].stderr()
     );
     assert_summary_in_funnels(&read_summary(&out), 1000);
-    assert!(rec.wait_seq("omni-1", 1000, Duration::from_secs(5)));
-    assert_equals_simulation(&manifest, &rec);
+    if batch {
+        // no per-robot keys on the wire: the recorder split the batches back into them
+        assert!(
+            rec.last_seq("omni-1").is_none(),
+            "batch mode sent per-robot states"
+        );
+        let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+        let mut states = States::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            if m.channel.topic.ends_with("/state") {
+                let s: protocol::StateMsg = serde_json::from_slice(&m.data).unwrap();
+                states.entry(s.robot.clone()).or_default().insert(s.seq, s);
+            }
+        }
+        assert_states_equal_simulation(&manifest, &states);
+    } else {
+        assert!(rec.wait_seq("omni-1", 1000, Duration::from_secs(5)));
+        assert_equals_simulation(&manifest, &rec);
+    }
+}
+
+#[test]
+fn robots_split_across_two_plant_sims_and_two_controllers() {
+    split_fleet("split1", false);
+}
+
+/// The same crossed split in batch mode (one state message per plant node and tick, one
+/// command message per controller and batch): still equal to the in-process simulation.
+#[test]
+fn batched_fleet_split_across_nodes_equals_the_simulation() {
+    split_fleet("batch1", true);
 }
 
 /// The one-command path: `coordinator run MANIFEST` spawns its own controller and plant-sim.

@@ -42,25 +42,46 @@ struct RobotCtl {
     streamed: Option<(Arc<Mutex<Streamed>>, Duration)>,
     x_ref: Vec<f64>,
     v_ref: Vec<f64>,
-    /// (run, seq) of the last command and its bytes.
-    last: Option<(u64, u64, Vec<u8>)>,
+    /// (run, seq) of the last command, and the command.
+    last: Option<(u64, u64, CmdMsg)>,
     stale_reported: bool,
     cmd_pub: Publisher<'static>,
     tel_pub: Publisher<'static>,
     events: Publisher<'static>,
 }
 
+/// A robot's answer to one state: the command, and telemetry when it is due.
+struct Answer {
+    cmd: CmdMsg,
+    tel: Option<TelemetryMsg>,
+}
+
 impl RobotCtl {
+    /// Per-robot mode: answer on this robot's own keys.
     fn on_state(&mut self, s: StateMsg) {
-        if let Some((run, seq, bytes)) = &self.last {
+        let Some(a) = self.answer(s) else { return };
+        if let Err(e) = self.cmd_pub.put(a.cmd.encode()).wait() {
+            tracing::warn!(robot = %self.cfg.id, "publishing command: {e}");
+        }
+        if let Some(tel) = a.tel {
+            if let Err(e) = self.tel_pub.put(tel.encode()).wait() {
+                tracing::debug!(robot = %self.cfg.id, "publishing telemetry: {e}");
+            }
+        }
+    }
+
+    /// The command for state `s` (the cached one for a lockstep re-send; `None` for a state
+    /// older than the one already answered), with telemetry every `telemetry_every` ticks.
+    fn answer(&mut self, s: StateMsg) -> Option<Answer> {
+        if let Some((run, seq, cmd)) = &self.last {
             if *run == s.run_id && *seq == s.seq {
-                if let Err(e) = self.cmd_pub.put(bytes.clone()).wait() {
-                    tracing::warn!(robot = %self.cfg.id, "re-sending command: {e}");
-                }
-                return;
+                return Some(Answer {
+                    cmd: cmd.clone(),
+                    tel: None,
+                });
             }
             if *run == s.run_id && s.seq < *seq {
-                return; // reordered: an older state than the one already answered
+                return None; // reordered: an older state than the one already answered
             }
         }
         let started = Instant::now();
@@ -75,14 +96,12 @@ impl RobotCtl {
             t: s.t,
             u: out.u.as_slice().to_vec(),
         };
-        let bytes = cmd.encode();
-        if let Err(e) = self.cmd_pub.put(bytes.clone()).wait() {
-            tracing::warn!(robot = %self.cfg.id, "publishing command: {e}");
-        }
         let compute_ns = started.elapsed().as_nanos() as u64;
-        self.last = Some((s.run_id, s.seq, bytes));
-        if s.seq.is_multiple_of(self.cfg.run.telemetry_every.max(1)) {
-            let tel = TelemetryMsg {
+        self.last = Some((s.run_id, s.seq, cmd.clone()));
+        let tel = s
+            .seq
+            .is_multiple_of(self.cfg.run.telemetry_every.max(1))
+            .then(|| TelemetryMsg {
                 robot: s.robot,
                 run_id: s.run_id,
                 seq: s.seq,
@@ -94,15 +113,12 @@ impl RobotCtl {
                 e_v: out.e_v.as_slice().to_vec(),
                 rho_v: out.rho_v.as_slice().to_vec(),
                 v_r: out.v_r.as_slice().to_vec(),
-                u: cmd.u,
+                u: cmd.u.clone(),
                 fault: out.fault.map(|f| f.to_string()),
                 ref_stale,
                 compute_ns,
-            };
-            if let Err(e) = self.tel_pub.put(tel.encode()).wait() {
-                tracing::debug!(robot = %self.cfg.id, "publishing telemetry: {e}");
-            }
-        }
+            });
+        Some(Answer { cmd, tel })
     }
 
     /// Fills x_ref, v_ref for time t; returns whether a streamed reference is stale.
@@ -159,6 +175,102 @@ impl RobotCtl {
     }
 }
 
+/// Batch mode: one subscriber for every plant node's state batches; each batch is answered
+/// with one command batch (the robots of it this controller hosts) on
+/// `batch/<plant>/cmd/<this controller>`, and one telemetry batch when some are due.
+async fn batch_subscriber(
+    session: &zenoh::Session,
+    keys: &protocol::FleetKeys,
+    node_id: String,
+    hosted: std::collections::HashMap<String, (usize, Arc<Mutex<RobotCtl>>)>,
+    rejects: Arc<RejectCounter>,
+) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
+    let tel_pub = session
+        .declare_publisher(keys.batch_telemetry(&node_id))
+        .encoding(protocol::TelemetryBatchMsg::encoding())
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::Data)
+        .await
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_telemetry(&node_id)))?;
+    let (session2, keys2, key) = (session.clone(), keys.clone(), keys.batch_states());
+    let key2 = key.clone();
+    // one command publisher per plant node, declared on its first batch
+    let cmd_pubs: Mutex<std::collections::HashMap<String, Publisher<'static>>> =
+        Mutex::new(std::collections::HashMap::new());
+    let sub = session
+        .declare_subscriber(key.clone())
+        .callback(move |sample| {
+            let bytes = sample.payload().to_bytes();
+            let batch = match protocol::StateBatchMsg::decode(sample.encoding(), &bytes) {
+                Ok(b) => b,
+                Err(e) => return rejects.record(&key2, &e),
+            };
+            let mut cmds = Vec::new();
+            let mut tels = Vec::new();
+            for s in batch.states {
+                let Some((n, ctl)) = hosted.get(&s.robot) else {
+                    continue; // another controller's robot
+                };
+                if s.x.len() != *n || s.v.len() != *n {
+                    rejects.record(
+                        &key2,
+                        &protocol::DecodeError::Malformed("wrong dimension in a batch".into()),
+                    );
+                    continue;
+                }
+                if let Some(a) = ctl.lock().unwrap_or_else(|e| e.into_inner()).answer(s) {
+                    cmds.push(a.cmd);
+                    tels.extend(a.tel);
+                }
+            }
+            if cmds.is_empty() {
+                return;
+            }
+            let mut pubs = cmd_pubs.lock().unwrap_or_else(|e| e.into_inner());
+            if !pubs.contains_key(&batch.node) {
+                let k = keys2.batch_cmd(&batch.node, &node_id);
+                match session2
+                    .declare_publisher(k.clone())
+                    .encoding(protocol::CmdBatchMsg::encoding())
+                    .congestion_control(CongestionControl::Block)
+                    .priority(Priority::RealTime)
+                    .express(true)
+                    .wait()
+                {
+                    Ok(p) => {
+                        pubs.insert(batch.node.clone(), p);
+                    }
+                    Err(e) => {
+                        tracing::warn!("declaring {k}: {e}");
+                        return;
+                    }
+                }
+            }
+            if let Some(p) = pubs.get(&batch.node) {
+                let msg = protocol::CmdBatchMsg {
+                    node: node_id.clone(),
+                    cmds,
+                };
+                if let Err(e) = p.put(msg.encode()).wait() {
+                    tracing::warn!("publishing a command batch: {e}");
+                }
+            }
+            drop(pubs);
+            if !tels.is_empty() {
+                let msg = protocol::TelemetryBatchMsg {
+                    node: node_id.clone(),
+                    items: tels,
+                };
+                if let Err(e) = tel_pub.put(msg.encode()).wait() {
+                    tracing::debug!("publishing a telemetry batch: {e}");
+                }
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))?;
+    Ok(sub)
+}
+
 pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     let args = args.node;
     let NodeStart {
@@ -176,6 +288,10 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     };
     let mut keep = Vec::new();
     let mut tokens = Vec::new();
+    let batch = configs.first().is_some_and(|c| c.run.batch);
+    let node_id = format!("controller-{}", std::process::id());
+    let mut hosted: std::collections::HashMap<String, (usize, Arc<Mutex<RobotCtl>>)> =
+        std::collections::HashMap::new();
     for cfg in configs {
         let law = controller::build::law_for(&cfg)
             .with_context(|| format!("robot {}: building the law", cfg.id))?;
@@ -249,9 +365,20 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             events: ev_pub,
             cfg,
         }));
+        hosted.insert(id.clone(), (n, ctl.clone()));
         let key = keys.state(&id);
         let rj = rejects.clone();
         let rid = id.clone();
+        if batch {
+            tokens.push(
+                session
+                    .liveliness()
+                    .declare_token(keys.alive(Role::Controller, &id))
+                    .await
+                    .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?,
+            );
+            continue;
+        }
         let sub = session
             .declare_subscriber(key.clone())
             .callback(move |sample| {
@@ -277,6 +404,9 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                 .await
                 .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?,
         );
+    }
+    if batch {
+        keep.push(batch_subscriber(&session, &keys, node_id, hosted, rejects.clone()).await?);
     }
     let run_sub = session
         .declare_subscriber(keys.run())

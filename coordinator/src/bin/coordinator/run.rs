@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use coordinator::analyze::meta;
+use coordinator::batch::{self, Item};
 use coordinator::feasibility::{fleet_feasibility, table as feasibility_table, RobotFeasibility};
 use coordinator::fleet::Fleet;
 use coordinator::record::{Compression, RecordStats, Recorder, RecorderOptions};
@@ -102,6 +103,10 @@ struct Summary<'a> {
     recording: Option<&'a RecordStats>,
     /// Every monitor interval of the run.
     events: &'a [EventMsg],
+    /// This coordinator's CPU time and peak memory at the end of the run.
+    coordinator_usage: Option<protocol::node::ProcessUsage>,
+    /// Robot messages the coordinator's tracker channel lost (it was full).
+    tracker_lost: u64,
 }
 
 /// What the status queryable answers.
@@ -236,12 +241,44 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .await
         .map_err(zerr("liveliness token"))?;
 
-    // robot traffic → one channel for the trackers
-    let sub = session
+    // robot traffic (per-robot keys, and batches split back into them) → one channel for
+    // the trackers; a full channel drops and counts
+    let (traffic_tx, mut traffic) = tokio::sync::mpsc::channel::<Item>(1 << 16);
+    let traffic_lost = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let offer = {
+        let (tx, lost) = (traffic_tx.clone(), traffic_lost.clone());
+        move |item: Item| {
+            if tx.try_send(item).is_err() {
+                lost.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+    };
+    let offer2 = offer.clone();
+    let _sub = session
         .declare_subscriber(format!("ppc/{}/robot/*/*", fleet.name()))
-        .with(zenoh::handlers::FifoChannel::new(1 << 16))
+        .callback(move |s| {
+            offer(Item {
+                key: s.key_expr().as_str().to_string(),
+                encoding: s.encoding().clone(),
+                bytes: s.payload().to_bytes().to_vec(),
+            })
+        })
         .await
         .map_err(zerr("subscribing to robot traffic"))?;
+    let batch_keys = keys.clone();
+    let _batch_sub = session
+        .declare_subscriber(keys.batch_all())
+        .callback(move |s| {
+            let bytes = s.payload().to_bytes();
+            match batch::split(&batch_keys, s.key_expr().as_str(), s.encoding(), &bytes) {
+                Some(Ok(items)) => items.into_iter().for_each(&offer2),
+                Some(Err(e)) => tracing::warn!(key = %s.key_expr(), "undecodable batch: {e}"),
+                None => {}
+            }
+        })
+        .await
+        .map_err(zerr("subscribing to batch traffic"))?;
+    drop(traffic_tx);
 
     // events the nodes publish (a plant's joint-range events)
     let node_events = session
@@ -305,7 +342,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         shutdown: &shutdown,
         feas: &feas,
     };
-    let result = watch(&ctx, &sub, &node_events, &infeasible).await;
+    let result = watch(&ctx, &mut traffic, &node_events, &infeasible).await;
     if let Ok((run_id, _)) = &result {
         let _ = run_pub.put(RunMsg::Stop { run_id: *run_id }.encode()).await;
     }
@@ -313,7 +350,10 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     tokio::task::spawn_blocking(move || reap(&mut nodes, grace))
         .await
         .ok();
-    let (run_id, outcome) = result?;
+    let (run_id, mut outcome) = result?;
+    if let Outcome::Finished(f) = &mut outcome {
+        f.tracker_lost = traffic_lost.load(std::sync::atomic::Ordering::Relaxed);
+    }
     status.lock().unwrap_or_else(|e| e.into_inner()).phase = "done".into();
     let _ = session.close().await;
     match outcome {
@@ -338,6 +378,8 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                     fleet_rtt: f.fleet_rtt,
                     recording: f.recording.as_ref(),
                     events: &f.events,
+                    coordinator_usage: protocol::node::process_usage("self"),
+                    tracker_lost: f.tracker_lost,
                 };
                 let path = dir.join("summary.json");
                 std::fs::write(&path, serde_json::to_vec_pretty(&s)?)
@@ -384,6 +426,7 @@ struct Finished {
     steps: u64,
     recording: Option<RecordStats>,
     events: Vec<EventMsg>,
+    tracker_lost: u64,
 }
 
 enum Outcome {
@@ -514,7 +557,7 @@ type SampleSub =
 
 async fn watch(
     ctx: &Ctx<'_>,
-    sub: &SampleSub,
+    sub: &mut tokio::sync::mpsc::Receiver<Item>,
     node_events: &SampleSub,
     infeasible: &[&RobotFeasibility],
 ) -> anyhow::Result<(u64, Outcome)> {
@@ -536,11 +579,10 @@ async fn watch(
     let mut attach_to = None;
     let probe_until = Instant::now() + Duration::from_millis(700);
     while Instant::now() < probe_until {
-        match tokio::time::timeout(Duration::from_millis(100), sub.recv_async()).await {
-            Ok(Ok(sample)) => {
-                if let Some((_, "state")) = keys.parse_robot(sample.key_expr().as_str()) {
-                    if let Ok(s) = StateMsg::decode(sample.encoding(), &sample.payload().to_bytes())
-                    {
+        match tokio::time::timeout(Duration::from_millis(100), sub.recv()).await {
+            Ok(Some(sample)) => {
+                if let Some((_, "state")) = keys.parse_robot(&sample.key) {
+                    if let Ok(s) = StateMsg::decode(&sample.encoding, &sample.bytes) {
                         if s.seq < ticks {
                             attach_to = Some(s.run_id);
                             break;
@@ -548,7 +590,7 @@ async fn watch(
                     }
                 }
             }
-            Ok(Err(_)) => bail!("robot subscription closed"),
+            Ok(None) => bail!("robot subscription closed"),
             Err(_) => {}
         }
     }
@@ -563,12 +605,23 @@ async fn watch(
             Some(
                 ctx.session
                     .declare_subscriber(keys.all())
-                    .callback(move |s| {
-                        input.offer(
-                            s.key_expr().as_str(),
-                            s.encoding(),
-                            s.payload().to_bytes().to_vec(),
-                        )
+                    .callback({
+                        let keys = keys.clone();
+                        move |s| {
+                            let bytes = s.payload().to_bytes();
+                            match batch::split(&keys, s.key_expr().as_str(), s.encoding(), &bytes) {
+                                // batches are recorded in the per-robot channels
+                                Some(Ok(items)) => {
+                                    for it in items {
+                                        input.offer(&it.key, &it.encoding, it.bytes)
+                                    }
+                                }
+                                Some(Err(_)) => {}
+                                None => {
+                                    input.offer(s.key_expr().as_str(), s.encoding(), bytes.to_vec())
+                                }
+                            }
+                        }
                     })
                     .await
                     .map_err(zerr("subscribing the recorder"))?,
@@ -662,18 +715,18 @@ async fn watch(
             }
         }
         let mut evs = Vec::new();
-        match tokio::time::timeout(Duration::from_millis(100), sub.recv_async()).await {
-            Ok(Ok(sample)) => {
-                let key = sample.key_expr().as_str().to_string();
+        match tokio::time::timeout(Duration::from_millis(100), sub.recv()).await {
+            Ok(Some(sample)) => {
+                let key = sample.key.clone();
                 let Some((id, leaf)) = keys.parse_robot(&key) else {
                     continue;
                 };
                 let Some(tr) = trackers.get_mut(id) else {
                     continue;
                 };
-                let bytes = sample.payload().to_bytes();
+                let bytes = &sample.bytes;
                 match leaf {
-                    "state" => match StateMsg::decode(sample.encoding(), &bytes) {
+                    "state" => match StateMsg::decode(&sample.encoding, bytes) {
                         Ok(s) if s.run_id == run_id && s.robot == id => {
                             evs.extend(tr.on_state(&s, unix_now_ns()));
                             last_progress = Instant::now();
@@ -681,12 +734,12 @@ async fn watch(
                         Ok(_) => {}
                         Err(e) => rejects.record(&key, &e),
                     },
-                    "cmd" => match CmdMsg::decode(sample.encoding(), &bytes) {
+                    "cmd" => match CmdMsg::decode(&sample.encoding, bytes) {
                         Ok(c) if c.run_id == run_id => evs.extend(tr.on_cmd(&c)),
                         Ok(_) => {}
                         Err(e) => rejects.record(&key, &e),
                     },
-                    "telemetry" => match TelemetryMsg::decode(sample.encoding(), &bytes) {
+                    "telemetry" => match TelemetryMsg::decode(&sample.encoding, bytes) {
                         Ok(t) if t.run_id == run_id => tr.on_telemetry(&t),
                         Ok(_) => {}
                         Err(e) => rejects.record(&key, &e),
@@ -694,7 +747,7 @@ async fn watch(
                     _ => {}
                 }
             }
-            Ok(Err(_)) => bail!("robot subscription closed"),
+            Ok(None) => bail!("robot subscription closed"),
             Err(_) => {}
         }
         while let Ok(Some(sample)) = node_events.try_recv() {
@@ -848,6 +901,7 @@ async fn watch(
             steps,
             recording,
             events,
+            tracker_lost: 0,
         })),
     ))
 }

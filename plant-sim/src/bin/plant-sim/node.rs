@@ -42,6 +42,21 @@ pub struct Slot {
     pub rtt_ns: Option<u64>,
 }
 
+/// Takes `cmd` into slot `s` unless it belongs to another run or is not newer than the one
+/// held (never apply a stale or reordered command); stamps the round trip. `true` if taken.
+fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> bool {
+    if cmd.run_id != s.run_id || s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
+        return false;
+    }
+    if let Some((seq, at)) = s.sent {
+        if seq == cmd.seq {
+            s.rtt_ns = Some(now.duration_since(at).as_nanos() as u64);
+        }
+    }
+    s.cmd = Some(cmd);
+    true
+}
+
 pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     let args = args.node;
     let NodeStart {
@@ -84,24 +99,11 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                         ),
                     );
                 }
-                let now = Instant::now();
                 let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                let s = &mut slots[i];
-                if cmd.run_id != s.run_id {
-                    return;
+                if accept(&mut slots[i], cmd, Instant::now()) {
+                    drop(slots);
+                    inbox.cv.notify_all();
                 }
-                // never apply a stale or reordered command
-                if s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
-                    return;
-                }
-                if let Some((seq, at)) = s.sent {
-                    if seq == cmd.seq {
-                        s.rtt_ns = Some(now.duration_since(at).as_nanos() as u64);
-                    }
-                }
-                s.cmd = Some(cmd);
-                drop(slots);
-                inbox.cv.notify_all();
             })
             .await
             .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.cmd(&c.id)))?;
@@ -123,6 +125,68 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         tokens.push(token);
     }
     let publishers = Arc::new(publishers);
+    let batch = configs.first().is_some_and(|c| c.run.batch);
+    let node_id = format!("plant-{}", std::process::id());
+    let out = if batch {
+        let index: std::collections::HashMap<String, usize> = configs
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.id.clone(), i))
+            .collect();
+        let (inbox, rejects, key) = (
+            inbox.clone(),
+            rejects.clone(),
+            keys.batch_cmds_for(&node_id),
+        );
+        let key2 = key.clone();
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| {
+                let bytes = sample.payload().to_bytes();
+                let batch = match protocol::CmdBatchMsg::decode(sample.encoding(), &bytes) {
+                    Ok(b) => b,
+                    Err(e) => return rejects.record(&key2, &e),
+                };
+                let now = Instant::now();
+                let mut taken = false;
+                let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+                for cmd in batch.cmds {
+                    match index.get(&cmd.robot) {
+                        Some(&i) if cmd.u.iter().all(|u| u.is_finite()) => {
+                            taken |= accept(&mut slots[i], cmd, now);
+                        }
+                        _ => rejects.record(
+                            &key2,
+                            &protocol::DecodeError::Malformed(
+                                "unknown robot or non-finite command in a batch".into(),
+                            ),
+                        ),
+                    }
+                }
+                drop(slots);
+                if taken {
+                    inbox.cv.notify_all();
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))?;
+        subscribers.push(sub);
+        let publisher = session
+            .declare_publisher(keys.batch_state(&node_id))
+            .encoding(protocol::StateBatchMsg::encoding())
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .express(true)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_state(&node_id)))?;
+        tracing::info!(node = %node_id, "batch mode: one state message per tick");
+        Arc::new(crate::ticker::Out::Batch {
+            node: node_id,
+            publisher: Arc::new(publisher),
+        })
+    } else {
+        Arc::new(crate::ticker::Out::PerRobot(publishers.clone()))
+    };
     let events = Arc::new(
         session
             .declare_publisher(keys.events())
@@ -171,7 +235,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                         }
                         tracing::info!(run_id, ?mode, ticks, "run start");
                         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-                        let (inbox, pubs, sd, st, ev) = (inbox.clone(), publishers.clone(), shutdown.clone(), stop.clone(), events.clone());
+                        let (inbox, pubs, sd, st, ev) = (inbox.clone(), out.clone(), shutdown.clone(), stop.clone(), events.clone());
                         let handle = std::thread::Builder::new()
                             .name("tick".into())
                             .spawn(move || run_ticks(run_id, mode, t0_unix_ns, ticks, robots, &inbox, &pubs, &ev, &sd, &st))
@@ -200,6 +264,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     }
     drop(tokens);
     drop(subscribers);
+    drop(out);
     drop(publishers);
     drop(events);
     rejects.report();

@@ -11,7 +11,9 @@ use std::time::{Duration, Instant};
 
 use plant_sim::Plant;
 use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
-use protocol::{EventMsg, Mode, RobotConfig, Severity, StateMsg, WireMessage};
+use std::sync::Arc;
+
+use protocol::{EventMsg, Mode, RobotConfig, Severity, StateBatchMsg, StateMsg, WireMessage};
 use zenoh::pubsub::Publisher;
 use zenoh::Wait;
 
@@ -105,24 +107,63 @@ impl RobotRun {
     }
 }
 
-fn publish(
+/// Where states go: one publisher per robot, or one batch publisher for the node.
+pub enum Out {
+    /// `ppc/<fleet>/robot/<id>/state` per robot (indexed like the robots).
+    PerRobot(Arc<Vec<Publisher<'static>>>),
+    /// `ppc/<fleet>/batch/<node>/state`.
+    Batch {
+        /// This plant node's id.
+        node: String,
+        /// The batch publisher.
+        publisher: Arc<Publisher<'static>>,
+    },
+}
+
+/// Publishes the states of `robots` at tick `seq` (and stamps their send time).
+fn publish<'a>(
     inbox: &Inbox,
-    pubs: &[Publisher<'static>],
-    r: &RobotRun,
+    out: &Out,
+    robots: impl Iterator<Item = &'a RobotRun>,
     run_id: u64,
     seq: u64,
-    rtt_ns: u64,
+    rtts: &[u64],
 ) {
+    let robots: Vec<&RobotRun> = robots.collect();
     {
         let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-        slots[r.index].sent = Some((seq, Instant::now()));
-        slots[r.index].rtt_ns = None;
+        let now = Instant::now();
+        for r in &robots {
+            slots[r.index].sent = Some((seq, now));
+            slots[r.index].rtt_ns = None;
+        }
     }
-    if let Err(e) = pubs[r.index]
-        .put(r.state(run_id, seq, rtt_ns).encode())
-        .wait()
-    {
-        tracing::warn!(robot = %r.cfg.id, "publishing state: {e}");
+    match out {
+        Out::PerRobot(pubs) => {
+            for r in robots {
+                if let Err(e) = pubs[r.index]
+                    .put(r.state(run_id, seq, rtts[r.index]).encode())
+                    .wait()
+                {
+                    tracing::warn!(robot = %r.cfg.id, "publishing state: {e}");
+                }
+            }
+        }
+        Out::Batch { node, publisher } => {
+            if robots.is_empty() {
+                return;
+            }
+            let batch = StateBatchMsg {
+                node: node.clone(),
+                states: robots
+                    .iter()
+                    .map(|r| r.state(run_id, seq, rtts[r.index]))
+                    .collect(),
+            };
+            if let Err(e) = publisher.put(batch.encode()).wait() {
+                tracing::warn!(node = %node, "publishing the state batch: {e}");
+            }
+        }
     }
 }
 
@@ -134,7 +175,7 @@ pub fn run_ticks(
     ticks: u64,
     mut robots: Vec<RobotRun>,
     inbox: &Inbox,
-    pubs: &[Publisher<'static>],
+    out: &Out,
     events: &Publisher<'static>,
     shutdown: &Shutdown,
     stop: &AtomicBool,
@@ -144,9 +185,14 @@ pub fn run_ticks(
         Mode::Lockstep => {
             let mut rtts = vec![0u64; robots.len()];
             for k in 0..=ticks {
-                for r in robots.iter().filter(|r| !r.failed) {
-                    publish(inbox, pubs, r, run_id, k, rtts[r.index]);
-                }
+                publish(
+                    inbox,
+                    out,
+                    robots.iter().filter(|r| !r.failed),
+                    run_id,
+                    k,
+                    &rtts,
+                );
                 if k == ticks {
                     break;
                 }
@@ -169,11 +215,14 @@ pub fn run_ticks(
                     }
                     if last_send.elapsed() > Duration::from_millis(50) {
                         drop(slots);
-                        for &i in &missing {
-                            if let Some(r) = robots.iter().find(|r| r.index == i) {
-                                publish(inbox, pubs, r, run_id, k, rtts[i]);
-                            }
-                        }
+                        publish(
+                            inbox,
+                            out,
+                            robots.iter().filter(|r| missing.contains(&r.index)),
+                            run_id,
+                            k,
+                            &rtts,
+                        );
                         last_send = Instant::now();
                         slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
                         continue;
@@ -237,9 +286,14 @@ pub fn run_ticks(
                         r.step(&u, events);
                     }
                 }
-                for r in robots.iter().filter(|r| !r.failed) {
-                    publish(inbox, pubs, r, run_id, k, rtts[r.index]);
-                }
+                publish(
+                    inbox,
+                    out,
+                    robots.iter().filter(|r| !r.failed),
+                    run_id,
+                    k,
+                    &rtts,
+                );
             }
         }
     }
