@@ -5,6 +5,7 @@
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
 //! * [`batch`]: batch-mode messages split back into per-robot ones.
 //! * [`compare`]: the paper's comparison table (bounded law vs classic PPC, PID, MPC).
+//! * [`histogram`]: constant-memory latency histograms (percentiles within 0.8 %).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
 //! * [`model_bounds`]: m̲, m̲_i, V_M estimated from the plant models, against the manifest.
@@ -23,6 +24,7 @@ pub mod batch;
 pub mod compare;
 pub mod feasibility;
 pub mod fleet;
+pub mod histogram;
 pub mod model_bounds;
 pub mod monitor;
 pub mod plot;

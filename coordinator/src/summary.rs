@@ -61,6 +61,9 @@ pub struct RobotStats {
     pub events: std::collections::BTreeMap<String, u64>,
 }
 
+/// Points kept per robot for the plots; beyond it the series is thinned by two.
+pub const MAX_SERIES: usize = 40_000;
+
 /// Accumulates one robot's statistics.
 #[derive(Debug)]
 pub struct RobotTracker {
@@ -71,7 +74,9 @@ pub struct RobotTracker {
     v_ref: Vec<f64>,
     u_bar: Vec<f64>,
     sum_sq: Vec<f64>,
-    rtts: Vec<u64>,
+    rtts: crate::histogram::LatencyHistogram,
+    /// Keep every `series_stride`-th tick in the plot series (doubles when it is full).
+    series_stride: u64,
     saturated: u64,
     a_r: Vec<f64>,
     d_bar: Vec<f64>,
@@ -122,7 +127,8 @@ impl RobotTracker {
             x_ref: cfg.x0.clone().unwrap_or_else(|| vec![0.0; n]),
             v_ref: vec![0.0; n],
             sum_sq: vec![0.0; n],
-            rtts: Vec::new(),
+            rtts: Default::default(),
+            series_stride: 1,
             saturated: 0,
             stats: RobotStats {
                 robot: cfg.id.clone(),
@@ -150,6 +156,32 @@ impl RobotTracker {
             },
             cfg: cfg.clone(),
         })
+    }
+
+    /// Halves the plot series (keeps the ticks that are multiples of twice the stride), so
+    /// memory stays bounded however long the run.
+    fn thin_series(&mut self) {
+        self.series_stride *= 2;
+        let stride = self.series_stride;
+        let keep: Vec<bool> = self.seqs.iter().map(|k| k.is_multiple_of(stride)).collect();
+        fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut i = 0;
+            v.retain(|_| {
+                i += 1;
+                keep.get(i - 1).copied().unwrap_or(false)
+            });
+        }
+        if let Some(ser) = self.series.as_mut() {
+            retain(&mut ser.t, &keep);
+            retain(&mut ser.e_x, &keep);
+            retain(&mut ser.rho_x, &keep);
+            retain(&mut ser.e_v, &keep);
+            retain(&mut ser.rho_v, &keep);
+            retain(&mut ser.task, &keep);
+            retain(&mut ser.task_ref, &keep);
+        }
+        retain(&mut self.seqs, &keep);
+        self.cmd_u.retain(|k, _| k.is_multiple_of(stride));
     }
 
     /// Keeps the time series for plots from now on.
@@ -191,8 +223,8 @@ impl RobotTracker {
         self.saturated as f64 / self.stats.cmds_seen.max(1) as f64
     }
 
-    /// The round trips seen so far (ns).
-    pub fn rtts(&self) -> &[u64] {
+    /// The round trips seen so far.
+    pub fn rtts(&self) -> &crate::histogram::LatencyHistogram {
         &self.rtts
     }
 
@@ -223,7 +255,7 @@ impl RobotTracker {
         st.deadline_misses = s.deadline_misses;
         st.clamps = s.clamps;
         if s.rtt_ns > 0 {
-            self.rtts.push(s.rtt_ns);
+            self.rtts.record(s.rtt_ns);
         }
         let out = self
             .law
@@ -250,7 +282,7 @@ impl RobotTracker {
             st.ticks_outside_v += 1;
             st.time_outside_v += dt;
         }
-        if self.series.is_some() {
+        if self.series.is_some() && s.seq.is_multiple_of(self.series_stride) {
             let (p, pr) = (
                 task_point(&self.cfg.plant, &s.x),
                 task_point(&self.cfg.plant, &self.x_ref),
@@ -266,6 +298,7 @@ impl RobotTracker {
                 self.seqs.push(s.seq);
             }
         }
+        let thin = self.seqs.len() >= MAX_SERIES;
         let m = &mut self.monitor;
         for i in 0..out.e_x.len() {
             let r = out.e_x[i].abs() / out.rho_x[i];
@@ -311,7 +344,12 @@ impl RobotTracker {
             s.t,
         ));
         self.prev_misses = s.deadline_misses;
-        self.stats.events = m.counts.clone();
+        if !events.is_empty() {
+            self.stats.events = m.counts.clone();
+        }
+        if thin {
+            self.thin_series();
+        }
         events
     }
 
@@ -336,7 +374,7 @@ impl RobotTracker {
         let mut events = Vec::new();
         self.stats.cmds_seen += 1;
         self.stats.last_cmd_seq = Some(self.stats.last_cmd_seq.map_or(c.seq, |s| s.max(c.seq)));
-        if self.series.is_some() {
+        if self.series.is_some() && c.seq.is_multiple_of(self.series_stride) {
             self.cmd_u.insert(c.seq, c.u.clone());
         }
         let mut sat = false;
@@ -355,7 +393,9 @@ impl RobotTracker {
         if sat {
             self.saturated += 1;
         }
-        self.stats.events = self.monitor.counts.clone();
+        if !events.is_empty() {
+            self.stats.events = self.monitor.counts.clone();
+        }
         events
     }
 
@@ -389,7 +429,7 @@ impl RobotTracker {
         let n = st.ticks_seen.max(1) as f64;
         st.rms_e_x = self.sum_sq.iter().map(|s| (s / n).sqrt()).collect();
         st.saturation_share = self.saturated as f64 / st.cmds_seen.max(1) as f64;
-        if let Some(p) = Percentiles::of(&self.rtts) {
+        if let Some(p) = self.rtts.percentiles() {
             st.rtt_p50_us = Some(p.p50_us);
             st.rtt_p99_us = Some(p.p99_us);
             st.rtt_max_us = Some(p.max_us);

@@ -171,6 +171,7 @@ fn run_fleet(
         out.display().to_string(),
         "--compression".into(),
         a.compression.clone(),
+        "--no-plots".into(),
     ];
     coord_args.extend(zargs(pc, &[pp, pk]));
     let mut coord = spawn("coordinator", coord_args)?;

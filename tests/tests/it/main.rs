@@ -6,3 +6,4 @@ mod fleet;
 mod harness;
 mod models;
 mod recording;
+mod scale;

@@ -473,6 +473,7 @@ async fn wait_alive(ctx: &Ctx<'_>) -> anyhow::Result<bool> {
             .session
             .liveliness()
             .get(keys.every_alive())
+            .with(zenoh::handlers::FifoChannel::new(1 << 16))
             .timeout(Duration::from_millis(500))
             .await
         {
@@ -715,40 +716,49 @@ async fn watch(
             }
         }
         let mut evs = Vec::new();
+        // one wait, then drain what is queued: the per-iteration checks run once per burst
+        let mut burst = Vec::new();
         match tokio::time::timeout(Duration::from_millis(100), sub.recv()).await {
-            Ok(Some(sample)) => {
-                let key = sample.key.clone();
-                let Some((id, leaf)) = keys.parse_robot(&key) else {
-                    continue;
-                };
-                let Some(tr) = trackers.get_mut(id) else {
-                    continue;
-                };
-                let bytes = &sample.bytes;
-                match leaf {
-                    "state" => match StateMsg::decode(&sample.encoding, bytes) {
-                        Ok(s) if s.run_id == run_id && s.robot == id => {
-                            evs.extend(tr.on_state(&s, unix_now_ns()));
-                            last_progress = Instant::now();
-                        }
-                        Ok(_) => {}
-                        Err(e) => rejects.record(&key, &e),
-                    },
-                    "cmd" => match CmdMsg::decode(&sample.encoding, bytes) {
-                        Ok(c) if c.run_id == run_id => evs.extend(tr.on_cmd(&c)),
-                        Ok(_) => {}
-                        Err(e) => rejects.record(&key, &e),
-                    },
-                    "telemetry" => match TelemetryMsg::decode(&sample.encoding, bytes) {
-                        Ok(t) if t.run_id == run_id => tr.on_telemetry(&t),
-                        Ok(_) => {}
-                        Err(e) => rejects.record(&key, &e),
-                    },
-                    _ => {}
-                }
-            }
+            Ok(Some(sample)) => burst.push(sample),
             Ok(None) => bail!("robot subscription closed"),
             Err(_) => {}
+        }
+        while burst.len() < 8192 {
+            match sub.try_recv() {
+                Ok(sample) => burst.push(sample),
+                Err(_) => break,
+            }
+        }
+        for sample in burst {
+            let key = sample.key.clone();
+            let Some((id, leaf)) = keys.parse_robot(&key) else {
+                continue;
+            };
+            let Some(tr) = trackers.get_mut(id) else {
+                continue;
+            };
+            let bytes = &sample.bytes;
+            match leaf {
+                "state" => match StateMsg::decode(&sample.encoding, bytes) {
+                    Ok(s) if s.run_id == run_id && s.robot == id => {
+                        evs.extend(tr.on_state(&s, unix_now_ns()));
+                        last_progress = Instant::now();
+                    }
+                    Ok(_) => {}
+                    Err(e) => rejects.record(&key, &e),
+                },
+                "cmd" => match CmdMsg::decode(&sample.encoding, bytes) {
+                    Ok(c) if c.run_id == run_id => evs.extend(tr.on_cmd(&c)),
+                    Ok(_) => {}
+                    Err(e) => rejects.record(&key, &e),
+                },
+                "telemetry" => match TelemetryMsg::decode(&sample.encoding, bytes) {
+                    Ok(t) if t.run_id == run_id => tr.on_telemetry(&t),
+                    Ok(_) => {}
+                    Err(e) => rejects.record(&key, &e),
+                },
+                _ => {}
+            }
         }
         while let Ok(Some(sample)) = node_events.try_recv() {
             let bytes = sample.payload().to_bytes();
@@ -879,10 +889,10 @@ async fn watch(
     if interrupted {
         return Ok((run_id, Outcome::Interrupted));
     }
-    let pooled: Vec<u64> = trackers
-        .values()
-        .flat_map(|t| t.rtts().iter().copied())
-        .collect();
+    let mut pooled = coordinator::histogram::LatencyHistogram::default();
+    for t in trackers.values() {
+        pooled.merge(t.rtts());
+    }
     let events: Vec<EventMsg> = trackers
         .values()
         .flat_map(|t| t.monitor.closed.iter().cloned())
@@ -897,7 +907,7 @@ async fn watch(
             attached,
             rejected,
             wall_time_s,
-            fleet_rtt: Percentiles::of(&pooled),
+            fleet_rtt: pooled.percentiles(),
             steps,
             recording,
             events,
