@@ -151,12 +151,13 @@ fn run_fleet(
     std::fs::write(&m, manifest(a, mode, duration))?;
     let out = dir.join(mode);
     let (pc, pp, pk) = (free_port()?, free_port()?, free_port()?);
-    let spawn = |bin: &str, args: Vec<String>| {
+    let spawn = |bin: &str, args: Vec<String>| -> anyhow::Result<std::process::Child> {
+        let log = std::fs::File::create(dir.join(format!("{bin}-{mode}.log")))?;
         Command::new(bins.join(bin))
             .args(args)
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stderr(log)
             .spawn()
             .with_context(|| format!("starting {bin}"))
     };
@@ -210,9 +211,12 @@ fn run_fleet(
         let _ = c.wait();
     }
     if !status.success() {
+        let log = std::fs::read_to_string(dir.join(format!("coordinator-{mode}.log")))
+            .unwrap_or_default();
+        let tail: Vec<&str> = log.lines().rev().take(15).collect();
         bail!(
-            "{mode} run failed ({status}); rerun `coordinator run {}` to see why",
-            m.display()
+            "{mode} run failed ({status}); the coordinator's last lines:\n{}",
+            tail.into_iter().rev().collect::<Vec<_>>().join("\n")
         );
     }
     let summary: serde_json::Value =
