@@ -280,10 +280,11 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .map_err(zerr("subscribing to batch traffic"))?;
     drop(traffic_tx);
 
-    // events the nodes publish (a plant's joint-range events)
+    // events the nodes publish (a plant's joint-range events); a ring, so our own burst of
+    // closing events (which it also receives) can never block the events publisher
     let node_events = session
         .declare_subscriber(keys.events())
-        .with(zenoh::handlers::FifoChannel::new(1 << 12))
+        .with(zenoh::handlers::RingChannel::new(1 << 12))
         .await
         .map_err(zerr("subscribing to node events"))?;
 
@@ -553,13 +554,12 @@ fn start_recorder(ctx: &Ctx<'_>, run_id: u64) -> anyhow::Result<Option<Recorder>
     )?))
 }
 
-type SampleSub =
-    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
-
 async fn watch(
     ctx: &Ctx<'_>,
     sub: &mut tokio::sync::mpsc::Receiver<Item>,
-    node_events: &SampleSub,
+    node_events: &zenoh::pubsub::Subscriber<
+        zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>,
+    >,
     infeasible: &[&RobotFeasibility],
 ) -> anyhow::Result<(u64, Outcome)> {
     let (fleet, keys) = (ctx.fleet, &ctx.fleet.keys);
