@@ -37,9 +37,16 @@ pub struct EdgeMonitor {
     open: BTreeMap<(&'static str, Option<usize>), Open>,
     /// Intervals opened so far, by kind.
     pub counts: BTreeMap<String, u64>,
-    /// Every closed interval (complete events).
+    /// The closed intervals (complete events), the first [`MAX_CLOSED_KEPT`] of them; all
+    /// of them are published and recorded, and counted in `counts`.
     pub closed: Vec<EventMsg>,
+    /// Closed intervals beyond [`MAX_CLOSED_KEPT`], not kept in memory.
+    pub closed_not_kept: u64,
 }
+
+/// Closed intervals kept in memory per robot (for the summary and plots): memory stays
+/// bounded over long runs with a flapping condition.
+pub const MAX_CLOSED_KEPT: usize = 10_000;
 
 fn describe(kind: &str) -> &'static str {
     match kind {
@@ -106,7 +113,11 @@ impl EdgeMonitor {
             (false, Some(_)) => {
                 let o = self.open.remove(&key)?;
                 let ev = self.event(kind, axis, o.t_start, Some(t), o.worst);
-                self.closed.push(ev.clone());
+                if self.closed.len() < MAX_CLOSED_KEPT {
+                    self.closed.push(ev.clone());
+                } else {
+                    self.closed_not_kept += 1;
+                }
                 Some(ev)
             }
             (false, None) => None,

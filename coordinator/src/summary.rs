@@ -61,6 +61,10 @@ pub struct RobotStats {
     pub events: std::collections::BTreeMap<String, u64>,
 }
 
+/// A deadline-miss interval ends this many ticks after the last miss (so a run missing
+/// every few ticks reports one interval, not one per miss).
+pub const DEADLINE_HOLD_TICKS: u64 = 100;
+
 /// Points kept per robot for the plots; beyond it the series is thinned by two.
 pub const MAX_SERIES: usize = 40_000;
 
@@ -82,6 +86,8 @@ pub struct RobotTracker {
     d_bar: Vec<f64>,
     prev_v_r: Option<(u64, f64, Vec<f64>)>,
     prev_misses: u64,
+    /// Tick of the last deadline miss seen.
+    last_miss_seq: Option<u64>,
     last_received_ns: Option<u64>,
     last_t: f64,
     /// The edge-triggered monitors.
@@ -115,6 +121,7 @@ impl RobotTracker {
             d_bar: cfg.bounds.d_bar.clone(),
             prev_v_r: None,
             prev_misses: 0,
+            last_miss_seq: None,
             last_received_ns: None,
             last_t: 0.0,
             monitor: EdgeMonitor::new(&cfg.id),
@@ -335,7 +342,13 @@ impl RobotTracker {
                 s.t,
             ));
         }
-        let missed = s.deadline_misses > self.prev_misses;
+        if s.deadline_misses > self.prev_misses {
+            self.last_miss_seq = Some(s.seq);
+        }
+        // one interval while misses keep coming: it ends DEADLINE_HOLD_TICKS after the last
+        let missed = self
+            .last_miss_seq
+            .is_some_and(|k| s.seq.saturating_sub(k) < DEADLINE_HOLD_TICKS);
         events.extend(m.update(
             kinds::DEADLINE,
             None,
