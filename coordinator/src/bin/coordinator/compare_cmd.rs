@@ -46,11 +46,7 @@ pub struct CompareArgs {
     pub plots: Option<PathBuf>,
 }
 
-fn curves(fleet: &Fleet, results: &[(CompareRow, Trace)]) -> (Vec<(f64, f64)>, Vec<LawCurves>) {
-    let planar = matches!(
-        fleet.robots.first().map(|r| &r.plant),
-        Some(protocol::PlantParams::Omni(_))
-    );
+fn curves(results: &[(CompareRow, Trace)]) -> (Vec<(f64, f64)>, Vec<LawCurves>) {
     let pick = |x: &[f64]| (x[0], x[1]);
     let reference = results
         .first()
@@ -68,7 +64,6 @@ fn curves(fleet: &Fleet, results: &[(CompareRow, Trace)]) -> (Vec<(f64, f64)>, V
                 .collect(),
         })
         .collect();
-    let _ = planar;
     (reference, laws)
 }
 
@@ -85,7 +80,7 @@ pub fn compare_cmd(args: CompareArgs) -> anyhow::Result<ExitCode> {
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
             let results = compare_fleet(&fleet)?;
             if let Some(dir) = &args.plots {
-                let (reference, laws) = curves(&fleet, &results);
+                let (reference, laws) = curves(&results);
                 let ub = results.first().map(|(r, _)| r.u_bar_norm).unwrap_or(1.0);
                 let file = dir.join(format!("compare-{r}-{case}.png"));
                 plot_laws(
