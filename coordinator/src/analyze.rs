@@ -126,7 +126,12 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
                     recorded_events.push(e);
                 }
             }),
-            Kind::RefSample | Kind::Run => Ok(()),
+            // read_recording has split every batch into per-robot messages already
+            Kind::RefSample
+            | Kind::Run
+            | Kind::StateBatch
+            | Kind::CmdBatch
+            | Kind::TelemetryBatch => Ok(()),
         };
         if ok.is_err() {
             undecodable += 1;

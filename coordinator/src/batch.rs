@@ -1,5 +1,5 @@
-//! Batch mode's messages split back into per-robot ones, so the trackers, the recorder and
-//! the analysis see the same per-robot channels in either mode.
+//! The robot traffic the coordinator's trackers consume: per-robot payloads as received, or
+//! the messages of a batch (batch mode), decoded once on receipt.
 
 use protocol::{
     CmdBatchMsg, CmdMsg, DecodeError, FleetKeys, StateBatchMsg, StateMsg, TelemetryBatchMsg,
@@ -7,51 +7,145 @@ use protocol::{
 };
 use zenoh::bytes::Encoding;
 
-/// One per-robot message: its key, encoding and payload.
+/// One robot message for the trackers.
 #[derive(Debug, Clone)]
-pub struct Item {
-    /// `ppc/<fleet>/robot/<id>/<leaf>`.
-    pub key: String,
-    /// The per-robot message's encoding.
-    pub encoding: Encoding,
-    /// Its payload.
-    pub bytes: Vec<u8>,
+pub enum Traffic {
+    /// A payload received on a per-robot key `ppc/<fleet>/robot/<id>/<leaf>`, not yet decoded.
+    Raw {
+        /// The key.
+        key: String,
+        /// Its encoding.
+        encoding: Encoding,
+        /// Its payload.
+        bytes: Vec<u8>,
+    },
+    /// A state out of a batch.
+    State(StateMsg),
+    /// A command out of a batch.
+    Cmd(CmdMsg),
+    /// Telemetry out of a batch.
+    Telemetry(TelemetryMsg),
 }
 
-/// The per-robot messages inside the batch received on `key`, or `None` when `key` is not a
-/// batch key.
-pub fn split(
+/// The messages inside the batch received on `key`, or `None` when `key` is not a batch key.
+pub fn decode(
     keys: &FleetKeys,
     key: &str,
     encoding: &Encoding,
     bytes: &[u8],
-) -> Option<Result<Vec<Item>, DecodeError>> {
-    let leaf = keys.parse_batch(key)?;
-    fn items<T: WireMessage>(
-        keys: &FleetKeys,
-        leaf: &str,
-        msgs: Vec<T>,
-        robot: impl Fn(&T) -> String,
-    ) -> Vec<Item> {
-        msgs.into_iter()
-            .map(|m| Item {
-                key: match leaf {
-                    "state" => keys.state(&robot(&m)),
-                    "cmd" => keys.cmd(&robot(&m)),
-                    _ => keys.telemetry(&robot(&m)),
-                },
-                encoding: T::encoding(),
-                bytes: m.encode(),
-            })
-            .collect()
-    }
-    Some(match leaf {
+) -> Option<Result<Vec<Traffic>, DecodeError>> {
+    Some(match keys.parse_batch(key)? {
         "state" => StateBatchMsg::decode(encoding, bytes)
-            .map(|b| items::<StateMsg>(keys, leaf, b.states, |m| m.robot.clone())),
+            .map(|b| b.states.into_iter().map(Traffic::State).collect()),
         "cmd" => CmdBatchMsg::decode(encoding, bytes)
-            .map(|b| items::<CmdMsg>(keys, leaf, b.cmds, |m| m.robot.clone())),
+            .map(|b| b.cmds.into_iter().map(Traffic::Cmd).collect()),
         "telemetry" => TelemetryBatchMsg::decode(encoding, bytes)
-            .map(|b| items::<TelemetryMsg>(keys, leaf, b.items, |m| m.robot.clone())),
+            .map(|b| b.items.into_iter().map(Traffic::Telemetry).collect()),
         _ => return None,
     })
+}
+
+impl Traffic {
+    /// This message decoded: a `Raw` payload by its key's leaf (`Ok(None)` for a leaf that
+    /// is not state, cmd or telemetry; the key and error when it does not decode); decoded
+    /// ones as they are.
+    pub fn decoded(self, keys: &FleetKeys) -> Result<Option<Traffic>, (String, DecodeError)> {
+        let Traffic::Raw {
+            key,
+            encoding,
+            bytes,
+        } = self
+        else {
+            return Ok(Some(self));
+        };
+        let Some((id, leaf)) = keys.parse_robot(&key) else {
+            return Ok(None);
+        };
+        // a message claiming another robot than its key's is ignored
+        let r = match leaf {
+            "state" => StateMsg::decode(&encoding, &bytes)
+                .map(|m| (m.robot == id).then_some(Traffic::State(m))),
+            "cmd" => CmdMsg::decode(&encoding, &bytes)
+                .map(|m| (m.robot == id).then_some(Traffic::Cmd(m))),
+            "telemetry" => TelemetryMsg::decode(&encoding, &bytes)
+                .map(|m| (m.robot == id).then_some(Traffic::Telemetry(m))),
+            _ => return Ok(None),
+        };
+        r.map_err(|e| (key, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(robot: &str, seq: u64) -> CmdMsg {
+        CmdMsg {
+            robot: robot.into(),
+            run_id: 1,
+            seq,
+            t: seq as f64 * 1e-3,
+            u: vec![0.5, -0.25],
+        }
+    }
+
+    #[test]
+    fn batches_decode_once_into_their_messages_and_raw_payloads_by_their_key() {
+        let keys = FleetKeys::new("f").expect("fleet name");
+        let batch = CmdBatchMsg {
+            node: "c0".into(),
+            cmds: vec![cmd("a", 3), cmd("b", 3)],
+        };
+        let got = decode(
+            &keys,
+            &keys.batch_cmd("p0", "c0"),
+            &CmdBatchMsg::encoding(),
+            &batch.encode(),
+        )
+        .expect("a batch key")
+        .expect("decodes");
+        let robots: Vec<String> = got
+            .iter()
+            .map(|t| match t {
+                Traffic::Cmd(c) => c.robot.clone(),
+                other => panic!("not a command: {other:?}"),
+            })
+            .collect();
+        assert_eq!(robots, ["a", "b"]);
+        assert!(decode(&keys, &keys.cmd("a"), &CmdMsg::encoding(), &[]).is_none());
+        // a state batch's bytes on a command batch key are refused, not misread
+        assert!(decode(
+            &keys,
+            &keys.batch_cmd("p0", "c0"),
+            &StateBatchMsg::encoding(),
+            &batch.encode()
+        )
+        .expect("a batch key")
+        .is_err());
+
+        let raw = Traffic::Raw {
+            key: keys.cmd("a"),
+            encoding: CmdMsg::encoding(),
+            bytes: cmd("a", 7).encode(),
+        };
+        match raw.decoded(&keys) {
+            Ok(Some(Traffic::Cmd(c))) => assert_eq!((c.robot.as_str(), c.seq), ("a", 7)),
+            other => panic!("{other:?}"),
+        }
+        let bad = Traffic::Raw {
+            key: keys.state("a"),
+            encoding: StateMsg::encoding(),
+            bytes: vec![1, 2, 3],
+        };
+        assert_eq!(
+            bad.decoded(&keys).err().map(|(k, _)| k),
+            Some(keys.state("a"))
+        );
+        let impostor = Traffic::Raw {
+            key: keys.cmd("b"),
+            encoding: CmdMsg::encoding(),
+            bytes: cmd("a", 7).encode(),
+        };
+        assert!(matches!(impostor.decoded(&keys), Ok(None)));
+    }
 }

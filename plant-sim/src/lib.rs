@@ -18,6 +18,7 @@
 //! * [`build`]: the plant of a robot's resolved manifest config.
 //! * [`actuator`]: the hardware input clamp with counters.
 //! * [`plant`]: [`Plant`], one simulated robot stepped one control period at a time.
+//! * [`watchdog`]: the command watchdog and the safe stop it enters (brake / zero velocity).
 
 pub mod actuator;
 pub mod bounds;
@@ -30,6 +31,7 @@ pub mod omni;
 pub mod omni_dynamic;
 pub mod plant;
 pub mod scara;
+pub mod watchdog;
 
 pub use model::{ElModel, PlantModel, VelocityModel};
 pub use omni::{OmniKinematic, OmniParams};

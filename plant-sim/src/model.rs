@@ -20,6 +20,11 @@ pub trait ElModel: Send + Sync + std::fmt::Debug {
     fn generalized_input(&self, _x: &[f64], u: &[f64], tau: &mut [f64]) {
         tau.copy_from_slice(u);
     }
+    /// The inverse map: the actuator command u with B(x) u = τ (the watchdog's brake is a
+    /// generalized force); τ itself by default.
+    fn actuator_input(&self, _x: &[f64], tau: &[f64], u: &mut [f64]) {
+        u.copy_from_slice(tau);
+    }
     /// Joint position range (min, max), when the model has one; reported, never enforced.
     fn q_range(&self) -> Option<(&[f64], &[f64])> {
         None

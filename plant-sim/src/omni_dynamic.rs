@@ -79,6 +79,14 @@ impl ElModel for OmniDynamic {
         tau[1] = s * u[0] + c * u[1];
         tau[2] = u[2];
     }
+
+    fn actuator_input(&self, x: &[f64], tau: &[f64], u: &mut [f64]) {
+        // R(θ) is orthogonal: u = R(θ)ᵀ τ
+        let (s, c) = x[2].sin_cos();
+        u[0] = c * tau[0] + s * tau[1];
+        u[1] = -s * tau[0] + c * tau[1];
+        u[2] = tau[2];
+    }
 }
 
 #[cfg(test)]
@@ -86,6 +94,20 @@ mod tests {
     use super::*;
     use crate::{Plant, PlantModel};
     use protocol::Disturbance;
+
+    #[test]
+    fn actuator_input_inverts_the_body_frame_map() {
+        let m = OmniDynamic::new(OmniDynamicParams::default()).unwrap();
+        let x = [0.3, -1.0, 2.1];
+        let tau = [1.5, -0.7, 0.2];
+        let mut u = [0.0; 3];
+        m.actuator_input(&x, &tau, &mut u);
+        let mut back = [0.0; 3];
+        m.generalized_input(&x, &u, &mut back);
+        for (a, b) in back.iter().zip(&tau) {
+            assert!((a - b).abs() < 1e-14, "{back:?} vs {tau:?}");
+        }
+    }
 
     /// A constant body-frame push on a robot turned by θ accelerates it along R(θ) e_x:
     /// v(t) = (F/b)(1 − e^{−b t/m}) along that direction, closed form.

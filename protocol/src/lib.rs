@@ -25,6 +25,7 @@ pub mod manifest;
 pub mod messages;
 pub mod node;
 pub mod plant_params;
+pub mod rt_priority;
 pub mod task_path;
 pub mod zenoh_args;
 
@@ -37,7 +38,7 @@ pub use keys::{FleetKeys, Role};
 pub use manifest::{LawKind, Manifest, RobotConfig, RobotKind};
 pub use messages::{
     CmdBatchMsg, CmdMsg, EventMsg, Mode, RefSampleMsg, RunMsg, Severity, StateBatchMsg, StateMsg,
-    TelemetryBatchMsg, TelemetryMsg, JOINT_RANGE_EVENT,
+    TelemetryBatchMsg, TelemetryMsg, JOINT_RANGE_EVENT, SAFE_STOP_EVENT,
 };
 pub use plant_params::{
     OmniDynamicParams, OmniParams, PandaParams, PayloadChange, PlantParams, Scara2Params,

@@ -232,6 +232,10 @@ impl WireMessage for TelemetryBatchMsg {
 /// interval) and when it comes back (the closed one). Joints are never clipped.
 pub const JOINT_RANGE_EVENT: &str = "joint-range";
 
+/// The event kind a plant publishes when its command watchdog puts a robot into its safe
+/// stop (an open interval) and when newer commands end it (the closed one).
+pub const SAFE_STOP_EVENT: &str = "safe-stop";
+
 /// A feasibility or runtime flag, JSON on `ppc/<fleet>/events`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EventMsg {

@@ -228,6 +228,10 @@ pub struct NodeArgs {
     /// How long to wait for the coordinator's configs (s).
     #[arg(long, default_value_t = 60.0)]
     pub config_timeout: f64,
+    /// Run every thread under SCHED_FIFO at this priority (1..=99; needs CAP_SYS_NICE or
+    /// `ulimit -r`): what a 1 kHz loop sharing its machine wants. Default: normal scheduling.
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
     /// Zenoh flags.
     #[command(flatten)]
     pub zenoh: crate::zenoh_args::CommonArgs,
@@ -245,6 +249,9 @@ pub enum NodeError {
     /// The session did not open.
     #[error("opening the Zenoh session: {0}")]
     Open(String),
+    /// `--rt-priority` could not be applied.
+    #[error(transparent)]
+    RtPriority(#[from] crate::rt_priority::RtPriorityError),
     /// The configs did not come.
     #[error(transparent)]
     Fetch(#[from] FetchError),
@@ -270,6 +277,10 @@ impl NodeArgs {
         let session = zenoh::open(self.zenoh.to_config()?)
             .await
             .map_err(|e| NodeError::Open(e.to_string()))?;
+        if let Some(p) = self.rt_priority {
+            let n = crate::rt_priority::set_all_threads_fifo(p)?;
+            tracing::info!(priority = p, threads = n, "SCHED_FIFO");
+        }
         let wanted = parse_robot_list(self.robots.as_deref());
         let configs = fetch_configs(
             &session,

@@ -57,9 +57,22 @@ struct Args {
     /// Where the binaries are (default: next to this one).
     #[arg(long)]
     bin_dir: Option<PathBuf>,
+    /// Run plant-sim, controller and the bare-Zenoh processes under SCHED_FIFO at this
+    /// priority (their `--rt-priority`; the coordinator stays at normal priority).
+    #[arg(long)]
+    rt_priority: Option<i32>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+}
+
+impl Args {
+    /// `--rt-priority P` for a node's command line, when asked for.
+    fn rt_args(&self) -> Vec<String> {
+        self.rt_priority
+            .map(|p| vec!["--rt-priority".to_string(), p.to_string()])
+            .unwrap_or_default()
+    }
 }
 
 fn manifest(a: &Args, mode: &str, duration: f64) -> String {
@@ -161,7 +174,8 @@ fn run_fleet(
             .spawn()
             .with_context(|| format!("starting {bin}"))
     };
-    let node = |z: Vec<String>| [vec!["--fleet".to_string(), "bench".into()], z].concat();
+    let node =
+        |z: Vec<String>| [vec!["--fleet".to_string(), "bench".into()], a.rt_args(), z].concat();
     let mut plant = spawn("plant-sim", node(zargs(pp, &[pc])))?;
     let mut ctl = spawn("controller", node(zargs(pk, &[pc, pp])))?;
     let mut coord_args = vec![
@@ -231,22 +245,31 @@ fn run_fleet(
 
 fn bare_zenoh(
     bins: &Path,
+    a: &Args,
     size: usize,
+    pairs: usize,
     interval_us: u64,
     count: usize,
 ) -> anyhow::Result<serde_json::Value> {
+    let common = [
+        vec!["--pairs".to_string(), pairs.to_string()],
+        a.rt_args(),
+        vec!["--no-multicast-scouting".to_string()],
+    ]
+    .concat();
     let port = free_port()?;
     let ep = format!("tcp/127.0.0.1:{port}");
     let mut pong = Command::new(bins.join("zenoh-pingpong"))
-        .args(["--no-multicast-scouting", "-l", &ep, "pong"])
+        .args(&common)
+        .args(["-l", &ep, "pong"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .context("starting zenoh-pingpong pong")?;
     std::thread::sleep(Duration::from_millis(300));
     let out = Command::new(bins.join("zenoh-pingpong"))
+        .args(&common)
         .args([
-            "--no-multicast-scouting",
             "-e",
             &ep,
             "ping",
@@ -312,7 +335,10 @@ fn main() -> anyhow::Result<()> {
     };
     let interval = (a.dt * 1e6) as u64;
     let count = ((a.realtime_duration / a.dt) as usize).clamp(1000, 20_000);
-    let bare = bare_zenoh(&bins, size, interval, count)?;
+    // the same topology: one pair per plant/controller node pair in batch mode, else one
+    // pair per robot
+    let pairs = if a.batch { 1 } else { n };
+    let bare = bare_zenoh(&bins, &a, size, pairs, interval, count)?;
     let (lock, _) = run_fleet(&dir, &bins, &a, "lockstep", a.lockstep_duration)?;
     let (rt, usage) = run_fleet(&dir, &bins, &a, "realtime", a.realtime_duration)?;
     let _ = std::fs::remove_dir_all(&dir);
@@ -351,6 +377,18 @@ fn main() -> anyhow::Result<()> {
     let wall = |v: &serde_json::Value| v["wall_time_s"].as_f64().unwrap_or(f64::NAN);
     let lock_msgs_per_s = rec(&lock, "received") as f64 / wall(&lock);
     let rt_msgs_per_s = rec(&rt, "received") as f64 / wall(&rt);
+    // per-robot states and commands the coordinator saw (a batch carries many)
+    let robot_msgs: u64 = rt["robots"]
+        .as_array()
+        .map(|r| {
+            r.iter()
+                .map(|x| {
+                    x["ticks_seen"].as_u64().unwrap_or(0) + x["cmds_seen"].as_u64().unwrap_or(0)
+                })
+                .sum()
+        })
+        .unwrap_or(0);
+    let rt_robot_msgs_per_s = robot_msgs as f64 / wall(&rt);
     let growth: serde_json::Map<String, serde_json::Value> = usage
         .iter()
         .map(|(k, u)| (k.clone(), serde_json::json!(u.growth_after_first_minute())))
@@ -365,6 +403,8 @@ fn main() -> anyhow::Result<()> {
         "ratio_p50": rt50 / z50, "ratio_p99": rt99 / z99,
         "deadline_miss_share": miss_share, "worst_robot_miss_share": worst_robot_share,
         "realtime_messages_per_s": rt_msgs_per_s,
+        "realtime_robot_messages_per_s": rt_robot_msgs_per_s, "bare_zenoh_pairs": pairs,
+        "rt_priority": a.rt_priority,
         "lockstep_mcap": {"received": rec(&lock, "received"), "written": rec(&lock, "written"), "dropped": rec(&lock, "dropped"), "messages_per_s": lock_msgs_per_s},
         "realtime_mcap": {"received": rec(&rt, "received"), "written": rec(&rt, "written"), "dropped": rec(&rt, "dropped")},
         "tracker_lost": rt["tracker_lost"],
@@ -387,10 +427,10 @@ fn main() -> anyhow::Result<()> {
                 })
                 .unwrap_or_else(|| "-".into())
         };
-        println!("| robots | batch | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B) | ratio p50 / p99 | misses fleet / worst robot | msg/s | MCAP recv / written / dropped | CPU / peak RSS: plant, controller, coordinator |");
+        println!("| robots | batch | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B, {pairs} pair(s)) | ratio p50 / p99 | misses fleet / worst robot | msg/s wire / robot | MCAP recv / written / dropped | CPU / peak RSS: plant, controller, coordinator |");
         println!("|---|---|---|---|---|---|---|---|---|---|---|");
         println!(
-            "| {n} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % | {rt_msgs_per_s:.0} | {} / {} / {} | {}, {}, {} |",
+            "| {n} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % | {rt_msgs_per_s:.0} / {rt_robot_msgs_per_s:.0} | {} / {} / {} | {}, {}, {} |",
             if a.batch { "yes" } else { "no" },
             rt50 / z50,
             rt99 / z99,

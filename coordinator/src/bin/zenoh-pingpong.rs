@@ -1,8 +1,11 @@
 //! `zenoh-pingpong`: bare Zenoh round trip between two processes, the baseline the fleet's
 //! latency is compared with (`pong` echoes, `ping` measures), as Zenoh's z_ping/z_pong do:
-//! express puts, CongestionControl::Block, a callback that answers at once.
+//! express puts, CongestionControl::Block, a callback that answers at once. `--pairs K` runs
+//! K publisher/subscriber pairs at once (keys `PREFIX/<i>/ping`, `PREFIX/<i>/pong`), the
+//! topology of a per-robot fleet of K robots: every round sends K pings and times each one.
 
 use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
@@ -18,6 +21,12 @@ struct Cli {
     /// Key prefix (ping on PREFIX/ping, pong on PREFIX/pong).
     #[arg(long, default_value = "ppc/bench/pingpong")]
     prefix: String,
+    /// Publisher/subscriber pairs (one per robot of the topology measured).
+    #[arg(long, default_value_t = 1)]
+    pairs: usize,
+    /// Run every thread under SCHED_FIFO at this priority, as the fleet's nodes can.
+    #[arg(long)]
+    rt_priority: Option<i32>,
     #[command(flatten)]
     zenoh: CommonArgs,
 }
@@ -48,26 +57,35 @@ fn main() -> anyhow::Result<()> {
     let session = zenoh::open(cli.zenoh.to_config()?)
         .wait()
         .map_err(|e| anyhow::anyhow!("open: {e}"))?;
-    let (ping_key, pong_key) = (
-        format!("{}/ping", cli.prefix),
-        format!("{}/pong", cli.prefix),
-    );
+    if let Some(p) = cli.rt_priority {
+        protocol::rt_priority::set_all_threads_fifo(p)?;
+    }
+    let pairs = cli.pairs.max(1);
+    let key = |i: usize, leaf: &str| format!("{}/{i}/{leaf}", cli.prefix);
+    let publisher = |k: String| {
+        session
+            .declare_publisher(k)
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    };
     match cli.cmd {
         Cmd::Pong => {
-            let publisher = session
-                .declare_publisher(pong_key)
-                .congestion_control(CongestionControl::Block)
-                .priority(Priority::RealTime)
-                .express(true)
-                .wait()
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            let _sub = session
-                .declare_subscriber(ping_key)
-                .callback(move |s| {
-                    let _ = publisher.put(s.payload().clone()).wait();
-                })
-                .wait()
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let mut subs = Vec::new();
+            for i in 0..pairs {
+                let p = publisher(key(i, "pong"))?;
+                subs.push(
+                    session
+                        .declare_subscriber(key(i, "ping"))
+                        .callback(move |s| {
+                            let _ = p.put(s.payload().clone()).wait();
+                        })
+                        .wait()
+                        .map_err(|e| anyhow::anyhow!("{e}"))?,
+                );
+            }
             loop {
                 std::thread::sleep(Duration::from_secs(3600));
             }
@@ -78,56 +96,81 @@ fn main() -> anyhow::Result<()> {
             warmup,
             interval_us,
         } => {
-            let (tx, rx) = mpsc::sync_channel::<()>(16);
-            let _sub = session
-                .declare_subscriber(pong_key)
-                .callback(move |_| {
-                    let _ = tx.try_send(());
-                })
-                .wait()
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            let publisher = session
-                .declare_publisher(ping_key)
-                .congestion_control(CongestionControl::Block)
-                .priority(Priority::RealTime)
-                .express(true)
-                .wait()
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            // each pong callback stamps its pair's receipt and reports the pair
+            let got: Arc<Mutex<Vec<Option<Instant>>>> = Arc::new(Mutex::new(vec![None; pairs]));
+            let (tx, rx) = mpsc::sync_channel::<usize>(pairs.max(16));
+            let mut subs = Vec::new();
+            let mut pubs = Vec::new();
+            for i in 0..pairs {
+                let (tx, got) = (tx.clone(), got.clone());
+                subs.push(
+                    session
+                        .declare_subscriber(key(i, "pong"))
+                        .callback(move |_| {
+                            let now = Instant::now();
+                            got.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(now);
+                            let _ = tx.try_send(i);
+                        })
+                        .wait()
+                        .map_err(|e| anyhow::anyhow!("{e}"))?,
+                );
+                pubs.push(publisher(key(i, "ping"))?);
+            }
             let payload = vec![0xA5u8; size];
-            // wait for the pong side
+            // wait until every pair answers
             let start = Instant::now();
-            loop {
-                publisher
-                    .put(payload.clone())
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
-                if rx.recv_timeout(Duration::from_millis(100)).is_ok() {
-                    break;
+            let mut ready = vec![false; pairs];
+            while ready.iter().any(|r| !r) {
+                for (i, p) in pubs.iter().enumerate() {
+                    if !ready[i] {
+                        p.put(payload.clone())
+                            .wait()
+                            .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    }
+                }
+                while let Ok(i) = rx.recv_timeout(Duration::from_millis(100)) {
+                    ready[i] = true;
                 }
                 if start.elapsed() > Duration::from_secs(30) {
-                    anyhow::bail!("no pong within 30 s");
+                    anyhow::bail!("no pong within 30 s on some of the {pairs} pairs");
                 }
             }
-            let mut rtts = Vec::with_capacity(count);
-            for i in 0..warmup + count {
-                let t = Instant::now();
-                publisher
-                    .put(payload.clone())
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
-                rx.recv_timeout(Duration::from_secs(5))
-                    .map_err(|_| anyhow::anyhow!("pong lost"))?;
-                if i >= warmup {
-                    rtts.push(t.elapsed().as_nanos() as u64);
+            let mut rtts = Vec::with_capacity(count * pairs);
+            for round in 0..warmup + count {
+                got.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .iter_mut()
+                    .for_each(|g| *g = None);
+                let mut sent = Vec::with_capacity(pairs);
+                for p in &pubs {
+                    sent.push(Instant::now());
+                    p.put(payload.clone())
+                        .wait()
+                        .map_err(|e| anyhow::anyhow!("{e}"))?;
+                }
+                for _ in 0..pairs {
+                    rx.recv_timeout(Duration::from_secs(5))
+                        .map_err(|_| anyhow::anyhow!("pong lost"))?;
+                }
+                if round >= warmup {
+                    let got = got.lock().unwrap_or_else(|e| e.into_inner());
+                    for (g, t) in got.iter().zip(&sent) {
+                        if let Some(g) = g {
+                            rtts.push(g.duration_since(*t).as_nanos() as u64);
+                        }
+                    }
                 }
                 if interval_us > 0 {
                     std::thread::sleep(Duration::from_micros(interval_us));
                 }
             }
             rtts.sort_unstable();
+            if rtts.is_empty() {
+                anyhow::bail!("no round trip timed");
+            }
             let p = |q: f64| rtts[((rtts.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
             println!(
-                "{{\"size\":{size},\"count\":{count},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1}}}",
+                "{{\"size\":{size},\"pairs\":{pairs},\"count\":{count},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1}}}",
                 p(0.5),
                 p(0.99),
                 p(0.999),

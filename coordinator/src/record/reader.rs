@@ -1,12 +1,17 @@
 //! Reading a recording back — leniently, so a file whose recorder was killed (no summary, no
 //! footer, maybe a torn last record) is read up to its last complete chunk — and `recover`,
 //! which rewrites such a file whole.
+//!
+//! Batch mode's batches are recorded as sent (one MCAP message per batch, so the recorder
+//! keeps up at fleet scale); [`read_recording`] splits them back into the per-robot messages,
+//! so every analysis sees the same per-robot channels in either mode.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use mcap::read::Options;
 
+use super::schema::Kind;
 use super::writer::RecordError;
 
 /// One recorded message.
@@ -39,10 +44,79 @@ pub struct Recording {
     pub truncated: Option<String>,
     /// Whether the file has a summary section (a cleanly finished file).
     pub has_summary: bool,
+    /// Batch messages split into `messages` (0 for a recording of per-robot keys).
+    pub batches: u64,
 }
 
-/// Reads `path` leniently.
+/// Reads `path` leniently, batches split into their per-robot messages.
 pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
+    let mut rec = read_as_recorded(path)?;
+    let mut out = Vec::with_capacity(rec.messages.len());
+    let mut schemas: BTreeMap<Kind, (String, Vec<u8>)> = BTreeMap::new();
+    for m in std::mem::take(&mut rec.messages) {
+        match Kind::of_schema_name(&m.schema_name).and_then(|k| k.batch_of()) {
+            Some((kind, field)) => {
+                rec.batches += 1;
+                let (name, schema) = schemas
+                    .entry(kind)
+                    .or_insert_with(|| {
+                        let s = serde_json::to_vec(&kind.json_schema()).unwrap_or_default();
+                        (kind.schema_name(), s)
+                    })
+                    .clone();
+                split_batch(&m, kind, field, &name, &schema, &mut out);
+            }
+            None => out.push(m),
+        }
+    }
+    rec.messages = out;
+    Ok(rec)
+}
+
+/// The per-robot messages of batch message `m` (elements without a robot id are skipped).
+fn split_batch(
+    m: &RecordedMessage,
+    kind: Kind,
+    field: &str,
+    schema_name: &str,
+    schema: &[u8],
+    out: &mut Vec<RecordedMessage>,
+) {
+    let fleet = m.topic.split('/').nth(1).unwrap_or_default();
+    let leaf = match kind {
+        Kind::State => "state",
+        Kind::Cmd => "cmd",
+        _ => "telemetry",
+    };
+    let Ok(serde_json::Value::Object(mut batch)) = serde_json::from_slice(&m.data) else {
+        return;
+    };
+    let Some(serde_json::Value::Array(items)) = batch.remove(field) else {
+        return;
+    };
+    for item in items {
+        let Some(robot) = item.get("robot").and_then(|r| r.as_str()) else {
+            continue;
+        };
+        let log_time = item
+            .get("t")
+            .and_then(|t| t.as_f64())
+            .filter(|t| t.is_finite() && *t >= 0.0)
+            .map(|t| (t * 1e9).round() as u64)
+            .unwrap_or(m.log_time);
+        out.push(RecordedMessage {
+            topic: format!("ppc/{fleet}/robot/{robot}/{leaf}"),
+            schema_name: schema_name.to_string(),
+            schema: schema.to_vec(),
+            log_time,
+            publish_time: m.publish_time,
+            data: serde_json::to_vec(&item).unwrap_or_default(),
+        });
+    }
+}
+
+/// Reads `path` leniently, every message as recorded (batches whole).
+pub fn read_as_recorded(path: &Path) -> Result<Recording, RecordError> {
     let bytes = std::fs::read(path).map_err(|e| RecordError::Io {
         path: path.to_path_buf(),
         source: e,
@@ -120,7 +194,7 @@ pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
 /// Rewrites `src` (e.g. left by a killed recorder) into `dst` with every readable message,
 /// its metadata, and a proper summary. Returns the number of messages kept.
 pub fn recover(src: &Path, dst: &Path) -> Result<usize, RecordError> {
-    let rec = read_recording(src)?;
+    let rec = read_as_recorded(src)?;
     let file = std::fs::File::create(dst).map_err(|e| RecordError::Io {
         path: dst.to_path_buf(),
         source: e,

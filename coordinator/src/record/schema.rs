@@ -1,7 +1,10 @@
 //! Which message type a key carries, and its JSON Schema (derived from the Rust type with
 //! schemars), so MCAP readers of any language can decode the JSON messages with no plugin.
 
-use protocol::{CmdMsg, EventMsg, RefSampleMsg, RunMsg, StateMsg, TelemetryMsg, WireMessage};
+use protocol::{
+    CmdBatchMsg, CmdMsg, EventMsg, RefSampleMsg, RunMsg, StateBatchMsg, StateMsg,
+    TelemetryBatchMsg, TelemetryMsg, WireMessage,
+};
 use serde::Serialize;
 
 /// The message types the recorder understands.
@@ -19,6 +22,13 @@ pub enum Kind {
     Event,
     /// `run`.
     Run,
+    /// `batch/<plant>/state` (batch mode; recorded as sent, one MCAP message per batch, and
+    /// split back into per-robot messages by the reader).
+    StateBatch,
+    /// `batch/<plant>/cmd/<controller>`.
+    CmdBatch,
+    /// `batch/<controller>/telemetry`.
+    TelemetryBatch,
 }
 
 impl Kind {
@@ -36,6 +46,9 @@ impl Kind {
             ["ref", _] => Kind::RefSample,
             ["events"] => Kind::Event,
             ["run"] => Kind::Run,
+            ["batch", _, "state"] => Kind::StateBatch,
+            ["batch", _, "cmd", _] => Kind::CmdBatch,
+            ["batch", _, "telemetry"] => Kind::TelemetryBatch,
             _ => return None,
         })
     }
@@ -49,6 +62,9 @@ impl Kind {
             Kind::RefSample => RefSampleMsg::schema(),
             Kind::Event => EventMsg::schema(),
             Kind::Run => RunMsg::schema(),
+            Kind::StateBatch => StateBatchMsg::schema(),
+            Kind::CmdBatch => CmdBatchMsg::schema(),
+            Kind::TelemetryBatch => TelemetryBatchMsg::schema(),
         }
     }
 
@@ -61,6 +77,9 @@ impl Kind {
             Kind::RefSample => schemars::schema_for!(RefSampleMsg),
             Kind::Event => schemars::schema_for!(EventMsg),
             Kind::Run => schemars::schema_for!(RunMsg),
+            Kind::StateBatch => schemars::schema_for!(StateBatchMsg),
+            Kind::CmdBatch => schemars::schema_for!(CmdBatchMsg),
+            Kind::TelemetryBatch => schemars::schema_for!(TelemetryBatchMsg),
         };
         serde_json::to_value(s).unwrap_or(serde_json::Value::Null)
     }
@@ -99,7 +118,46 @@ impl Kind {
                 let m = RunMsg::decode(encoding, bytes)?;
                 j(None, &m)
             }
+            Kind::StateBatch => {
+                let m = StateBatchMsg::decode(encoding, bytes)?;
+                j(m.states.first().map(|s| s.t), &m)
+            }
+            Kind::CmdBatch => {
+                let m = CmdBatchMsg::decode(encoding, bytes)?;
+                j(m.cmds.first().map(|c| c.t), &m)
+            }
+            Kind::TelemetryBatch => {
+                let m = TelemetryBatchMsg::decode(encoding, bytes)?;
+                j(m.items.first().map(|t| t.t), &m)
+            }
         })
+    }
+
+    /// For a batch kind: the per-robot kind of its elements and the JSON field holding them.
+    pub fn batch_of(&self) -> Option<(Kind, &'static str)> {
+        match self {
+            Kind::StateBatch => Some((Kind::State, "states")),
+            Kind::CmdBatch => Some((Kind::Cmd, "cmds")),
+            Kind::TelemetryBatch => Some((Kind::Telemetry, "items")),
+            _ => None,
+        }
+    }
+
+    /// The kind named by an MCAP schema name (`ppc.StateBatch/v1` → `StateBatch`).
+    pub fn of_schema_name(name: &str) -> Option<Kind> {
+        [
+            Kind::State,
+            Kind::Cmd,
+            Kind::Telemetry,
+            Kind::RefSample,
+            Kind::Event,
+            Kind::Run,
+            Kind::StateBatch,
+            Kind::CmdBatch,
+            Kind::TelemetryBatch,
+        ]
+        .into_iter()
+        .find(|k| k.schema_name() == name)
     }
 }
 
@@ -113,6 +171,23 @@ mod tests {
         assert_eq!(Kind::of_key("f", "ppc/f/ref/teleop"), Some(Kind::RefSample));
         assert_eq!(Kind::of_key("f", "ppc/g/robot/a/state"), None);
         assert_eq!(Kind::of_key("f", "ppc/f/config/a"), None);
+        assert_eq!(
+            Kind::of_key("f", "ppc/f/batch/p/state"),
+            Some(Kind::StateBatch)
+        );
+        assert_eq!(
+            Kind::of_key("f", "ppc/f/batch/p/cmd/c"),
+            Some(Kind::CmdBatch)
+        );
+        assert_eq!(
+            Kind::of_key("f", "ppc/f/batch/c/telemetry"),
+            Some(Kind::TelemetryBatch)
+        );
+        assert_eq!(Kind::of_key("f", "ppc/f/batch/p/cmd"), None);
+        assert_eq!(
+            Kind::of_schema_name(&Kind::CmdBatch.schema_name()),
+            Some(Kind::CmdBatch)
+        );
         let s = Kind::State.json_schema();
         for f in ["robot", "seq", "t", "x", "v"] {
             assert!(s["properties"][f].is_object(), "{f} in {s}");

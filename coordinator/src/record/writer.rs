@@ -41,6 +41,9 @@ pub struct RecorderOptions {
     pub split_duration: Option<Duration>,
     /// Queue capacity (messages); a full queue drops and counts.
     pub queue: usize,
+    /// Queue capacity in payload bytes (batches of a large fleet are 100 kB each, so a
+    /// message count alone does not bound memory); beyond it, offers drop and count.
+    pub queue_bytes: u64,
     /// MCAP chunk size (bytes).
     pub chunk_size: u64,
     /// Metadata records written at the start of every file (name → key/value map).
@@ -54,6 +57,7 @@ impl Default for RecorderOptions {
             split_size: None,
             split_duration: None,
             queue: 1 << 16,
+            queue_bytes: 256 << 20,
             chunk_size: 1 << 20,
             metadata: Vec::new(),
         }
@@ -158,6 +162,9 @@ struct Counters {
 #[derive(Clone)]
 pub struct RecorderInput {
     tx: SyncSender<Item>,
+    /// Payload bytes queued and not yet written, and the limit.
+    queued_bytes: Arc<AtomicU64>,
+    max_bytes: u64,
     fleet: Arc<String>,
     counters: Arc<Mutex<BTreeMap<String, Arc<Counters>>>>,
 }
@@ -173,6 +180,12 @@ impl RecorderInput {
             m.entry(key.to_string()).or_default().clone()
         };
         c.received.fetch_add(1, Ordering::Relaxed);
+        let len = bytes.len() as u64;
+        if self.queued_bytes.fetch_add(len, Ordering::Relaxed) + len > self.max_bytes {
+            self.queued_bytes.fetch_sub(len, Ordering::Relaxed);
+            c.dropped.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
         let item = Item {
             kind,
             key: key.to_string(),
@@ -183,6 +196,7 @@ impl RecorderInput {
         match self.tx.try_send(item) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                self.queued_bytes.fetch_sub(len, Ordering::Relaxed);
                 c.dropped.fetch_add(1, Ordering::Relaxed);
             }
         }
@@ -209,9 +223,12 @@ impl Recorder {
         let (tx, rx) = sync_channel(opts.queue.max(1));
         let first = open(path, &opts)?;
         let path = path.to_path_buf();
+        let queued_bytes = Arc::new(AtomicU64::new(0));
+        let max_bytes = opts.queue_bytes.max(1);
+        let q = queued_bytes.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || write_loop(path, first, rx, opts))
+            .spawn(move || write_loop(path, first, rx, opts, &q))
             .map_err(|e| RecordError::Io {
                 path: PathBuf::from("<thread>"),
                 source: e,
@@ -219,6 +236,8 @@ impl Recorder {
         Ok(Recorder {
             input: Some(RecorderInput {
                 tx,
+                queued_bytes,
+                max_bytes,
                 fleet: Arc::new(fleet.to_string()),
                 counters: Arc::default(),
             }),
@@ -270,6 +289,8 @@ fn unreachable_input() -> RecorderInput {
     let (tx, _rx) = sync_channel(1);
     RecorderInput {
         tx,
+        queued_bytes: Arc::default(),
+        max_bytes: 0,
         fleet: Arc::new(String::new()),
         counters: Arc::default(),
     }
@@ -355,6 +376,7 @@ fn write_loop(
     first: Open,
     rx: Receiver<Item>,
     opts: RecorderOptions,
+    queued_bytes: &AtomicU64,
 ) -> Result<WriterTotals, RecordError> {
     let mut totals = WriterTotals::default();
     let mut cur = first;
@@ -367,6 +389,7 @@ fn write_loop(
             Err(RecvTimeoutError::Disconnected) => break,
         };
         if let Some(it) = item {
+            queued_bytes.fetch_sub(it.bytes.len() as u64, Ordering::Relaxed);
             let split = opts.split_size.is_some_and(|s| cur.bytes >= s)
                 || opts
                     .split_duration
@@ -448,4 +471,52 @@ fn write_loop(
     }
     close(cur, &mut totals)?;
     Ok(totals)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::{StateMsg, WireMessage};
+
+    fn state(n: usize) -> Vec<u8> {
+        StateMsg {
+            robot: "a".into(),
+            run_id: 1,
+            seq: 0,
+            t: 0.0,
+            x: vec![0.5; n],
+            v: vec![0.0; n],
+            d: vec![],
+            u_applied: vec![],
+            deadline_misses: 0,
+            clamps: 0,
+            rtt_ns: 0,
+        }
+        .encode()
+    }
+
+    #[test]
+    fn the_queue_is_bounded_in_bytes_and_what_it_refuses_is_counted_as_dropped() {
+        let dir = std::env::temp_dir().join(format!("ppc-qbytes-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (small, big) = (state(2), state(200));
+        assert!(small.len() < 100 && big.len() > 1000);
+        let rec = Recorder::start(
+            &dir.join("q.mcap"),
+            "f",
+            RecorderOptions {
+                queue_bytes: 1000,
+                ..RecorderOptions::default()
+            },
+        )
+        .unwrap();
+        let input = rec.input();
+        let key = "ppc/f/robot/a/state";
+        input.offer(key, &StateMsg::encoding(), big);
+        input.offer(key, &StateMsg::encoding(), small);
+        let stats = rec.finish().unwrap();
+        let c = &stats.channels[key];
+        assert_eq!((c.received, c.written, c.dropped), (2, 1, 1), "{c:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

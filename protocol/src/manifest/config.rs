@@ -114,6 +114,9 @@ pub struct RobotConfig {
     pub x0: Option<Vec<f64>>,
     /// Initial velocity (`None`: 0).
     pub v0: Option<Vec<f64>>,
+    /// Safe-stop brake gains (`None`: τ_max / v̄ per axis).
+    #[serde(default)]
+    pub brake: Option<Vec<f64>>,
 }
 
 impl WireMessage for RobotConfig {
@@ -243,6 +246,7 @@ impl RobotConfig {
             mpc: r.mpc.clone(),
             x0: r.x0.clone(),
             v0: r.v0.clone(),
+            brake: r.brake.clone(),
         })
     }
 

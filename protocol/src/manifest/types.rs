@@ -62,6 +62,24 @@ pub struct RunSettings {
     /// per-robot channels. Off by default (one message per robot and tick).
     #[serde(default)]
     pub batch: bool,
+    /// A plant-sim puts a robot into its safe stop (zero torque plus a damping brake, or
+    /// zero velocity) after this many ticks in a row without a valid command (libfranka
+    /// stops after 20), and leaves it when a newer command arrives.
+    #[serde(default = "default_watchdog_ticks")]
+    pub watchdog_ticks: u64,
+    /// Lockstep: how long (wall s) a plant waits for a robot's command before counting the
+    /// tick as missed (the watchdog's count); while a robot stays silent each further tick
+    /// waits one 50 ms re-send only, so simulated time goes on without its controller.
+    #[serde(default = "default_lockstep_timeout")]
+    pub lockstep_timeout: f64,
+}
+
+fn default_watchdog_ticks() -> u64 {
+    20
+}
+
+fn default_lockstep_timeout() -> f64 {
+    5.0
 }
 
 impl RunSettings {
@@ -408,6 +426,10 @@ pub struct RobotDef {
     /// Initial velocity; default 0.
     #[serde(default)]
     pub v0: Option<Vec<f64>>,
+    /// The safe stop's damping brake gains K_b per axis (τ = −K_b v); default τ_max / v̄
+    /// per axis. Ignored for velocity-driven robots, which stop by commanding zero velocity.
+    #[serde(default)]
+    pub brake: Option<Vec<f64>>,
 }
 
 fn default_transform() -> String {

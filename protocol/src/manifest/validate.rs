@@ -108,6 +108,15 @@ pub fn validate(m: &Manifest) -> Vec<ManifestIssue> {
     if run.telemetry_every == 0 {
         is.push("run.telemetry_every", "must be >= 1");
     }
+    if run.watchdog_ticks == 0 {
+        is.push("run.watchdog_ticks", "must be >= 1");
+    }
+    if !(run.lockstep_timeout.is_finite() && run.lockstep_timeout > 0.0) {
+        is.push(
+            "run.lockstep_timeout",
+            "must be finite and > 0 (wall seconds)",
+        );
+    }
     if run.stale_periods == 0 {
         is.push("run.stale_periods", "must be >= 1");
     }
@@ -408,7 +417,12 @@ fn validate_robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) {
             );
         }
     }
-    for (f, v) in [("x0", &r.x0), ("v0", &r.v0)] {
+    if let Some(k) = &r.brake {
+        if k.iter().any(|k| !(k.is_finite() && *k >= 0.0)) {
+            is.push(format!("{rp}.brake"), "gains must be finite and >= 0");
+        }
+    }
+    for (f, v) in [("x0", &r.x0), ("v0", &r.v0), ("brake", &r.brake)] {
         if let Some(v) = v {
             if v.len() != n {
                 is.push(

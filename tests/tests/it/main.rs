@@ -6,4 +6,5 @@ mod fleet;
 mod harness;
 mod models;
 mod recording;
+mod reliability;
 mod scale;

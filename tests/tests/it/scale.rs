@@ -5,19 +5,10 @@ use std::process::Command;
 
 use crate::harness::*;
 
-#[test]
-fn fleet_bench_reports_complete_figures_for_a_small_batched_fleet() {
+fn fleet_bench(args: &[&str]) -> serde_json::Value {
     let out = Command::new(bin("fleet-bench"))
+        .args(args)
         .args([
-            "--scara",
-            "1",
-            "--omni",
-            "1",
-            "--panda",
-            "1",
-            "--batch",
-            "--telemetry-every",
-            "5",
             "--lockstep-duration",
             "0.2",
             "--realtime-duration",
@@ -31,8 +22,25 @@ fn fleet_bench_reports_complete_figures_for_a_small_batched_fleet() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+#[test]
+fn fleet_bench_reports_complete_figures_for_a_small_batched_fleet() {
+    let r = fleet_bench(&[
+        "--scara",
+        "1",
+        "--omni",
+        "1",
+        "--panda",
+        "1",
+        "--batch",
+        "--telemetry-every",
+        "5",
+    ]);
     assert_eq!(r["robots"], 3);
+    // batch mode's bare-Zenoh baseline is one pair (one batch per node pair and tick)
+    assert_eq!(r["bare_zenoh_pairs"], 1);
     assert_eq!(r["batch"], true);
     let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} missing: {r}"));
     assert!(f("lockstep_robot_steps_per_s") > 0.0);
@@ -56,11 +64,34 @@ fn fleet_bench_reports_complete_figures_for_a_small_batched_fleet() {
         );
         assert!(recv > 0 && recv == written + dropped, "{case}: {m}");
     }
-    // lockstep records every state of every robot: 3 robots × 201 ticks
-    assert!(r["lockstep_mcap"]["written"].as_u64().unwrap() >= 3 * 201);
+    // lockstep records a state batch and a command batch per tick (201 ticks), each
+    // carrying all three robots, whose states and commands the coordinator counts
+    assert!(r["lockstep_mcap"]["written"].as_u64().unwrap() >= 2 * 201);
+    let wire = f("realtime_messages_per_s");
+    let robot = f("realtime_robot_messages_per_s");
+    assert!(robot > 2.0 * wire, "3 robots per batch: {robot} vs {wire}");
     for p in ["plant-sim", "controller", "coordinator"] {
         let u = &r["processes"][p];
         assert!(u["cpu_s"].as_f64().unwrap() > 0.0, "{p}: {u}");
         assert!(u["peak_rss_mib"].as_f64().unwrap() > 1.0, "{p}: {u}");
     }
+}
+
+#[test]
+fn fleet_bench_measures_bare_zenoh_with_one_pair_per_robot_when_unbatched() {
+    let r = fleet_bench(&["--scara", "2", "--omni", "1", "--telemetry-every", "5"]);
+    assert_eq!(r["robots"], 3);
+    assert_eq!(r["batch"], false);
+    assert_eq!(r["bare_zenoh_pairs"], 3);
+    let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} missing: {r}"));
+    assert!(
+        f("bare_zenoh_rtt_p50_us") > 0.0
+            && f("bare_zenoh_rtt_p50_us") <= f("bare_zenoh_rtt_p99_us")
+    );
+    // per-robot keys: every recorded message is one robot's
+    let (wire, robot) = (
+        f("realtime_messages_per_s"),
+        f("realtime_robot_messages_per_s"),
+    );
+    assert!(robot <= wire && robot > 0.5 * wire, "{robot} vs {wire}");
 }

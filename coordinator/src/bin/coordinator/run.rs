@@ -9,17 +9,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use coordinator::analyze::meta;
-use coordinator::batch::{self, Item};
+use coordinator::batch::{self, Traffic};
 use coordinator::feasibility::{fleet_feasibility, table as feasibility_table, RobotFeasibility};
 use coordinator::fleet::Fleet;
 use coordinator::record::{Compression, RecordStats, Recorder, RecorderOptions};
 use coordinator::summary::{table as summary_table, Percentiles, RobotStats, RobotTracker};
 use protocol::node::{unix_now_ns, Shutdown};
 use protocol::zenoh_args::CommonArgs;
-use protocol::{
-    CmdMsg, EventMsg, Mode, RejectCounter, RobotConfig, Role, RunMsg, Severity, StateMsg,
-    TelemetryMsg, WireMessage,
-};
+use protocol::{EventMsg, Mode, RejectCounter, RobotConfig, Role, RunMsg, Severity, WireMessage};
 use serde::Serialize;
 use zenoh::qos::CongestionControl;
 
@@ -241,13 +238,13 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .await
         .map_err(zerr("liveliness token"))?;
 
-    // robot traffic (per-robot keys, and batches split back into them) → one channel for
-    // the trackers; a full channel drops and counts
-    let (traffic_tx, mut traffic) = tokio::sync::mpsc::channel::<Item>(1 << 16);
+    // robot traffic (per-robot keys as received, batches decoded once into their messages)
+    // → one channel for the trackers; a full channel drops and counts
+    let (traffic_tx, mut traffic) = tokio::sync::mpsc::channel::<Traffic>(1 << 16);
     let traffic_lost = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let offer = {
         let (tx, lost) = (traffic_tx.clone(), traffic_lost.clone());
-        move |item: Item| {
+        move |item: Traffic| {
             if tx.try_send(item).is_err() {
                 lost.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
@@ -257,7 +254,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     let _sub = session
         .declare_subscriber(format!("ppc/{}/robot/*/*", fleet.name()))
         .callback(move |s| {
-            offer(Item {
+            offer(Traffic::Raw {
                 key: s.key_expr().as_str().to_string(),
                 encoding: s.encoding().clone(),
                 bytes: s.payload().to_bytes().to_vec(),
@@ -270,7 +267,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .declare_subscriber(keys.batch_all())
         .callback(move |s| {
             let bytes = s.payload().to_bytes();
-            match batch::split(&batch_keys, s.key_expr().as_str(), s.encoding(), &bytes) {
+            match batch::decode(&batch_keys, s.key_expr().as_str(), s.encoding(), &bytes) {
                 Some(Ok(items)) => items.into_iter().for_each(&offer2),
                 Some(Err(e)) => tracing::warn!(key = %s.key_expr(), "undecodable batch: {e}"),
                 None => {}
@@ -556,7 +553,7 @@ fn start_recorder(ctx: &Ctx<'_>, run_id: u64) -> anyhow::Result<Option<Recorder>
 
 async fn watch(
     ctx: &Ctx<'_>,
-    sub: &mut tokio::sync::mpsc::Receiver<Item>,
+    sub: &mut tokio::sync::mpsc::Receiver<Traffic>,
     node_events: &zenoh::pubsub::Subscriber<
         zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>,
     >,
@@ -582,12 +579,10 @@ async fn watch(
     while Instant::now() < probe_until {
         match tokio::time::timeout(Duration::from_millis(100), sub.recv()).await {
             Ok(Some(sample)) => {
-                if let Some((_, "state")) = keys.parse_robot(&sample.key) {
-                    if let Ok(s) = StateMsg::decode(&sample.encoding, &sample.bytes) {
-                        if s.seq < ticks {
-                            attach_to = Some(s.run_id);
-                            break;
-                        }
+                if let Ok(Some(Traffic::State(s))) = sample.decoded(keys) {
+                    if s.seq < ticks {
+                        attach_to = Some(s.run_id);
+                        break;
                     }
                 }
             }
@@ -606,23 +601,14 @@ async fn watch(
             Some(
                 ctx.session
                     .declare_subscriber(keys.all())
-                    .callback({
-                        let keys = keys.clone();
-                        move |s| {
-                            let bytes = s.payload().to_bytes();
-                            match batch::split(&keys, s.key_expr().as_str(), s.encoding(), &bytes) {
-                                // batches are recorded in the per-robot channels
-                                Some(Ok(items)) => {
-                                    for it in items {
-                                        input.offer(&it.key, &it.encoding, it.bytes)
-                                    }
-                                }
-                                Some(Err(_)) => {}
-                                None => {
-                                    input.offer(s.key_expr().as_str(), s.encoding(), bytes.to_vec())
-                                }
-                            }
-                        }
+                    // batches are recorded as sent (one MCAP message each); the reader
+                    // splits them into the per-robot channels
+                    .callback(move |s| {
+                        input.offer(
+                            s.key_expr().as_str(),
+                            s.encoding(),
+                            s.payload().to_bytes().to_vec(),
+                        )
                     })
                     .await
                     .map_err(zerr("subscribing the recorder"))?,
@@ -730,40 +716,41 @@ async fn watch(
             }
         }
         for sample in burst {
-            let key = sample.key.clone();
-            let Some((id, leaf)) = keys.parse_robot(&key) else {
-                continue;
+            let msg = match sample.decoded(keys) {
+                Ok(Some(m)) => m,
+                Ok(None) => continue,
+                Err((key, e)) => {
+                    rejects.record(&key, &e);
+                    continue;
+                }
             };
-            let Some(tr) = trackers.get_mut(id) else {
-                continue;
-            };
-            let bytes = &sample.bytes;
-            match leaf {
-                "state" => match StateMsg::decode(&sample.encoding, bytes) {
-                    Ok(s) if s.run_id == run_id && s.robot == id => {
+            match msg {
+                Traffic::State(s) if s.run_id == run_id => {
+                    if let Some(tr) = trackers.get_mut(&s.robot) {
                         evs.extend(tr.on_state(&s, unix_now_ns()));
                         last_progress = Instant::now();
                     }
-                    Ok(_) => {}
-                    Err(e) => rejects.record(&key, &e),
-                },
-                "cmd" => match CmdMsg::decode(&sample.encoding, bytes) {
-                    Ok(c) if c.run_id == run_id => evs.extend(tr.on_cmd(&c)),
-                    Ok(_) => {}
-                    Err(e) => rejects.record(&key, &e),
-                },
-                "telemetry" => match TelemetryMsg::decode(&sample.encoding, bytes) {
-                    Ok(t) if t.run_id == run_id => tr.on_telemetry(&t),
-                    Ok(_) => {}
-                    Err(e) => rejects.record(&key, &e),
-                },
+                }
+                Traffic::Cmd(c) if c.run_id == run_id => {
+                    if let Some(tr) = trackers.get_mut(&c.robot) {
+                        evs.extend(tr.on_cmd(&c));
+                    }
+                }
+                Traffic::Telemetry(t) if t.run_id == run_id => {
+                    if let Some(tr) = trackers.get_mut(&t.robot) {
+                        tr.on_telemetry(&t);
+                    }
+                }
                 _ => {}
             }
         }
         while let Ok(Some(sample)) = node_events.try_recv() {
             let bytes = sample.payload().to_bytes();
             match EventMsg::decode(sample.encoding(), &bytes) {
-                Ok(e) if e.kind == protocol::JOINT_RANGE_EVENT => {
+                Ok(e)
+                    if e.kind == protocol::JOINT_RANGE_EVENT
+                        || e.kind == protocol::SAFE_STOP_EVENT =>
+                {
                     if let Some(tr) = e.robot.as_deref().and_then(|r| trackers.get_mut(r)) {
                         tr.on_node_event(&e);
                         drawn_lines = 0;

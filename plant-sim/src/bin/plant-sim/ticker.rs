@@ -5,10 +5,17 @@
 //! * realtime: at wall time t0 + k·dt, integrate [t_{k−1}, t_k] with command k−1 if it
 //!   arrived in time, else hold the last applied input and count a deadline miss; then
 //!   publish state k. Without misses this is exactly the lockstep trajectory.
+//!
+//! Both feed every robot's command watchdog ([`plant_sim::watchdog`]): after
+//! `run.watchdog_ticks` ticks without a command the robot is stepped with its safe-stop
+//! input (brake or zero velocity) until a newer command arrives; both changes are events.
+//! In lockstep a robot's command is waited for `run.lockstep_timeout` wall seconds, then
+//! only one 50 ms re-send per tick while the robot stays silent, so simulated time goes on.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use plant_sim::watchdog::{SafeStop, Transition, Watchdog};
 use plant_sim::Plant;
 use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
 use std::sync::Arc;
@@ -28,18 +35,96 @@ pub struct RobotRun {
     failed: bool,
     /// Per joint: when it left its range, while it is outside.
     left_at: Vec<Option<(f64, f64)>>,
+    watchdog: Watchdog,
+    safe: SafeStop,
+    /// Run time the current safe stop began.
+    stopped_at: Option<f64>,
 }
 
 impl RobotRun {
     pub fn new(index: usize, cfg: RobotConfig, plant: Plant) -> Self {
         let n = cfg.dof();
+        let safe = match plant.model() {
+            plant_sim::PlantModel::Velocity(_) => SafeStop::ZeroVelocity,
+            plant_sim::PlantModel::El(_) => {
+                SafeStop::Brake(cfg.brake.clone().unwrap_or_else(|| {
+                    SafeStop::default_gains(plant.model().input_limit(), &cfg.v_bar)
+                }))
+            }
+        };
         Self {
             index,
+            watchdog: Watchdog::new(cfg.run.watchdog_ticks),
+            safe,
+            stopped_at: None,
             cfg,
             plant,
             misses: 0,
             failed: false,
             left_at: vec![None; n],
+        }
+    }
+
+    /// One tick of the watchdog (`cmd` = the command for this tick, if it came); returns the
+    /// input to apply: the command, the held last one while the watchdog counts, or the safe
+    /// stop's. Publishes the safe-stop events.
+    fn input(
+        &mut self,
+        cmd: Option<(u64, &[f64])>,
+        held: &mut Vec<f64>,
+        events: &Publisher<'static>,
+    ) -> Vec<f64> {
+        if let Some((_, u)) = cmd {
+            held.clear();
+            held.extend_from_slice(u);
+        }
+        let t = self.plant.t();
+        let ev = match self.watchdog.tick(cmd.map(|c| c.0)) {
+            Transition::None => None,
+            Transition::Stopped { silent_ticks } => {
+                self.stopped_at = Some(t);
+                let how = match self.safe {
+                    SafeStop::Brake(_) => "zero torque plus damping brake",
+                    SafeStop::ZeroVelocity => "zero velocity",
+                };
+                tracing::warn!(robot = %self.cfg.id, t, silent_ticks, "safe stop: no command");
+                Some(EventMsg {
+                    kind: protocol::SAFE_STOP_EVENT.into(),
+                    robot: Some(self.cfg.id.clone()),
+                    axis: None,
+                    severity: Severity::Error,
+                    t_start: t,
+                    t_end: None,
+                    value: Some(silent_ticks as f64),
+                    message: format!("no command for {silent_ticks} ticks: safe stop ({how})"),
+                })
+            }
+            Transition::Resumed { seq, stopped_ticks } => {
+                let t0 = self.stopped_at.take().unwrap_or(t);
+                tracing::info!(robot = %self.cfg.id, t, seq, stopped_ticks, "commands resumed");
+                Some(EventMsg {
+                    kind: protocol::SAFE_STOP_EVENT.into(),
+                    robot: Some(self.cfg.id.clone()),
+                    axis: None,
+                    severity: Severity::Error,
+                    t_start: t0,
+                    t_end: Some(t),
+                    value: Some(stopped_ticks as f64),
+                    message: format!(
+                        "commands resumed at seq {seq} after {stopped_ticks} ticks in safe stop"
+                    ),
+                })
+            }
+        };
+        if let Some(ev) = ev {
+            if let Err(e) = events.put(ev.encode()).wait() {
+                tracing::warn!(robot = %self.cfg.id, "publishing a safe-stop event: {e}");
+            }
+        }
+        if self.watchdog.is_stopped() {
+            self.plant.safe_stop_input(&self.safe)
+        } else {
+            held.clone()
         }
     }
 
@@ -184,6 +269,7 @@ pub fn run_ticks(
     match mode {
         Mode::Lockstep => {
             let mut rtts = vec![0u64; robots.len()];
+            let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
             for k in 0..=ticks {
                 publish(
                     inbox,
@@ -196,7 +282,16 @@ pub fn run_ticks(
                 if k == ticks {
                     break;
                 }
-                // wait for every live robot's command k
+                // wait for every live robot's command k: up to lockstep_timeout for a robot
+                // that answered its last tick, one re-send for one that stays silent
+                let started = Instant::now();
+                let patience = |r: &RobotRun| {
+                    if r.watchdog.silent_ticks() > 0 {
+                        Duration::from_millis(50)
+                    } else {
+                        Duration::from_secs_f64(r.cfg.run.lockstep_timeout)
+                    }
+                };
                 let mut last_send = Instant::now();
                 let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
                 loop {
@@ -206,7 +301,9 @@ pub fn run_ticks(
                     let missing: Vec<usize> = robots
                         .iter()
                         .filter(|r| {
-                            !r.failed && slots[r.index].cmd.as_ref().map(|c| c.seq) != Some(k)
+                            !r.failed
+                                && slots[r.index].cmd.as_ref().map(|c| c.seq) != Some(k)
+                                && started.elapsed() < patience(r)
                         })
                         .map(|r| r.index)
                         .collect();
@@ -233,24 +330,33 @@ pub fn run_ticks(
                         .unwrap_or_else(|e| e.into_inner())
                         .0;
                 }
-                let cmds: Vec<Vec<f64>> = robots
+                let cmds: Vec<Option<(u64, Vec<f64>)>> = robots
                     .iter()
                     .map(|r| {
                         slots[r.index]
                             .cmd
                             .as_ref()
-                            .map(|c| c.u.clone())
-                            .unwrap_or_default()
+                            .filter(|c| c.seq == k)
+                            .map(|c| (c.seq, c.u.clone()))
                     })
                     .collect();
                 for r in &robots {
                     rtts[r.index] = slots[r.index].rtt_ns.unwrap_or(0);
                 }
                 drop(slots);
-                for (r, u) in robots.iter_mut().zip(cmds) {
-                    if !r.failed {
-                        r.step(&u, events);
+                for (r, cmd) in robots.iter_mut().zip(cmds) {
+                    if r.failed {
+                        continue;
                     }
+                    if cmd.is_none() {
+                        r.misses += 1;
+                    }
+                    let u = r.input(
+                        cmd.as_ref().map(|(s, u)| (*s, u.as_slice())),
+                        &mut held[r.index],
+                        events,
+                    );
+                    r.step(&u, events);
                 }
             }
         }
@@ -265,24 +371,32 @@ pub fn run_ticks(
                     return;
                 }
                 if k > 0 {
-                    {
+                    let cmds: Vec<Option<(u64, Vec<f64>)>> = {
                         let slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                        for r in robots.iter_mut() {
-                            let s = &slots[r.index];
-                            match &s.cmd {
-                                Some(c) if c.seq == k - 1 => {
-                                    held[r.index].clone_from(&c.u);
+                        robots
+                            .iter()
+                            .map(|r| {
+                                let s = &slots[r.index];
+                                rtts[r.index] = 0;
+                                s.cmd.as_ref().filter(|c| c.seq == k - 1).map(|c| {
                                     rtts[r.index] = s.rtt_ns.unwrap_or(0);
-                                }
-                                _ => {
-                                    r.misses += 1;
-                                    rtts[r.index] = 0;
-                                }
-                            }
+                                    (c.seq, c.u.clone())
+                                })
+                            })
+                            .collect()
+                    };
+                    for (r, cmd) in robots.iter_mut().zip(cmds) {
+                        if cmd.is_none() {
+                            r.misses += 1;
                         }
-                    }
-                    for r in robots.iter_mut().filter(|r| !r.failed) {
-                        let u = held[r.index].clone();
+                        if r.failed {
+                            continue;
+                        }
+                        let u = r.input(
+                            cmd.as_ref().map(|(s, u)| (*s, u.as_slice())),
+                            &mut held[r.index],
+                            events,
+                        );
                         r.step(&u, events);
                     }
                 }

@@ -1,0 +1,299 @@
+//! Issue 8: the command watchdog and a controller that dies and comes back, with real
+//! processes over real Zenoh; and hostile publishers on every key of a fleet.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use protocol::{EventMsg, TelemetryMsg, WireMessage, SAFE_STOP_EVENT};
+use zenoh::Wait;
+
+use crate::harness::*;
+
+/// A test-side session on a fleet's events and telemetry.
+struct Tap {
+    _session: zenoh::Session,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+    /// Safe-stop events with the wall instant they arrived.
+    stops: Arc<Mutex<Vec<(EventMsg, Instant)>>>,
+    /// Telemetry by robot and tick.
+    telemetry: Arc<Mutex<BTreeMap<String, BTreeMap<u64, TelemetryMsg>>>>,
+}
+
+impl Tap {
+    fn connect(fleet: &str, peers: &[u16]) -> Tap {
+        let args = protocol::zenoh_args::CommonArgs {
+            connect: peers.iter().map(|p| endpoint(*p)).collect(),
+            no_multicast_scouting: true,
+            ..Default::default()
+        };
+        let session = zenoh::open(args.to_config().expect("config"))
+            .wait()
+            .expect("open zenoh");
+        let stops: Arc<Mutex<Vec<(EventMsg, Instant)>>> = Arc::default();
+        let telemetry: Arc<Mutex<BTreeMap<String, BTreeMap<u64, TelemetryMsg>>>> = Arc::default();
+        let (s2, t2) = (stops.clone(), telemetry.clone());
+        let subs = vec![
+            session
+                .declare_subscriber(format!("ppc/{fleet}/events"))
+                .callback(move |s| {
+                    if let Ok(e) = EventMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                        if e.kind == SAFE_STOP_EVENT {
+                            s2.lock().unwrap().push((e, Instant::now()));
+                        }
+                    }
+                })
+                .wait()
+                .expect("subscribe events"),
+            session
+                .declare_subscriber(format!("ppc/{fleet}/robot/*/telemetry"))
+                .callback(move |s| {
+                    if let Ok(t) = TelemetryMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                        t2.lock()
+                            .unwrap()
+                            .entry(t.robot.clone())
+                            .or_default()
+                            .insert(t.seq, t);
+                    }
+                })
+                .wait()
+                .expect("subscribe telemetry"),
+        ];
+        Tap {
+            _session: session,
+            _subs: subs,
+            stops,
+            telemetry,
+        }
+    }
+
+    /// Waits for `robot`'s safe-stop event that is open (`closed = false`) or closed, and
+    /// began at run time `after` or later.
+    fn wait_stop(
+        &self,
+        robot: &str,
+        closed: bool,
+        after: f64,
+        t: Duration,
+    ) -> Option<(EventMsg, Instant)> {
+        let start = Instant::now();
+        loop {
+            let found = self
+                .stops
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|(e, _)| {
+                    e.robot.as_deref() == Some(robot)
+                        && e.t_end.is_some() == closed
+                        && e.t_start >= after
+                })
+                .cloned();
+            if found.is_some() || start.elapsed() > t {
+                return found;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+/// One SCARA (explicit brake gains) and one kinematic omni; the watchdog at its default 20.
+fn manifest(name: &str, mode: &str, duration: f64) -> String {
+    mixed_manifest(name, 1, 1, duration, mode)
+        .replace(
+            "[references.circle]",
+            "telemetry_every = 1\nlockstep_timeout = 1.0\n\n[references.circle]",
+        )
+        .replace("id = \"arm-0\"\n", "id = \"arm-0\"\nbrake = [3.0, 2.0]\n")
+}
+
+/// Kill the controller mid-run: each robot is in safe stop exactly 20 ticks after its last
+/// command (brake τ = −K_b v on the arm, zero velocity on the omni), the event reaches the
+/// fleet and the summary; a restarted controller (configs from the coordinator, states from
+/// the plant) ends the stop and — checked in lockstep — the robots track inside their
+/// funnels again. In realtime the wall time from the kill to the event is printed.
+fn kill_and_restart_the_controller(name: &str, mode: &str) {
+    let dir = TempDir::new(name);
+    let duration = 8.0;
+    let ticks = (duration / 0.001) as u64;
+    let text = manifest(name, mode, duration);
+    let path = dir.write("fleet.toml", &text);
+    let (pc, pp, pk) = (free_port(), free_port(), free_port());
+    let rec = StateRecorder::connect(name, &[pp]);
+    let tap = Tap::connect(name, &[pp]);
+    let node = |extra: Vec<String>| {
+        [
+            vec!["--fleet".to_string(), name.into(), "--exit-on-stop".into()],
+            extra,
+        ]
+        .concat()
+    };
+    let _plant = Proc::start(
+        dir.path(),
+        "plant",
+        "plant-sim",
+        &node(zenoh_args(pp, &[pc])),
+    );
+    let mut ctl = Proc::start(
+        dir.path(),
+        "controller-1",
+        "controller",
+        &node(zenoh_args(pk, &[pc, pp])),
+    );
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &[
+            vec![
+                "run".into(),
+                path.display().to_string(),
+                "--no-spawn".into(),
+                "--out".into(),
+                dir.path().join("out").display().to_string(),
+            ],
+            zenoh_args(pc, &[pp, pk]),
+        ]
+        .concat(),
+    );
+    assert!(
+        rec.wait_seq("arm-0", 1000, START_TIMEOUT),
+        "run started: {}",
+        coord.stderr()
+    );
+    ctl.kill9();
+    let killed = Instant::now();
+    // (a realtime run may have had a short safe stop at its start, before the first commands)
+    let killed_t = rec.last_seq("arm-0").unwrap() as f64 * 0.001 - 0.05;
+
+    for robot in ["arm-0", "omni-0"] {
+        let (ev, at) = tap
+            .wait_stop(robot, false, killed_t, Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("{robot}: no safe stop\n{}", coord.stderr()));
+        eprintln!(
+            "{mode}: {robot} in safe stop {:.1} ms (wall) after the controller was killed",
+            at.duration_since(killed).as_secs_f64() * 1e3
+        );
+        assert_eq!(
+            ev.value,
+            Some(20.0),
+            "{robot}: stopped after 20 silent ticks"
+        );
+        // the stop begins at the 20th tick in a row without a command
+        let stop_tick = (ev.t_start / 0.001).round() as u64;
+        assert!(rec.wait_seq(robot, stop_tick + 8, Duration::from_secs(30)));
+        let states = rec.states.lock().unwrap();
+        let s = &states[robot];
+        let misses_at = |k: u64| s.get(&k).map(|m| m.deadline_misses);
+        assert_eq!(
+            misses_at(stop_tick + 1)
+                .zip(misses_at(stop_tick + 1 - 20))
+                .map(|(a, b)| a - b),
+            Some(20),
+            "{robot}: 20 ticks without a command up to the stop at tick {stop_tick}"
+        );
+        // the safe-stop input, from the tick after the stop on
+        for k in stop_tick + 1..stop_tick + 6 {
+            let (prev, cur) = (&s[&k], &s[&(k + 1)]);
+            match robot {
+                "arm-0" => {
+                    for (i, gain) in [3.0f64, 2.0].iter().enumerate() {
+                        let want = (-gain * prev.v[i]).clamp(-10.0, 10.0);
+                        assert!(
+                            (cur.u_applied[i] - want).abs() < 1e-9,
+                            "arm-0 tick {k} axis {i}: brake {} vs {want}",
+                            cur.u_applied[i]
+                        );
+                    }
+                }
+                _ => assert!(
+                    cur.u_applied.iter().all(|u| *u == 0.0),
+                    "omni: zero velocity {:?}",
+                    cur.u_applied
+                ),
+            }
+        }
+    }
+    // the arm brakes: its speed falls while stopped
+    {
+        let states = rec.states.lock().unwrap();
+        let s = &states["arm-0"];
+        let last = s.values().next_back().unwrap();
+        let speed = |m: &protocol::StateMsg| m.v.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let stop_tick = tap
+            .wait_stop("arm-0", false, killed_t, Duration::ZERO)
+            .unwrap()
+            .0
+            .t_start;
+        let at_stop = &s[&((stop_tick / 0.001).round() as u64)];
+        if last.seq > at_stop.seq + 30 {
+            assert!(speed(last) < speed(at_stop), "braking slows the arm");
+        }
+    }
+
+    let _ctl2 = Proc::start(
+        dir.path(),
+        "controller-2",
+        "controller",
+        &node(zenoh_args(free_port(), &[pc, pp])),
+    );
+    let mut resumed_at = 0;
+    for robot in ["arm-0", "omni-0"] {
+        let (ev, _) = tap
+            .wait_stop(robot, true, killed_t, START_TIMEOUT)
+            .unwrap_or_else(|| panic!("{robot}: the restarted controller did not end the stop"));
+        let t_end = ev.t_end.unwrap();
+        assert!(t_end > ev.t_start);
+        resumed_at = resumed_at.max((t_end / 0.001).round() as u64);
+    }
+    let status = coord.wait_ok(START_TIMEOUT);
+    assert!(status.success(), "coordinator: {}", coord.stderr());
+
+    let summary = read_summary(&dir.path().join("out"));
+    for r in summary["robots"].as_array().unwrap() {
+        let id = r["robot"].as_str().unwrap();
+        assert_eq!(r["last_seq"].as_u64(), Some(ticks), "{id} reached the end");
+        let stops = r["events"][SAFE_STOP_EVENT].as_u64().unwrap_or(0);
+        let seen = tap
+            .stops
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|(e, _)| e.robot.as_deref() == Some(id) && e.t_end.is_none())
+            .count() as u64;
+        assert!(
+            stops >= 1 && stops == seen,
+            "{id}: {stops} in the summary, {seen} on the wire"
+        );
+    }
+    // back inside the funnels after the resumption, and inside from then to the end (with
+    // at least a second of the run left to show it); in lockstep only, where the trajectory
+    // does not depend on the machine's load
+    if mode != "lockstep" {
+        return;
+    }
+    let tel = tap.telemetry.lock().unwrap();
+    for robot in ["arm-0", "omni-0"] {
+        let after: Vec<&TelemetryMsg> = tel[robot].range(resumed_at..).map(|(_, t)| t).collect();
+        let inside = |t: &TelemetryMsg| t.e_x.iter().zip(&t.rho_x).all(|(e, rho)| e.abs() < *rho);
+        let last_outside = after.iter().rposition(|t| !inside(t));
+        let back_in = last_outside.map_or(resumed_at, |i| after[i].seq + 1);
+        eprintln!(
+            "{mode}: {robot} resumed at tick {resumed_at}, inside its funnels from tick {back_in} on"
+        );
+        assert!(
+            back_in + 1000 <= ticks && after.len() > 1000,
+            "{robot}: not back inside its funnels a second before the end (from tick {back_in})"
+        );
+    }
+}
+
+#[test]
+fn killed_controller_safe_stops_the_robots_and_a_restarted_one_resumes_lockstep() {
+    kill_and_restart_the_controller("wd-lock", "lockstep");
+}
+
+#[test]
+fn killed_controller_safe_stops_the_robots_and_a_restarted_one_resumes_realtime() {
+    kill_and_restart_the_controller("wd-rt", "realtime");
+}
