@@ -50,12 +50,24 @@ impl Traffic {
     /// is not state, cmd or telemetry; the key and error when it does not decode); decoded
     /// ones as they are.
     pub fn decoded(self, keys: &FleetKeys) -> Result<Option<Traffic>, (String, DecodeError)> {
+        let non_finite = |robot: &str| {
+            (
+                keys.state(robot),
+                DecodeError::Malformed("non-finite state".into()),
+            )
+        };
         let Traffic::Raw {
             key,
             encoding,
             bytes,
         } = self
         else {
+            // a state with NaN or infinite fields is refused like a malformed one
+            if let Traffic::State(s) = &self {
+                if !state_is_finite(s) {
+                    return Err(non_finite(&s.robot));
+                }
+            }
             return Ok(Some(self));
         };
         let Some((id, leaf)) = keys.parse_robot(&key) else {
@@ -71,8 +83,16 @@ impl Traffic {
                 .map(|m| (m.robot == id).then_some(Traffic::Telemetry(m))),
             _ => return Ok(None),
         };
-        r.map_err(|e| (key, e))
+        match r {
+            Ok(Some(Traffic::State(s))) if !state_is_finite(&s) => Err(non_finite(&s.robot)),
+            r => r.map_err(|e| (key, e)),
+        }
     }
+}
+
+/// Whether a state's time, positions and velocities are all finite.
+pub fn state_is_finite(s: &StateMsg) -> bool {
+    s.t.is_finite() && s.x.iter().chain(&s.v).all(|v| v.is_finite())
 }
 
 #[cfg(test)]
@@ -147,5 +167,28 @@ mod tests {
             bytes: cmd("a", 7).encode(),
         };
         assert!(matches!(impostor.decoded(&keys), Ok(None)));
+        let nan_state = StateMsg {
+            robot: "a".into(),
+            run_id: 1,
+            seq: 1 << 40,
+            t: 1.0,
+            x: vec![f64::NAN, 0.0],
+            v: vec![0.0, 0.0],
+            d: vec![],
+            u_applied: vec![],
+            deadline_misses: 0,
+            clamps: 0,
+            rtt_ns: 0,
+        };
+        for t in [
+            Traffic::Raw {
+                key: keys.state("a"),
+                encoding: StateMsg::encoding(),
+                bytes: nan_state.encode(),
+            },
+            Traffic::State(nan_state),
+        ] {
+            assert!(t.decoded(&keys).is_err(), "a NaN state is refused");
+        }
     }
 }

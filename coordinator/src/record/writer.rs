@@ -514,6 +514,7 @@ mod tests {
         let key = "ppc/f/robot/a/state";
         input.offer(key, &StateMsg::encoding(), big);
         input.offer(key, &StateMsg::encoding(), small);
+        drop(input); // the writer ends when every input is gone
         let stats = rec.finish().unwrap();
         let c = &stats.channels[key];
         assert_eq!((c.received, c.written, c.dropped), (2, 1, 1), "{c:?}");

@@ -15,7 +15,7 @@ fn assert_equals_simulation(manifest: &str, rec: &StateRecorder) {
     assert_states_equal_simulation(manifest, &states);
 }
 
-type States =
+pub(crate) type States =
     std::collections::BTreeMap<String, std::collections::BTreeMap<u64, protocol::StateMsg>>;
 
 /// As [`assert_equals_simulation`], for states by robot and tick from any source.
@@ -330,16 +330,32 @@ fn split_fleet(name: &str, batch: bool) {
     );
     assert_summary_in_funnels(&read_summary(&out), 1000);
     if batch {
-        // no per-robot keys on the wire: the recorder split the batches back into them
+        // no per-robot keys on the wire; the recorder keeps the batches as sent (one MCAP
+        // message per batch) and the reader splits them back into the per-robot messages
         assert!(
             rec.last_seq("omni-1").is_none(),
             "batch mode sent per-robot states"
         );
         let bytes = std::fs::read(out.join("run.mcap")).unwrap();
-        let mut states = States::new();
+        let mut raw_topics = std::collections::BTreeSet::new();
         for m in mcap::MessageStream::new(&bytes).unwrap() {
-            let m = m.unwrap();
-            if m.channel.topic.ends_with("/state") {
+            raw_topics.insert(m.unwrap().channel.topic.clone());
+        }
+        assert!(
+            raw_topics.iter().all(|t| !t.contains("/robot/")),
+            "batches recorded as sent: {raw_topics:?}"
+        );
+        assert_eq!(
+            raw_topics.iter().filter(|t| t.ends_with("/state")).count(),
+            2,
+            "one state channel per plant node: {raw_topics:?}"
+        );
+        let recording = coordinator::record::read_recording(&out.join("run.mcap")).unwrap();
+        assert!(recording.batches > 0);
+        let mut states = States::new();
+        for m in &recording.messages {
+            if m.topic.ends_with("/state") {
+                assert!(m.topic.contains("/robot/"), "split: {}", m.topic);
                 let s: protocol::StateMsg = serde_json::from_slice(&m.data).unwrap();
                 states.entry(s.robot.clone()).or_default().insert(s.seq, s);
             }

@@ -4,6 +4,7 @@ mod baselines;
 mod control_core;
 mod fleet;
 mod harness;
+mod hostile;
 mod models;
 mod recording;
 mod reliability;

@@ -211,10 +211,16 @@ async fn batch_subscriber(
                 let Some((n, ctl)) = hosted.get(&s.robot) else {
                     continue; // another controller's robot
                 };
-                if s.x.len() != *n || s.v.len() != *n {
+                if s.x.len() != *n
+                    || s.v.len() != *n
+                    || !s.t.is_finite()
+                    || !s.x.iter().chain(&s.v).all(|v| v.is_finite())
+                {
                     rejects.record(
                         &key2,
-                        &protocol::DecodeError::Malformed("wrong dimension in a batch".into()),
+                        &protocol::DecodeError::Malformed(
+                            "wrong dimension or non-finite state in a batch".into(),
+                        ),
                     );
                     continue;
                 }
@@ -384,12 +390,20 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .callback(move |sample| {
                 let bytes = sample.payload().to_bytes();
                 match StateMsg::decode(sample.encoding(), &bytes) {
-                    Ok(s) if s.robot == rid && s.x.len() == n && s.v.len() == n => {
+                    Ok(s)
+                        if s.robot == rid
+                            && s.x.len() == n
+                            && s.v.len() == n
+                            && s.t.is_finite()
+                            && s.x.iter().chain(&s.v).all(|v| v.is_finite()) =>
+                    {
                         ctl.lock().unwrap_or_else(|e| e.into_inner()).on_state(s);
                     }
                     Ok(_) => rj.record(
                         &key,
-                        &protocol::DecodeError::Malformed("wrong robot or dimension".into()),
+                        &protocol::DecodeError::Malformed(
+                            "wrong robot or dimension, or non-finite state".into(),
+                        ),
                     ),
                     Err(e) => rj.record(&key, &e),
                 }

@@ -263,13 +263,15 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .await
         .map_err(zerr("subscribing to robot traffic"))?;
     let batch_keys = keys.clone();
+    let batch_rejects = Arc::new(RejectCounter::default());
+    let br = batch_rejects.clone();
     let _batch_sub = session
         .declare_subscriber(keys.batch_all())
         .callback(move |s| {
             let bytes = s.payload().to_bytes();
             match batch::decode(&batch_keys, s.key_expr().as_str(), s.encoding(), &bytes) {
                 Some(Ok(items)) => items.into_iter().for_each(&offer2),
-                Some(Err(e)) => tracing::warn!(key = %s.key_expr(), "undecodable batch: {e}"),
+                Some(Err(e)) => br.record(s.key_expr().as_str(), &e),
                 None => {}
             }
         })
@@ -351,7 +353,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     let (run_id, mut outcome) = result?;
     if let Outcome::Finished(f) = &mut outcome {
         f.tracker_lost = traffic_lost.load(std::sync::atomic::Ordering::Relaxed);
+        f.rejected += batch_rejects.total();
     }
+    batch_rejects.report();
     status.lock().unwrap_or_else(|e| e.into_inner()).phase = "done".into();
     let _ = session.close().await;
     match outcome {
@@ -748,8 +752,10 @@ async fn watch(
             let bytes = sample.payload().to_bytes();
             match EventMsg::decode(sample.encoding(), &bytes) {
                 Ok(e)
-                    if e.kind == protocol::JOINT_RANGE_EVENT
-                        || e.kind == protocol::SAFE_STOP_EVENT =>
+                    if (e.kind == protocol::JOINT_RANGE_EVENT
+                        || e.kind == protocol::SAFE_STOP_EVENT)
+                        && e.t_start.is_finite()
+                        && e.t_end.is_none_or(f64::is_finite) =>
                 {
                     if let Some(tr) = e.robot.as_deref().and_then(|r| trackers.get_mut(r)) {
                         tr.on_node_event(&e);
