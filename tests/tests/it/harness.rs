@@ -87,9 +87,39 @@ pub struct Proc {
 
 impl Proc {
     pub fn start(dir: &Path, name: &str, bin_name: &str, args: &[String]) -> Proc {
+        Self::start_with(dir, name, &[], bin_name, args)
+    }
+
+    /// As [`Proc::start`], inside network namespace `ns` (`ip netns exec`, which execs the
+    /// binary, so the child's pid is the node's).
+    pub fn start_in_netns(
+        dir: &Path,
+        name: &str,
+        ns: &str,
+        bin_name: &str,
+        args: &[String],
+    ) -> Proc {
+        let prefix = ["netns".to_string(), "exec".into(), ns.into()];
+        Self::start_with(dir, name, &prefix, bin_name, args)
+    }
+
+    fn start_with(
+        dir: &Path,
+        name: &str,
+        ip_prefix: &[String],
+        bin_name: &str,
+        args: &[String],
+    ) -> Proc {
         let out = dir.join(format!("{name}.stdout"));
         let err = dir.join(format!("{name}.stderr"));
-        let child = Command::new(bin(bin_name))
+        let mut cmd = if ip_prefix.is_empty() {
+            Command::new(bin(bin_name))
+        } else {
+            let mut c = Command::new("ip");
+            c.args(ip_prefix).arg(bin(bin_name));
+            c
+        };
+        let child = cmd
             .args(args)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())

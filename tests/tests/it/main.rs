@@ -6,6 +6,7 @@ mod fleet;
 mod harness;
 mod hostile;
 mod models;
+mod netns;
 mod recording;
 mod reliability;
 mod scale;

@@ -297,3 +297,192 @@ fn killed_controller_safe_stops_the_robots_and_a_restarted_one_resumes_lockstep(
 fn killed_controller_safe_stops_the_robots_and_a_restarted_one_resumes_realtime() {
     kill_and_restart_the_controller("wd-rt", "realtime");
 }
+
+/// A network partition between the plant and the controller: the plant-sim (with the
+/// coordinator) in one network namespace, the controller in another, joined by a veth pair
+/// that the test takes down for 3 s mid-run. Both robots safe-stop during the cut, resume
+/// after it, and no command is applied while they are stopped — not even the ones that
+/// were queued during the cut and delivered late.
+#[test]
+fn partition_between_plant_and_controller_safe_stops_and_resumes() {
+    if let Err(why) = crate::netns::Netns::available() {
+        eprintln!("SKIPPED partition test: cannot create network namespaces here ({why})");
+        return;
+    }
+    let name = "wd-part";
+    let dir = TempDir::new(name);
+    let duration = 14.0;
+    let ticks = (duration / 0.001) as u64;
+    let path = dir.write("fleet.toml", &manifest(name, "realtime", duration));
+    let mut ns = crate::netns::Netns::new("ppcp", 2).expect("namespaces");
+    let pid = std::process::id();
+    let net = format!("10.{}.{}", 20 + pid % 200, (pid / 200) % 250);
+    let (a, b) = (format!("{net}.1"), format!("{net}.2"));
+    ns.link(0, &a, 1, &b).expect("veth link");
+    let ep = |host: &str, port: u16| format!("tcp/{host}:{port}");
+    let (pc, pp, pk) = (free_port(), free_port(), free_port());
+    let zargs = |listen: String, peers: Vec<String>| {
+        let mut v = vec!["--no-multicast-scouting".to_string(), "-l".into(), listen];
+        for p in peers {
+            v.extend(["-e".to_string(), p]);
+        }
+        v
+    };
+    let node = |z: Vec<String>| {
+        [
+            vec!["--fleet".to_string(), name.into(), "--exit-on-stop".into()],
+            z,
+        ]
+        .concat()
+    };
+    let (na, nb) = (ns.names[0].clone(), ns.names[1].clone());
+    let _plant = Proc::start_in_netns(
+        dir.path(),
+        "plant",
+        &na,
+        "plant-sim",
+        &node(zargs(ep(&a, pp), vec![ep(&a, pc)])),
+    );
+    let _ctl = Proc::start_in_netns(
+        dir.path(),
+        "controller",
+        &nb,
+        "controller",
+        &node(zargs(ep(&b, pk), vec![ep(&a, pc), ep(&a, pp)])),
+    );
+    let out = dir.path().join("out");
+    let mut coord = Proc::start_in_netns(
+        dir.path(),
+        "coordinator",
+        &na,
+        "coordinator",
+        &[
+            vec![
+                "run".into(),
+                path.display().to_string(),
+                "--no-spawn".into(),
+                "--out".into(),
+                out.display().to_string(),
+            ],
+            zargs(ep(&a, pc), vec![ep(&a, pp), ep(&b, pk)]),
+        ]
+        .concat(),
+    );
+    let started = Instant::now();
+    while !coord.stderr().contains(" started: ") {
+        assert!(
+            started.elapsed() < START_TIMEOUT,
+            "run did not start: {}",
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    let cut_ns = protocol::node::unix_now_ns();
+    ns.set_link(0, false).expect("cut");
+    std::thread::sleep(Duration::from_secs(3));
+    let restore_ns = protocol::node::unix_now_ns();
+    ns.set_link(0, true).expect("restore");
+    let status = coord.wait_ok(START_TIMEOUT);
+    assert!(status.success(), "coordinator: {}", coord.stderr());
+
+    let rec = coordinator::record::read_recording(&out.join("run.mcap")).expect("recording");
+    let t0 = rec
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/run"))
+        .find_map(
+            |m| match serde_json::from_slice::<protocol::RunMsg>(&m.data) {
+                Ok(protocol::RunMsg::Start { t0_unix_ns, .. }) => Some(t0_unix_ns),
+                _ => None,
+            },
+        )
+        .expect("the run's start is recorded");
+    let (t_cut, t_restore) = (
+        (cut_ns as f64 - t0 as f64) / 1e9,
+        (restore_ns as f64 - t0 as f64) / 1e9,
+    );
+    let events: Vec<EventMsg> = rec
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/events"))
+        .filter_map(|m| serde_json::from_slice::<EventMsg>(&m.data).ok())
+        .filter(|e| e.kind == SAFE_STOP_EVENT)
+        .collect();
+    let summary = read_summary(&out);
+    for robot in ["arm-0", "omni-0"] {
+        let closed = events
+            .iter()
+            .find(|e| {
+                e.robot.as_deref() == Some(robot)
+                    && e.t_end.is_some()
+                    && e.t_start >= t_cut - 0.05
+                    && e.t_start <= t_restore
+            })
+            .unwrap_or_else(|| {
+                panic!(
+                    "{robot}: no safe stop over the cut {t_cut:.3}..{t_restore:.3} s: {events:?}"
+                )
+            });
+        let (t_stop, t_end) = (closed.t_start, closed.t_end.unwrap());
+        eprintln!(
+            "{robot}: cut at {t_cut:.3} s, safe stop at {t_stop:.3} s, link back at \
+             {t_restore:.3} s, commands again at {t_end:.3} s"
+        );
+        assert!(
+            t_stop <= t_cut + 0.5,
+            "{robot}: stopped {:.3} s after the cut",
+            t_stop - t_cut
+        );
+        assert!(
+            t_end >= t_restore - 0.02,
+            "{robot}: resumed before the link was back"
+        );
+        // every tick of the stop applied the safe-stop input, nothing else
+        let states: BTreeMap<u64, protocol::StateMsg> = rec
+            .messages
+            .iter()
+            .filter(|m| m.topic == format!("ppc/{name}/robot/{robot}/state"))
+            .filter_map(|m| serde_json::from_slice::<protocol::StateMsg>(&m.data).ok())
+            .map(|s| (s.seq, s))
+            .collect();
+        let (k_stop, k_end) = (
+            (t_stop / 0.001).round() as u64,
+            (t_end / 0.001).round() as u64,
+        );
+        let mut checked = 0;
+        for k in k_stop..k_end {
+            let (Some(prev), Some(cur)) = (states.get(&k), states.get(&(k + 1))) else {
+                continue;
+            };
+            checked += 1;
+            for (i, u) in cur.u_applied.iter().enumerate() {
+                let want = if robot == "arm-0" {
+                    (-[3.0f64, 2.0][i] * prev.v[i]).clamp(-10.0, 10.0)
+                } else {
+                    0.0
+                };
+                assert!(
+                    (u - want).abs() < 1e-9,
+                    "{robot} tick {}: applied {u} during the safe stop, not the stop's {want}",
+                    k + 1
+                );
+            }
+        }
+        assert!(
+            checked > 2000,
+            "{robot}: {checked} ticks of the stop recorded"
+        );
+        let r = summary["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["robot"] == robot)
+            .unwrap();
+        assert_eq!(
+            r["last_seq"].as_u64(),
+            Some(ticks),
+            "{robot} reached the end"
+        );
+    }
+}
