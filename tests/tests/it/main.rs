@@ -10,3 +10,4 @@ mod netns;
 mod recording;
 mod reliability;
 mod scale;
+mod security;

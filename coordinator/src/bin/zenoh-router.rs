@@ -1,0 +1,35 @@
+//! `zenoh-router`: a Zenoh router for the fleet — a session in router mode with the common
+//! Zenoh flags (`-c CONFIG`, `-l`, `-e`, `--cfg`), running until SIGINT/SIGTERM. Where
+//! `zenohd` is installed it does the same job; this one needs nothing beyond the workspace
+//! (the shipped `deploy/security/router.json5` works with either).
+
+use clap::Parser;
+use protocol::node::Shutdown;
+use protocol::zenoh_args::{CommonArgs, SessionMode};
+
+#[derive(Debug, Parser)]
+#[command(name = "zenoh-router", about = "A Zenoh router for the PPC fleet")]
+struct Args {
+    #[command(flatten)]
+    zenoh: CommonArgs,
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    protocol::node::init_tracing("info,zenoh=warn");
+    let mut args = Args::parse();
+    args.zenoh.mode.get_or_insert(SessionMode::Router);
+    let shutdown = Shutdown::new();
+    shutdown.on_signals();
+    let session = zenoh::open(args.zenoh.to_config()?)
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the router session: {e}"))?;
+    tracing::info!(zid = %session.zid(), "router up");
+    eprintln!("router {} up", session.zid());
+    shutdown.wait().await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the router session: {e}"))?;
+    Ok(())
+}

@@ -1,0 +1,237 @@
+//! Issue 8: the shipped mutual-TLS + access-control configuration (`deploy/security/`),
+//! with a CA and certificates from `make-certs.sh`, a router, and the fleet's nodes as its
+//! clients: the authorised controller commands its robot; a session without a certificate
+//! cannot connect; a session with a monitor certificate may watch but its commands never
+//! reach the plant.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use protocol::{CmdMsg, StateMsg, WireMessage};
+use zenoh::Wait;
+
+use crate::harness::*;
+
+fn deploy_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/security")
+}
+
+/// The shipped config of `role`, its certificate paths pointed at `certs`.
+fn config_for(role: &str, certs: &Path, dir: &TempDir) -> PathBuf {
+    let text = std::fs::read_to_string(deploy_dir().join(format!("{role}.json5")))
+        .unwrap_or_else(|e| panic!("deploy/security/{role}.json5: {e}"));
+    dir.write(
+        &format!("{role}.json5"),
+        &text.replace("/etc/ppc/certs", &certs.display().to_string()),
+    )
+}
+
+/// A test-side session from a config file, connecting to `endpoint`.
+fn session_from(config: &Path, endpoint: &str) -> zenoh::Result<zenoh::Session> {
+    let mut c = zenoh::Config::from_file(config)?;
+    c.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))?;
+    zenoh::open(c).wait()
+}
+
+#[test]
+fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
+    if std::process::Command::new("openssl")
+        .arg("version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED TLS test: openssl (for make-certs.sh) is not installed");
+        return;
+    }
+    let name = "secure1";
+    let dir = TempDir::new(name);
+    let certs = dir.path().join("certs");
+    let made = std::process::Command::new(deploy_dir().join("make-certs.sh"))
+        .arg(&certs)
+        .output()
+        .expect("make-certs.sh runs");
+    assert!(
+        made.status.success(),
+        "make-certs.sh: {}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let manifest = mixed_manifest(name, 1, 1, 2.0, "lockstep");
+    let path = dir.write("fleet.toml", &manifest);
+    let pr = free_port();
+    let router_ep = format!("tls/localhost:{pr}");
+    let _router = Proc::start(
+        dir.path(),
+        "router",
+        "zenoh-router",
+        &[
+            "-c".into(),
+            config_for("router", &certs, &dir).display().to_string(),
+            "-l".into(),
+            format!("tls/127.0.0.1:{pr}"),
+        ],
+    );
+    let client = |role: &str| {
+        vec![
+            "-c".to_string(),
+            config_for(role, &certs, &dir).display().to_string(),
+            "-e".into(),
+            router_ep.clone(),
+        ]
+    };
+    // nodes start before the router is up: give them retries
+    let retry = |mut v: Vec<String>| {
+        v.extend([
+            "--cfg".to_string(),
+            "connect/timeout_ms:{client: 60000}".into(),
+            "--cfg".into(),
+            "connect/retry:{period_init_ms: 100, period_max_ms: 500}".into(),
+        ]);
+        v
+    };
+    let node = |role: &str| {
+        [
+            vec!["--fleet".to_string(), name.into(), "--exit-on-stop".into()],
+            retry(client(role)),
+        ]
+        .concat()
+    };
+    let mut plant = Proc::start(dir.path(), "plant", "plant-sim", &node("plant"));
+    let mut ctl = Proc::start(dir.path(), "controller", "controller", &node("controller"));
+
+    // no certificate: the router refuses the TLS handshake, the client cannot open
+    let no_cert = dir.write(
+        "no-cert.json5",
+        &format!(
+            "{{ mode: \"client\", scouting: {{ multicast: {{ enabled: false }} }}, \
+             transport: {{ link: {{ tls: {{ root_ca_certificate: \"{}\" }} }} }} }}",
+            certs.join("ca.pem").display()
+        ),
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(
+        session_from(&no_cert, &router_ep).is_err(),
+        "a session without a certificate connected"
+    );
+
+    // a monitor: may watch, and tries to command the arm all run long
+    let monitor = session_from(&config_for("monitor", &certs, &dir), &router_ep)
+        .expect("a monitor certificate connects");
+    let seen = Arc::new(AtomicU64::new(0));
+    let run_id = Arc::new(AtomicU64::new(0));
+    let (s2, r2) = (seen.clone(), run_id.clone());
+    let _watch = monitor
+        .declare_subscriber(format!("ppc/{name}/robot/*/state"))
+        .callback(move |s| {
+            if let Ok(m) = StateMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                s2.fetch_add(1, Ordering::Relaxed);
+                r2.store(m.run_id, Ordering::Relaxed);
+            }
+        })
+        .wait()
+        .expect("a monitor may subscribe");
+    let stop = Arc::new(AtomicBool::new(false));
+    let (st, run) = (stop.clone(), run_id.clone());
+    let forger = std::thread::spawn(move || {
+        let mut sent = 0u64;
+        while !st.load(Ordering::SeqCst) {
+            for seq in [0u64, 1, 2, 500, 1000, 1500] {
+                let c = CmdMsg {
+                    robot: "arm-0".into(),
+                    // the live run's id, once seen: a command the plant would apply
+                    run_id: run.load(Ordering::Relaxed),
+                    seq,
+                    t: seq as f64 * 1e-3,
+                    u: vec![10.0, -10.0],
+                };
+                if monitor
+                    .put(format!("ppc/{name}/robot/arm-0/cmd"), c.encode())
+                    .encoding(CmdMsg::encoding())
+                    .wait()
+                    .is_ok()
+                {
+                    sent += 1;
+                }
+            }
+            // 120 forged commands/s; at 1 200/s the fleet stalled through the router in 2 of
+            // 5 runs (the limitation written down in the README's security section)
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        sent
+    });
+
+    let out = dir.path().join("out");
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &[
+            vec![
+                "run".into(),
+                path.display().to_string(),
+                "--no-spawn".into(),
+                "--out".into(),
+                out.display().to_string(),
+            ],
+            retry(client("coordinator")),
+        ]
+        .concat(),
+    );
+    let status = coord.wait_ok(START_TIMEOUT);
+    stop.store(true, Ordering::SeqCst);
+    let forged = forger.join().expect("forger thread");
+    assert!(status.success(), "coordinator: {}", coord.stderr());
+    for p in [&mut plant, &mut ctl] {
+        let s = p.wait_ok(Duration::from_secs(60));
+        assert!(s.success(), "{}: {}", p.name, p.stderr());
+    }
+    assert!(forged > 100, "the monitor put {forged} commands");
+    assert!(
+        seen.load(Ordering::Relaxed) > 100,
+        "the monitor watched the states"
+    );
+
+    // the authorised controller commanded the robots through the router, and the
+    // trajectory is the in-process simulation's: no forged command reached the plant
+    let summary = read_summary(&out);
+    for r in summary["robots"].as_array().unwrap() {
+        let id = r["robot"].as_str().unwrap();
+        assert_eq!(r["last_seq"].as_u64(), Some(2000), "{id} reached the end");
+        assert_eq!(r["ticks_outside_x"].as_u64(), Some(0), "{id}");
+    }
+    let rec = coordinator::record::read_recording(&out.join("run.mcap")).unwrap();
+    let fleet = coordinator::fleet::Fleet::load_str("test", &manifest).unwrap();
+    for cfg in &fleet.robots {
+        let trace = coordinator::sim::simulate_config(cfg).unwrap();
+        let states: std::collections::BTreeMap<u64, StateMsg> = rec
+            .messages
+            .iter()
+            .filter(|m| m.topic == format!("ppc/{name}/robot/{}/state", cfg.id))
+            .filter_map(|m| serde_json::from_slice::<StateMsg>(&m.data).ok())
+            .map(|s| (s.seq, s))
+            .collect();
+        assert_eq!(states.len(), 2001, "{}: every state recorded", cfg.id);
+        for row in &trace.rows {
+            let s = &states[&((row.t / cfg.run.dt).round() as u64)];
+            for (a, b) in s.x.iter().zip(&row.x).chain(s.v.iter().zip(&row.v)) {
+                assert!(
+                    (a - b).abs() <= 1e-9,
+                    "{} t = {}: {a} vs {b}",
+                    cfg.id,
+                    row.t
+                );
+            }
+        }
+    }
+    // and nobody received a monitor's command: the coordinator, which records every
+    // command it receives, has none of them
+    let forged_recorded = rec
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/cmd"))
+        .filter_map(|m| serde_json::from_slice::<CmdMsg>(&m.data).ok())
+        .filter(|c| c.u == [10.0, -10.0])
+        .count();
+    assert_eq!(forged_recorded, 0, "forged commands got through the router");
+}
