@@ -148,6 +148,26 @@ impl Fleet {
     }
 }
 
+/// The largest URDF file a manifest may name (a hostile path such as `/dev/zero` must not
+/// be read forever).
+pub const MAX_URDF_BYTES: u64 = 16 << 20;
+
+/// Reads the UTF-8 text of `path`, refusing files larger than `limit` bytes.
+fn read_limited(path: &Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(limit + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > limit {
+        return Err(std::io::Error::other(format!(
+            "larger than {} MiB",
+            limit >> 20
+        )));
+    }
+    Ok(text)
+}
+
 /// Reads every URDF robot's file (relative to `base`), so its joints are known to the
 /// validation and its text travels in the robot's config to nodes on other machines.
 fn load_urdfs(manifest: &mut Manifest, base: Option<&Path>) -> Vec<ManifestIssue> {
@@ -159,7 +179,7 @@ fn load_urdfs(manifest: &mut Manifest, base: Option<&Path>) -> Vec<ManifestIssue
             Some(b) => b.join(&u.path),
             None => Path::new(&u.path).to_path_buf(),
         };
-        let xml = match std::fs::read_to_string(&path) {
+        let xml = match read_limited(&path, MAX_URDF_BYTES) {
             Ok(x) => x,
             Err(e) => {
                 issues.push(ManifestIssue {
@@ -186,6 +206,16 @@ fn load_urdfs(manifest: &mut Manifest, base: Option<&Path>) -> Vec<ManifestIssue
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_urdf_path_to_an_endless_file_is_refused_not_read_forever() {
+        let e = read_limited(Path::new("/dev/zero"), 1 << 10).unwrap_err();
+        assert!(e.to_string().contains("larger than"), "{e}");
+        let dir = std::env::temp_dir().join(format!("ppc-urdf-limit-{}", std::process::id()));
+        std::fs::write(&dir, "<robot/>").unwrap();
+        assert_eq!(read_limited(&dir, 1 << 10).unwrap(), "<robot/>");
+        let _ = std::fs::remove_file(&dir);
+    }
 
     #[test]
     fn embedded_demo_is_valid_and_mixed() {

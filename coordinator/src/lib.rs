@@ -3,7 +3,9 @@
 //! ## Layout
 //!
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
-//! * [`batch`]: batch-mode messages split back into per-robot ones.
+//! * [`batch`]: robot traffic for the trackers: per-robot payloads, batches decoded once.
+//! * [`fuzzing`]: fuzz targets of every decoder (wire, recorder, manifest) and a bounded
+//!   mutation driver for the test suite (`fuzz/` runs them under libFuzzer).
 //! * [`compare`]: the paper's comparison table (bounded law vs classic PPC, PID, MPC).
 //! * [`histogram`]: constant-memory latency histograms (percentiles within 0.8 %).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
@@ -15,6 +17,8 @@
 //! * [`record`]: the MCAP recorder, lenient reader and recovery.
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
 //! * [`scenario`]: the paper's runs as ready-made configurations.
+//! * [`plan`]: `coordinator plan`: per host, the processes of a multi-host run and their
+//!   systemd unit instances.
 //! * [`plot`]: PNG/SVG figures of a recorded run (funnels, bounds, task space) and comparisons.
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
@@ -24,9 +28,11 @@ pub mod batch;
 pub mod compare;
 pub mod feasibility;
 pub mod fleet;
+pub mod fuzzing;
 pub mod histogram;
 pub mod model_bounds;
 pub mod monitor;
+pub mod plan;
 pub mod plot;
 pub mod record;
 pub mod scenario;

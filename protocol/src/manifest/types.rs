@@ -19,6 +19,9 @@ pub struct Manifest {
     /// The robots.
     #[serde(default)]
     pub robots: Vec<RobotDef>,
+    /// Where the nodes of a multi-host run go (`coordinator plan`); absent for one machine.
+    #[serde(default)]
+    pub deploy: Option<super::deploy::DeploySettings>,
 }
 
 fn default_substeps() -> usize {
@@ -430,6 +433,12 @@ pub struct RobotDef {
     /// per axis. Ignored for velocity-driven robots, which stop by commanding zero velocity.
     #[serde(default)]
     pub brake: Option<Vec<f64>>,
+    /// The `[deploy]` host of this robot's plant-sim (default `deploy.default_host`).
+    #[serde(default)]
+    pub plant_host: Option<String>,
+    /// The `[deploy]` host of this robot's controller (default `deploy.default_host`).
+    #[serde(default)]
+    pub controller_host: Option<String>,
 }
 
 fn default_transform() -> String {

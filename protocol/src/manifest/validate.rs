@@ -84,6 +84,31 @@ fn per_axis(issues: &mut Issues, path: &str, v: &PerAxis, n: usize) {
 /// Numeric rules of the law and plant parameters are checked by their builders.
 pub fn validate(m: &Manifest) -> Vec<ManifestIssue> {
     let mut is = Issues::default();
+    if let Some(d) = &m.deploy {
+        let robots: Vec<(String, Option<String>, Option<String>)> = m
+            .robots
+            .iter()
+            .map(|r| {
+                (
+                    r.id.clone(),
+                    r.plant_host.clone(),
+                    r.controller_host.clone(),
+                )
+            })
+            .collect();
+        for (path, msg) in d.issues(&robots) {
+            is.push(path, msg);
+        }
+    } else {
+        for (i, r) in m.robots.iter().enumerate() {
+            if r.plant_host.is_some() || r.controller_host.is_some() {
+                is.push(
+                    format!("robots[{i}]"),
+                    "plant_host/controller_host need a [deploy] section naming the hosts",
+                );
+            }
+        }
+    }
     let run = &m.run;
     if let Err(e) = check_chunk("run.name", &run.name) {
         is.push("run.name", e.reason);

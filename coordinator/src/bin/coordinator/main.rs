@@ -4,6 +4,7 @@
 mod analyze_cmd;
 mod check;
 mod compare_cmd;
+mod plan_cmd;
 mod run;
 mod spawn;
 
@@ -52,6 +53,9 @@ enum Cmd {
     Analyze(analyze_cmd::AnalyzeArgs),
     /// Rewrite a recording left by a killed recorder with a proper summary.
     Recover(analyze_cmd::RecoverArgs),
+    /// Print, per host of the manifest's [deploy] section, the commands to start there (and
+    /// write systemd unit instances with --systemd DIR).
+    Plan(plan_cmd::PlanArgs),
 }
 
 #[tokio::main]
@@ -66,6 +70,7 @@ async fn main() -> std::process::ExitCode {
         Cmd::Compare(a) => compare_cmd::compare_cmd(a),
         Cmd::Analyze(a) => analyze_cmd::analyze_cmd(a),
         Cmd::Recover(a) => analyze_cmd::recover_cmd(a),
+        Cmd::Plan(a) => plan_cmd::plan_cmd(a),
     };
     match code {
         Ok(c) => std::process::ExitCode::from(c as u8),
