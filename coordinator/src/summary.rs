@@ -248,8 +248,17 @@ impl RobotTracker {
         if st.last_seq.is_some_and(|l| s.seq <= l) {
             return events; // a lockstep re-send or reordering: count each tick once
         }
-        if self.last_received_ns.is_some() {
-            events.extend(self.monitor.update(kinds::STALE, None, false, 0.0, s.t));
+        if let Some(prev) = self.last_received_ns {
+            // a stale interval ends when the coordinator hears again: in realtime at the run
+            // time that has passed since the last state (a state queued in a cut link and
+            // delivered late carries an old t), in lockstep at the state's own t
+            let t_end = match self.cfg.run.mode {
+                Mode::Realtime => {
+                    s.t.max(self.last_t + received_ns.saturating_sub(prev) as f64 * 1e-9)
+                }
+                Mode::Lockstep => s.t,
+            };
+            events.extend(self.monitor.update(kinds::STALE, None, false, 0.0, t_end));
         }
         self.last_received_ns = Some(received_ns);
         self.last_t = s.t;

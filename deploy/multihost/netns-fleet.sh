@@ -71,7 +71,7 @@ for h in "${hosts[@]}"; do
   [ "$name" = "$hub" ] && hub_addr=$addr
 done
 ip -n "$(ns "$hub")" addr add "$hub_addr/32" dev lo
-declare -A link_of
+declare -A link_of gw_of
 k=0
 for h in "${hosts[@]}"; do
   name=${h%% *}; addr=${h#* }
@@ -86,6 +86,7 @@ for h in "${hosts[@]}"; do
   ip -n "$(ns "$name")" link set "$b" up
   ip -n "$(ns "$name")" route add "$hub_addr/32" via "${addr%.*}.1"
   link_of[$name]=$b
+  gw_of[$name]=${addr%.*}.1
 done
 
 plan_args=(--one-shot --out "$out")
@@ -125,6 +126,8 @@ if [ -n "$cut_host" ]; then
     ip -n "$(ns "$cut_host")" link set "${link_of[$cut_host]}" down
     sleep "$cut_for"
     ip -n "$(ns "$cut_host")" link set "${link_of[$cut_host]}" up
+    # a link going down takes its routes with it: put the one to the hub back
+    ip -n "$(ns "$cut_host")" route replace "$hub_addr/32" via "${gw_of[$cut_host]}"
     echo "restore $cut_host at $(date +%s%N)" >> "$out/logs/cuts.log"
   ) &
   pids+=($!)

@@ -343,3 +343,15 @@ pub fn process_usage(pid: &str) -> Option<ProcessUsage> {
         rss_kib: kib("VmRSS:")?,
     })
 }
+
+/// The congestion control of the control loop's messages (states and commands): a lockstep
+/// run must deliver every one (`Block`); a realtime loop must never wait for the network
+/// (`Drop`: a message that cannot leave now is superseded by the next tick's, and the
+/// plant's watchdog covers a silence) — with `Block`, a cut link froze the plant's tick
+/// thread, and with it the simulated robot, until the link came back.
+pub fn loop_congestion(mode: crate::Mode) -> zenoh::qos::CongestionControl {
+    match mode {
+        crate::Mode::Lockstep => zenoh::qos::CongestionControl::Block,
+        crate::Mode::Realtime => zenoh::qos::CongestionControl::Drop,
+    }
+}

@@ -6,6 +6,7 @@ mod fleet;
 mod harness;
 mod hostile;
 mod models;
+mod multihost;
 mod netns;
 mod recording;
 mod reliability;

@@ -30,7 +30,9 @@ pub struct Netns {
 impl Netns {
     /// `None` when this process may not create namespaces, with the reason.
     pub fn available() -> Result<(), String> {
-        let probe = format!("ppcprobe{}", std::process::id());
+        static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let probe = format!("ppcprobe{}x{n}", std::process::id());
         ip(&["netns", "add", &probe])?;
         ip(&["netns", "del", &probe])
     }

@@ -181,20 +181,29 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
         );
         // the stop begins at the 20th tick in a row without a command
         let stop_tick = (ev.t_start / 0.001).round() as u64;
-        assert!(rec.wait_seq(robot, stop_tick + 8, Duration::from_secs(30)));
+        assert!(rec.wait_seq(robot, stop_tick + 14, Duration::from_secs(30)));
         let states = rec.states.lock().unwrap();
         let s = &states[robot];
         let misses_at = |k: u64| s.get(&k).map(|m| m.deadline_misses);
+        // (in realtime a state may be missing: any pair 20 ticks apart inside the silence
+        // shows it — each of its ticks adds one miss)
+        let diff = (0..10).find_map(|j| {
+            misses_at(stop_tick + 1 + j)
+                .zip(misses_at(stop_tick + 1 + j - 20))
+                .map(|(a, b)| a - b)
+        });
         assert_eq!(
-            misses_at(stop_tick + 1)
-                .zip(misses_at(stop_tick + 1 - 20))
-                .map(|(a, b)| a - b),
+            diff,
             Some(20),
             "{robot}: 20 ticks without a command up to the stop at tick {stop_tick}"
         );
         // the safe-stop input, from the tick after the stop on
-        for k in stop_tick + 1..stop_tick + 6 {
-            let (prev, cur) = (&s[&k], &s[&(k + 1)]);
+        let mut checked = 0;
+        for k in stop_tick + 1..stop_tick + 12 {
+            let (Some(prev), Some(cur)) = (s.get(&k), s.get(&(k + 1))) else {
+                continue;
+            };
+            checked += 1;
             match robot {
                 "arm-0" => {
                     for (i, gain) in [3.0f64, 2.0].iter().enumerate() {
@@ -213,6 +222,10 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
                 ),
             }
         }
+        assert!(
+            checked >= 3,
+            "{robot}: {checked} pairs of states in the stop"
+        );
     }
     // the arm brakes: its speed falls while stopped
     {

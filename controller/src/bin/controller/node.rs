@@ -184,6 +184,7 @@ async fn batch_subscriber(
     node_id: String,
     hosted: std::collections::HashMap<String, (usize, Arc<Mutex<RobotCtl>>)>,
     rejects: Arc<RejectCounter>,
+    mode: protocol::Mode,
 ) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
     let tel_pub = session
         .declare_publisher(keys.batch_telemetry(&node_id))
@@ -238,7 +239,7 @@ async fn batch_subscriber(
                 match session2
                     .declare_publisher(k.clone())
                     .encoding(protocol::CmdBatchMsg::encoding())
-                    .congestion_control(CongestionControl::Block)
+                    .congestion_control(protocol::node::loop_congestion(mode))
                     .priority(Priority::RealTime)
                     .express(true)
                     .wait()
@@ -295,6 +296,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     let mut keep = Vec::new();
     let mut tokens = Vec::new();
     let batch = configs.first().is_some_and(|c| c.run.batch);
+    let mode = configs.first().map(|c| c.run.mode).unwrap_or_default();
     let node_id = format!("controller-{}", std::process::id());
     let mut hosted: std::collections::HashMap<String, (usize, Arc<Mutex<RobotCtl>>)> =
         std::collections::HashMap::new();
@@ -342,7 +344,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let cmd_pub = session
             .declare_publisher(keys.cmd(&cfg.id))
             .encoding(CmdMsg::encoding())
-            .congestion_control(CongestionControl::Block)
+            .congestion_control(protocol::node::loop_congestion(cfg.run.mode))
             .priority(Priority::RealTime)
             .express(true)
             .await
@@ -420,7 +422,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         );
     }
     if batch {
-        keep.push(batch_subscriber(&session, &keys, node_id, hosted, rejects.clone()).await?);
+        keep.push(batch_subscriber(&session, &keys, node_id, hosted, rejects.clone(), mode).await?);
     }
     let run_sub = session
         .declare_subscriber(keys.run())

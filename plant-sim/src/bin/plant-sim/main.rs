@@ -1,6 +1,7 @@
 //! `plant-sim`: hosts one or many simulated robots of a fleet, publishes their state and
 //! applies their commands, in lockstep or realtime.
 
+mod events;
 mod node;
 mod ticker;
 

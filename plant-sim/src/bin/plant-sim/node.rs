@@ -111,7 +111,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let publisher = session
             .declare_publisher(keys.state(&c.id))
             .encoding(protocol::StateMsg::encoding())
-            .congestion_control(CongestionControl::Block)
+            .congestion_control(protocol::node::loop_congestion(c.run.mode))
             .priority(Priority::RealTime)
             .express(true)
             .await
@@ -174,7 +174,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let publisher = session
             .declare_publisher(keys.batch_state(&node_id))
             .encoding(protocol::StateBatchMsg::encoding())
-            .congestion_control(CongestionControl::Block)
+            .congestion_control(protocol::node::loop_congestion(configs[0].run.mode))
             .priority(Priority::RealTime)
             .express(true)
             .await
@@ -187,14 +187,15 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     } else {
         Arc::new(crate::ticker::Out::PerRobot(publishers.clone()))
     };
-    let events = Arc::new(
+    let (events, events_thread) = crate::events::EventSink::start(
         session
             .declare_publisher(keys.events())
             .encoding(protocol::EventMsg::encoding())
             .congestion_control(CongestionControl::Block)
             .await
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?,
-    );
+    )
+    .context("starting the events thread")?;
 
     let run_sub = session
         .declare_subscriber(keys.run())
@@ -235,10 +236,10 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                         }
                         tracing::info!(run_id, ?mode, ticks, "run start");
                         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-                        let (inbox, pubs, sd, st, ev) = (inbox.clone(), out.clone(), shutdown.clone(), stop.clone(), events.clone());
+                        let (inbox, pubs, sd, st, ev, ses) = (inbox.clone(), out.clone(), shutdown.clone(), stop.clone(), events.clone(), session.clone());
                         let handle = std::thread::Builder::new()
                             .name("tick".into())
-                            .spawn(move || run_ticks(run_id, mode, t0_unix_ns, ticks, robots, &inbox, &pubs, &ev, &sd, &st))
+                            .spawn(move || run_ticks(run_id, mode, t0_unix_ns, ticks, robots, &inbox, &pubs, &ev, &ses, &sd, &st))
                             .context("spawning the tick thread")?;
                         current = Some((run_id, handle, stop));
                     }
@@ -267,6 +268,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     drop(out);
     drop(publishers);
     drop(events);
+    let _ = tokio::task::spawn_blocking(move || events_thread.join()).await;
     rejects.report();
     session
         .close()

@@ -24,6 +24,7 @@ use protocol::{EventMsg, Mode, RobotConfig, Severity, StateBatchMsg, StateMsg, W
 use zenoh::pubsub::Publisher;
 use zenoh::Wait;
 
+use crate::events::EventSink;
 use crate::node::Inbox;
 
 /// One robot during a run.
@@ -72,7 +73,7 @@ impl RobotRun {
         &mut self,
         cmd: Option<(u64, &[f64])>,
         held: &mut Vec<f64>,
-        events: &Publisher<'static>,
+        events: &EventSink,
     ) -> Vec<f64> {
         if let Some((_, u)) = cmd {
             held.clear();
@@ -117,9 +118,7 @@ impl RobotRun {
             }
         };
         if let Some(ev) = ev {
-            if let Err(e) = events.put(ev.encode()).wait() {
-                tracing::warn!(robot = %self.cfg.id, "publishing a safe-stop event: {e}");
-            }
+            events.send(ev);
         }
         if self.watchdog.is_stopped() {
             self.plant.safe_stop_input(&self.safe)
@@ -144,7 +143,7 @@ impl RobotRun {
         }
     }
 
-    fn step(&mut self, u: &[f64], events: &Publisher<'static>) {
+    fn step(&mut self, u: &[f64], events: &EventSink) {
         if let Err(e) = self.plant.step(u) {
             tracing::error!(robot = %self.cfg.id, "plant failed: {e}; robot stopped");
             self.failed = true;
@@ -185,9 +184,7 @@ impl RobotRun {
                     ),
                 }
             };
-            if let Err(e) = events.put(ev.encode()).wait() {
-                tracing::warn!(robot = %self.cfg.id, "publishing a joint-range event: {e}");
-            }
+            events.send(ev);
         }
     }
 }
@@ -205,7 +202,10 @@ pub enum Out {
     },
 }
 
-/// Publishes the states of `robots` at tick `seq` (and stamps their send time).
+/// Publishes the states of `robots` at tick `seq` (and stamps their send time). The run's
+/// last states go through `reliable` (`CongestionControl::Block`) when given: a realtime
+/// loop's publishers drop under congestion, but the coordinator waits for every robot's last
+/// tick.
 fn publish<'a>(
     inbox: &Inbox,
     out: &Out,
@@ -213,7 +213,18 @@ fn publish<'a>(
     run_id: u64,
     seq: u64,
     rtts: &[u64],
+    reliable: Option<&zenoh::Session>,
 ) {
+    let send = |p: &Publisher<'static>, bytes: Vec<u8>| match reliable {
+        Some(s) => s
+            .put(p.key_expr().clone(), bytes)
+            .encoding(p.encoding().clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .priority(zenoh::qos::Priority::RealTime)
+            .express(true)
+            .wait(),
+        None => p.put(bytes).wait(),
+    };
     let robots: Vec<&RobotRun> = robots.collect();
     {
         let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
@@ -226,10 +237,7 @@ fn publish<'a>(
     match out {
         Out::PerRobot(pubs) => {
             for r in robots {
-                if let Err(e) = pubs[r.index]
-                    .put(r.state(run_id, seq, rtts[r.index]).encode())
-                    .wait()
-                {
+                if let Err(e) = send(&pubs[r.index], r.state(run_id, seq, rtts[r.index]).encode()) {
                     tracing::warn!(robot = %r.cfg.id, "publishing state: {e}");
                 }
             }
@@ -245,7 +253,7 @@ fn publish<'a>(
                     .map(|r| r.state(run_id, seq, rtts[r.index]))
                     .collect(),
             };
-            if let Err(e) = publisher.put(batch.encode()).wait() {
+            if let Err(e) = send(publisher, batch.encode()) {
                 tracing::warn!(node = %node, "publishing the state batch: {e}");
             }
         }
@@ -261,7 +269,8 @@ pub fn run_ticks(
     mut robots: Vec<RobotRun>,
     inbox: &Inbox,
     out: &Out,
-    events: &Publisher<'static>,
+    events: &EventSink,
+    session: &zenoh::Session,
     shutdown: &Shutdown,
     stop: &AtomicBool,
 ) {
@@ -278,6 +287,7 @@ pub fn run_ticks(
                     run_id,
                     k,
                     &rtts,
+                    (k == ticks).then_some(session),
                 );
                 if k == ticks {
                     break;
@@ -319,6 +329,7 @@ pub fn run_ticks(
                             run_id,
                             k,
                             &rtts,
+                            None,
                         );
                         last_send = Instant::now();
                         slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
@@ -407,6 +418,7 @@ pub fn run_ticks(
                     run_id,
                     k,
                     &rtts,
+                    (k == ticks).then_some(session),
                 );
             }
         }
