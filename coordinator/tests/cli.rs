@@ -110,3 +110,102 @@ fn estimate_bounds_flags_optimistic_declarations() {
     );
     assert!(text.contains("declared bounds are consistent"), "{text}");
 }
+
+fn multihost() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/fleets/multihost.toml")
+}
+
+#[test]
+fn plan_prints_each_hosts_router_nodes_and_coordinator() {
+    let out = coordinator()
+        .arg("plan")
+        .arg(multihost())
+        .args(["--host", "mobile", "--one-shot"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2, "router and plant-sim: {text}");
+    assert!(lines[0].starts_with("zenoh-router ") && lines[0].contains("-e tcp/10.77.0.1:7447"));
+    assert!(
+        lines[1].starts_with("plant-sim --fleet multihost --robots omni-1,omni-2 --exit-on-stop"),
+        "{}",
+        lines[1]
+    );
+    // the control host runs the omni robots' controller and the coordinator, no plant
+    let out = coordinator()
+        .arg("plan")
+        .arg(multihost())
+        .args(["--host", "control", "--tls-dir", "/etc/ppc/security"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("controller --fleet multihost --robots omni-1,omni-2 -c /etc/ppc/security/controller.json5 -e tls/localhost:7447"), "{text}");
+    assert!(text.contains("coordinator run"), "{text}");
+    assert!(!text.contains("plant-sim"), "{text}");
+    assert!(
+        text.contains("zenoh-router -c /etc/ppc/security/router.json5 -l tls/0.0.0.0:7447\n"),
+        "{text}"
+    );
+}
+
+#[test]
+fn plan_writes_systemd_instances_and_names_a_missing_host() {
+    let dir = std::env::temp_dir().join(format!("ppc-plan-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = coordinator()
+        .arg("plan")
+        .arg(multihost())
+        .arg("--systemd")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let env = std::fs::read_to_string(dir.join("arms/ppc-plant-sim-multihost-arms.env")).unwrap();
+    assert!(
+        env.contains("PPC_ARGS=\"--fleet multihost --robots scara-1,scara-2,scara-3"),
+        "{env}"
+    );
+    let enable = std::fs::read_to_string(dir.join("arms/enable.sh")).unwrap();
+    assert!(enable.contains("systemctl enable --now ppc-controller@multihost-arms.service"));
+    assert!(enable.contains("ppc-zenoh-router@multihost-arms.service"));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let out = coordinator()
+        .arg("plan")
+        .arg(multihost())
+        .args(["--host", "nowhere"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("nowhere") && err.contains("arms, control, mobile"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_robot_on_an_unknown_host_is_an_invalid_manifest_naming_it() {
+    let text = std::fs::read_to_string(multihost()).unwrap().replacen(
+        "plant_host = \"mobile\"",
+        "plant_host = \"moble\"",
+        1,
+    );
+    let p = std::env::temp_dir().join(format!("ppc-plan-bad-{}.toml", std::process::id()));
+    std::fs::write(&p, text).unwrap();
+    let out = coordinator().arg("check").arg(&p).output().unwrap();
+    let _ = std::fs::remove_file(&p);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("plant_host") && err.contains("moble"), "{err}");
+}

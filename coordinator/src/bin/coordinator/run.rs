@@ -487,9 +487,26 @@ async fn wait_alive(ctx: &Ctx<'_>) -> anyhow::Result<bool> {
                 }
             }
         }
+        let host = |role: Role, id: &str| -> String {
+            let d = ctx.fleet.manifest.deploy.as_ref();
+            let r = ctx.fleet.manifest.robots.iter().find(|r| r.id == id);
+            match (d, r) {
+                (Some(d), Some(r)) => {
+                    let h = if role == Role::Plant {
+                        &r.plant_host
+                    } else {
+                        &r.controller_host
+                    };
+                    coordinator::plan::expected_host(d, h)
+                        .map(|h| format!(" (on host {h})"))
+                        .unwrap_or_default()
+                }
+                _ => String::new(),
+            }
+        };
         let missing: Vec<String> = expected
             .difference(&alive)
-            .map(|(r, id)| format!("{}/{id}", r.as_str()))
+            .map(|(r, id)| format!("{}/{id}{}", r.as_str(), host(*r, id)))
             .collect();
         if missing.is_empty() {
             eprintln!(
