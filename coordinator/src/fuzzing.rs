@@ -87,17 +87,7 @@ pub fn wire_decode(data: &[u8]) {
         };
         let _ = raw.decoded(&keys);
     }
-    for kind in [
-        Kind::State,
-        Kind::Cmd,
-        Kind::Telemetry,
-        Kind::RefSample,
-        Kind::Event,
-        Kind::Run,
-        Kind::StateBatch,
-        Kind::CmdBatch,
-        Kind::TelemetryBatch,
-    ] {
+    for kind in Kind::ALL {
         if let Ok((_, json)) = kind.to_json(enc, payload) {
             assert!(
                 serde_json::from_slice::<serde_json::Value>(&json).is_ok(),

@@ -32,6 +32,19 @@ pub enum Kind {
 }
 
 impl Kind {
+    /// Every kind.
+    pub const ALL: [Kind; 9] = [
+        Kind::State,
+        Kind::Cmd,
+        Kind::Telemetry,
+        Kind::RefSample,
+        Kind::Event,
+        Kind::Run,
+        Kind::StateBatch,
+        Kind::CmdBatch,
+        Kind::TelemetryBatch,
+    ];
+
     /// The type of a key of fleet `fleet`, from its shape.
     pub fn of_key(fleet: &str, key: &str) -> Option<Kind> {
         let rest = key
@@ -145,19 +158,7 @@ impl Kind {
 
     /// The kind named by an MCAP schema name (`ppc.StateBatch/v1` → `StateBatch`).
     pub fn of_schema_name(name: &str) -> Option<Kind> {
-        [
-            Kind::State,
-            Kind::Cmd,
-            Kind::Telemetry,
-            Kind::RefSample,
-            Kind::Event,
-            Kind::Run,
-            Kind::StateBatch,
-            Kind::CmdBatch,
-            Kind::TelemetryBatch,
-        ]
-        .into_iter()
-        .find(|k| k.schema_name() == name)
+        Kind::ALL.into_iter().find(|k| k.schema_name() == name)
     }
 }
 

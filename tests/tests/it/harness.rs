@@ -299,3 +299,27 @@ pub fn mixed_manifest(name: &str, scara: usize, omni: usize, duration: f64, mode
     }
     s
 }
+
+/// A node's arguments: `--fleet FLEET --exit-on-stop` and its Zenoh flags.
+pub fn node_args(fleet: &str, zenoh: Vec<String>) -> Vec<String> {
+    [
+        vec!["--fleet".to_string(), fleet.into(), "--exit-on-stop".into()],
+        zenoh,
+    ]
+    .concat()
+}
+
+/// `coordinator run MANIFEST --no-spawn --out OUT` and its Zenoh flags.
+pub fn coordinator_args(manifest: &Path, out: &Path, zenoh: Vec<String>) -> Vec<String> {
+    [
+        vec![
+            "run".into(),
+            manifest.display().to_string(),
+            "--no-spawn".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ],
+        zenoh,
+    ]
+    .concat()
+}

@@ -58,13 +58,7 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
     let path = dir.write("fleet.toml", &manifest);
     let (pc, pp, pk) = (free_port(), free_port(), free_port());
     let rec = StateRecorder::connect(name, &[pp]);
-    let node = |extra: Vec<String>| {
-        [
-            vec!["--fleet".to_string(), name.into(), "--exit-on-stop".into()],
-            extra,
-        ]
-        .concat()
-    };
+    let node = |z: Vec<String>| node_args(name, z);
     let mut plant = Proc::start(
         dir.path(),
         "plant",
@@ -81,17 +75,7 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
         dir.path(),
         "coordinator",
         "coordinator",
-        &[
-            vec![
-                "run".into(),
-                path.display().to_string(),
-                "--no-spawn".into(),
-                "--out".into(),
-                dir.path().join("out").display().to_string(),
-            ],
-            zenoh_args(pc, &[pp, pk]),
-        ]
-        .concat(),
+        &coordinator_args(&path, &dir.path().join("out"), zenoh_args(pc, &[pp, pk])),
     );
     assert!(
         rec.wait_seq("arm-0", 100, START_TIMEOUT),

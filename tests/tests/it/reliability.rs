@@ -121,13 +121,7 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
     let (pc, pp, pk) = (free_port(), free_port(), free_port());
     let rec = StateRecorder::connect(name, &[pp]);
     let tap = Tap::connect(name, &[pp]);
-    let node = |extra: Vec<String>| {
-        [
-            vec!["--fleet".to_string(), name.into(), "--exit-on-stop".into()],
-            extra,
-        ]
-        .concat()
-    };
+    let node = |z: Vec<String>| node_args(name, z);
     let _plant = Proc::start(
         dir.path(),
         "plant",
@@ -144,17 +138,7 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
         dir.path(),
         "coordinator",
         "coordinator",
-        &[
-            vec![
-                "run".into(),
-                path.display().to_string(),
-                "--no-spawn".into(),
-                "--out".into(),
-                dir.path().join("out").display().to_string(),
-            ],
-            zenoh_args(pc, &[pp, pk]),
-        ]
-        .concat(),
+        &coordinator_args(&path, &dir.path().join("out"), zenoh_args(pc, &[pp, pk])),
     );
     assert!(
         rec.wait_seq("arm-0", 1000, START_TIMEOUT),
@@ -341,13 +325,7 @@ fn partition_between_plant_and_controller_safe_stops_and_resumes() {
         }
         v
     };
-    let node = |z: Vec<String>| {
-        [
-            vec!["--fleet".to_string(), name.into(), "--exit-on-stop".into()],
-            z,
-        ]
-        .concat()
-    };
+    let node = |z: Vec<String>| node_args(name, z);
     let (na, nb) = (ns.names[0].clone(), ns.names[1].clone());
     let _plant = Proc::start_in_netns(
         dir.path(),
@@ -369,17 +347,7 @@ fn partition_between_plant_and_controller_safe_stops_and_resumes() {
         "coordinator",
         &na,
         "coordinator",
-        &[
-            vec![
-                "run".into(),
-                path.display().to_string(),
-                "--no-spawn".into(),
-                "--out".into(),
-                out.display().to_string(),
-            ],
-            zargs(ep(&a, pc), vec![ep(&a, pp), ep(&b, pk)]),
-        ]
-        .concat(),
+        &coordinator_args(&path, &out, zargs(ep(&a, pc), vec![ep(&a, pp), ep(&b, pk)])),
     );
     let started = Instant::now();
     while !coord.stderr().contains(" started: ") {

@@ -169,17 +169,7 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
         dir.path(),
         "coordinator",
         "coordinator",
-        &[
-            vec![
-                "run".into(),
-                path.display().to_string(),
-                "--no-spawn".into(),
-                "--out".into(),
-                out.display().to_string(),
-            ],
-            retry(client("coordinator")),
-        ]
-        .concat(),
+        &coordinator_args(&path, &out, retry(client("coordinator"))),
     );
     let status = coord.wait_ok(START_TIMEOUT);
     stop.store(true, Ordering::SeqCst);
