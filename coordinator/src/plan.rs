@@ -75,7 +75,7 @@ pub fn plan(fleet: &Fleet, o: &PlanOptions) -> Result<BTreeMap<String, Vec<Proce
     let mut out: BTreeMap<String, Vec<Process>> =
         d.hosts.keys().map(|h| (h.clone(), Vec::new())).collect();
     let (port, coord_addr) = (d.router_port, d.hosts[&d.coordinator_host].clone());
-    let scheme = if o.tls_dir.is_some() { "tls" } else { "tcp" };
+    let scheme = if o.tls_dir.is_some() { "quic" } else { "tcp" };
     // how a node of `role` reaches the fleet from its host
     let zenoh = |role: &str| -> Vec<String> {
         match (d.topology, &o.tls_dir) {
@@ -83,7 +83,7 @@ pub fn plan(fleet: &Fleet, o: &PlanOptions) -> Result<BTreeMap<String, Vec<Proce
                 "-c".into(),
                 format!("{dir}/{role}.json5"),
                 "-e".into(),
-                format!("tls/localhost:{port}"),
+                format!("quic/localhost:{port}"),
                 "--cfg".into(),
                 "connect/timeout_ms:{client:60000}".into(),
             ],

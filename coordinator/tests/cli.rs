@@ -145,11 +145,11 @@ fn plan_prints_each_hosts_router_nodes_and_coordinator() {
         .output()
         .unwrap();
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("controller --fleet multihost --robots omni-1,omni-2 -c /etc/ppc/security/controller.json5 -e tls/localhost:7447"), "{text}");
+    assert!(text.contains("controller --fleet multihost --robots omni-1,omni-2 -c /etc/ppc/security/controller.json5 -e quic/localhost:7447"), "{text}");
     assert!(text.contains("coordinator run"), "{text}");
     assert!(!text.contains("plant-sim"), "{text}");
     assert!(
-        text.contains("zenoh-router -c /etc/ppc/security/router.json5 -l tls/0.0.0.0:7447\n"),
+        text.contains("zenoh-router -c /etc/ppc/security/router.json5 -l quic/0.0.0.0:7447\n"),
         "{text}"
     );
 }

@@ -56,6 +56,43 @@ fn set(config: &mut Config, flag: &str, key: &str, value: &str) -> Result<(), Co
     })
 }
 
+/// Refuses `tls/` endpoints wherever the configuration lists them (a file, `-e`, `-l` or
+/// `--cfg`). Zenoh 1.10's TLS link reads and writes one rustls connection from two tasks at
+/// once through an `UnsafeCell` (eclipse-zenoh/zenoh#2557, open): on this project's test
+/// machine that corrupted memory and killed routers, controllers and test processes with
+/// SIGILL in their `tx-0` thread. QUIC carries the same mutual TLS 1.3 with the same
+/// certificates and access control, over separate send and receive streams, so the secure
+/// deployment (`deploy/security/`) uses `quic/` endpoints; the `transport_tls` feature is not
+/// built.
+fn refuse_tls_links(config: &Config) -> Result<(), ConfigError> {
+    fn tls_endpoint(v: &serde_json::Value) -> Option<String> {
+        match v {
+            serde_json::Value::String(s) if s.starts_with("tls/") => Some(s.clone()),
+            serde_json::Value::Array(a) => a.iter().find_map(tls_endpoint),
+            serde_json::Value::Object(o) => o.values().find_map(tls_endpoint),
+            _ => None,
+        }
+    }
+    for key in ["connect/endpoints", "listen/endpoints"] {
+        let found = config
+            .get_json(key)
+            .ok()
+            .and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok())
+            .and_then(|v| tls_endpoint(&v));
+        if let Some(ep) = found {
+            return Err(ConfigError {
+                flag: key.into(),
+                message: format!(
+                    "{ep}: tls/ links are refused because zenoh 1.10's TLS link is unsound \
+                     under concurrent reads and writes (eclipse-zenoh/zenoh#2557; it crashed \
+                     nodes here); use quic/ with the same certificates (deploy/security/)"
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 impl CommonArgs {
     /// Builds the session configuration. Connection retries are capped at 1 s (Zenoh's
     /// default is 4 s) so a restarted peer is found quickly; `--cfg` can override that.
@@ -115,6 +152,7 @@ impl CommonArgs {
             })?;
             set(&mut config, "--cfg", k, v)?;
         }
+        refuse_tls_links(&config)?;
         Ok(config)
     }
 
@@ -176,5 +214,32 @@ mod tests {
         };
         assert!(bad.to_config().is_err());
         assert!(a.to_args().contains(&"--no-multicast-scouting".to_string()));
+    }
+
+    /// `tls/` endpoints are refused with the reason, from flags and from `--cfg` alike, for
+    /// connecting and listening; `quic/` ones (the secure deployment's) are accepted.
+    #[test]
+    fn tls_endpoints_are_refused_and_quic_ones_accepted() {
+        let connect = CommonArgs {
+            connect: vec!["tcp/127.0.0.1:7447".into(), "tls/localhost:7447".into()],
+            ..Default::default()
+        };
+        let e = connect.to_config().unwrap_err();
+        assert_eq!(e.flag, "connect/endpoints");
+        assert!(
+            e.message.contains("tls/localhost:7447") && e.message.contains("zenoh#2557"),
+            "{e}"
+        );
+        let listen = CommonArgs {
+            cfg: vec!["listen/endpoints:[\"tls/0.0.0.0:7447\"]".into()],
+            ..Default::default()
+        };
+        assert_eq!(listen.to_config().unwrap_err().flag, "listen/endpoints");
+        let quic = CommonArgs {
+            connect: vec!["quic/localhost:7447".into()],
+            listen: vec!["quic/0.0.0.0:7448".into()],
+            ..Default::default()
+        };
+        assert!(quic.to_config().is_ok());
     }
 }

@@ -97,14 +97,32 @@ impl Tap {
     }
 }
 
-/// One SCARA (explicit brake gains) and one kinematic omni; the watchdog at its default 20.
+/// One SCARA (explicit brake gains, and no disturbance, so that its braking is pure
+/// dissipation) and one kinematic omni; the watchdog at its default 20.
 fn manifest(name: &str, mode: &str, duration: f64) -> String {
-    mixed_manifest(name, 1, 1, duration, mode)
+    let arm_disturbance =
+        "disturbance = { type = \"sinusoid\", amplitude = [2.0], omega = [1.0] }\n";
+    let text = mixed_manifest(name, 1, 1, duration, mode);
+    assert!(
+        text.contains(arm_disturbance),
+        "the mixed manifest's arm disturbance"
+    );
+    text.replace(arm_disturbance, "")
         .replace(
             "[references.circle]",
             "telemetry_every = 1\nlockstep_timeout = 1.0\n\n[references.circle]",
         )
         .replace("id = \"arm-0\"\n", "id = \"arm-0\"\nbrake = [3.0, 2.0]\n")
+}
+
+/// The SCARA's kinetic energy ½ vᵀ M(x) v (the manifest's default arm: m = l = 1, g = 0).
+fn scara_kinetic_energy(s: &protocol::StateMsg) -> f64 {
+    use plant_sim::ElModel;
+    let arm = plant_sim::Scara2::new(plant_sim::Scara2Params::default()).expect("default arm");
+    let mut m = nalgebra::DMatrix::zeros(2, 2);
+    arm.mass_matrix(&s.x, &mut m);
+    let v = nalgebra::DVector::from_column_slice(&s.v);
+    0.5 * v.dot(&(&m * &v))
 }
 
 /// Kill the controller mid-run: each robot is in safe stop exactly 20 ticks after its last
@@ -211,21 +229,43 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
             "{robot}: {checked} pairs of states in the stop"
         );
     }
-    // the arm brakes: its speed falls while stopped
+    // the arm brakes: with no disturbance and τ = clamp(−K_b v), whose power vᵀτ ≤ 0, its
+    // kinetic energy only falls while stopped (the joint speeds alone need not: M(x) couples
+    // them)
     {
         let states = rec.states.lock().unwrap();
         let s = &states["arm-0"];
-        let last = s.values().next_back().unwrap();
-        let speed = |m: &protocol::StateMsg| m.v.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let stop_tick = tap
+        let stop_t = tap
             .wait_stop("arm-0", false, killed_t, Duration::ZERO)
             .unwrap()
             .0
             .t_start;
-        let at_stop = &s[&((stop_tick / 0.001).round() as u64)];
-        if last.seq > at_stop.seq + 30 {
-            assert!(speed(last) < speed(at_stop), "braking slows the arm");
+        let stop_tick = (stop_t / 0.001).round() as u64;
+        let in_stop: Vec<&protocol::StateMsg> = s
+            .range(stop_tick + 1..stop_tick + 16)
+            .map(|(_, m)| m)
+            .collect();
+        let energies: Vec<f64> = in_stop.iter().map(|m| scara_kinetic_energy(m)).collect();
+        assert!(
+            in_stop.len() >= 3,
+            "{} arm states in the stop",
+            in_stop.len()
+        );
+        for (w, m) in energies.windows(2).zip(in_stop.windows(2)) {
+            assert!(
+                w[1] <= w[0] * (1.0 + 1e-9) + 1e-12,
+                "braking: the arm's kinetic energy rose from {} (tick {}) to {} (tick {})",
+                w[0],
+                m[0].seq,
+                w[1],
+                m[1].seq
+            );
         }
+        let (first, last) = (energies[0], energies[energies.len() - 1]);
+        assert!(
+            first < 1e-12 || last < first,
+            "braking: kinetic energy {first} at the stop, {last} after"
+        );
     }
 
     let _ctl2 = Proc::start(

@@ -63,7 +63,7 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
     let manifest = mixed_manifest(name, 1, 1, 2.0, "realtime").replace("dt = 0.001", "dt = 0.005");
     let path = dir.write("fleet.toml", &manifest);
     let pr = free_port();
-    let router_ep = format!("tls/localhost:{pr}");
+    let router_ep = format!("quic/localhost:{pr}");
     let _router = Proc::start(
         dir.path(),
         "router",
@@ -72,7 +72,7 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
             "-c".into(),
             config_for("router", &certs, &dir).display().to_string(),
             "-l".into(),
-            format!("tls/127.0.0.1:{pr}"),
+            format!("quic/127.0.0.1:{pr}"),
         ],
     );
     let client = |role: &str| {
@@ -177,7 +177,7 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
     assert!(status.success(), "coordinator: {}", coord.stderr());
     for p in [&mut plant, &mut ctl] {
         let s = p.wait_ok(Duration::from_secs(60));
-        assert!(s.success(), "{}: {}", p.name, p.stderr());
+        assert!(s.success(), "{} ({s}): {}", p.name, p.stderr());
     }
     assert!(forged > 100, "the monitor put {forged} commands");
     assert!(
