@@ -159,12 +159,36 @@ fn mixed_fleet_across_three_hosts_through_routers_realtime() {
     assert_tracked(&o, 1200, false, 100, &[]);
 }
 
-/// Realtime at 200 Hz: lockstep through the access-controlled routers stalled in 3 of 5
-/// runs here, batched or not (the limitation in the README's security section).
-#[test]
-fn mixed_fleet_across_three_hosts_with_tls_and_access_control() {
-    if Command::new("openssl").arg("version").output().is_err() {
+fn openssl_missing() -> bool {
+    let missing = Command::new("openssl").arg("version").output().is_err();
+    if missing {
         eprintln!("SKIPPED multi-host TLS test: openssl (for make-certs.sh) is not installed");
+    }
+    missing
+}
+
+/// The same through mutual TLS (inside QUIC) and the routers' access control, in lockstep:
+/// every state, every command, every funnel.
+#[test]
+fn mixed_fleet_across_three_hosts_with_tls_and_access_control_lockstep() {
+    if openssl_missing() {
+        return;
+    }
+    let Some((_d, o)) = run(
+        "mh-tls-lock",
+        &manifest("mhtlslock", "lockstep", 0.001, 3.0),
+        &["--tls"],
+    ) else {
+        return;
+    };
+    assert_tracked(&o, 3000, true, 0, &[]);
+    assert!(o.out.join("certs/router.pem").exists());
+}
+
+/// And realtime at 200 Hz through mutual TLS and the access control.
+#[test]
+fn mixed_fleet_across_three_hosts_with_tls_and_access_control_realtime() {
+    if openssl_missing() {
         return;
     }
     let Some((_d, o)) = run(

@@ -2,8 +2,8 @@
 //! with a CA and certificates from `make-certs.sh`, a router, and the fleet's nodes as its
 //! clients: the authorised controller commands its robot; a session without a certificate
 //! cannot connect; a session with a monitor certificate may watch but its commands never
-//! reach the plant. Realtime at 200 Hz (lockstep through the access-controlled router
-//! stalled in some runs: see the README).
+//! reach the plant, even at 1 200 forged commands/s. Lockstep, over QUIC links (mutual TLS
+//! 1.3 inside QUIC: zenoh's `tls/` link is unsound, see `protocol::zenoh_args`).
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -58,9 +58,8 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
         "make-certs.sh: {}",
         String::from_utf8_lossy(&made.stderr)
     );
-    // realtime at 200 Hz: lockstep through the access-controlled router stalled in some runs
-    // (the limitation in the README's security section)
-    let manifest = mixed_manifest(name, 1, 1, 2.0, "realtime").replace("dt = 0.001", "dt = 0.005");
+    // lockstep: the trajectory and the counts do not depend on the machine's load
+    let manifest = mixed_manifest(name, 1, 1, 2.0, "lockstep").replace("dt = 0.001", "dt = 0.005");
     let path = dir.write("fleet.toml", &manifest);
     let pr = free_port();
     let router_ep = format!("quic/localhost:{pr}");
@@ -157,9 +156,9 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
                     sent += 1;
                 }
             }
-            // 120 forged commands/s; at 1 200/s the fleet stalled through the router in 2 of
-            // 5 runs (the limitation written down in the README's security section)
-            std::thread::sleep(Duration::from_millis(50));
+            // 1 200 forged commands/s (over tls/ links this rate stalled or crashed the
+            // fleet: the README's security section)
+            std::thread::sleep(Duration::from_millis(5));
         }
         sent
     });
