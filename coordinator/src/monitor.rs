@@ -44,9 +44,11 @@ pub struct EdgeMonitor {
     pub closed_not_kept: u64,
 }
 
-/// Closed intervals kept in memory per robot (for the summary and plots): memory stays
-/// bounded over long runs with a flapping condition.
-pub const MAX_CLOSED_KEPT: usize = 10_000;
+/// Closed intervals kept in memory per robot (listed in the summary, drawn in the plots):
+/// memory stays flat over long runs with a flapping condition. Every interval is still
+/// published, recorded and counted. (10 000 kept the coordinator growing for the first
+/// minutes of a 10-minute run; 256 fill within the first minute even while flapping.)
+pub const MAX_CLOSED_KEPT: usize = 256;
 
 fn describe(kind: &str) -> &'static str {
     match kind {
@@ -113,11 +115,7 @@ impl EdgeMonitor {
             (false, Some(_)) => {
                 let o = self.open.remove(&key)?;
                 let ev = self.event(kind, axis, o.t_start, Some(t), o.worst);
-                if self.closed.len() < MAX_CLOSED_KEPT {
-                    self.closed.push(ev.clone());
-                } else {
-                    self.closed_not_kept += 1;
-                }
+                self.keep(&ev);
                 Some(ev)
             }
             (false, None) => None,
@@ -131,8 +129,19 @@ impl EdgeMonitor {
             .into_iter()
             .map(|((k, a), o)| self.event(k, a, o.t_start, Some(t), o.worst))
             .collect();
-        self.closed.extend(evs.iter().cloned());
+        for e in &evs {
+            self.keep(e);
+        }
         evs
+    }
+
+    /// Keeps a closed interval, or counts it once [`MAX_CLOSED_KEPT`] are kept.
+    fn keep(&mut self, ev: &EventMsg) {
+        if self.closed.len() < MAX_CLOSED_KEPT {
+            self.closed.push(ev.clone());
+        } else {
+            self.closed_not_kept += 1;
+        }
     }
 
     fn event(
@@ -194,5 +203,33 @@ mod tests {
         evs.extend(m.update(kinds::STALE, None, true, 1.0, 2.0));
         assert_eq!(m.close_all(3.0).len(), 1);
         assert_eq!(m.closed.last().unwrap().t_end, Some(3.0));
+    }
+
+    /// A flapping condition: every interval is emitted and counted, but only the first
+    /// [`MAX_CLOSED_KEPT`] are kept; the rest, the one still open at the end included, are
+    /// counted as not kept.
+    #[test]
+    fn a_flapping_condition_keeps_a_bounded_list_and_counts_the_rest() {
+        let mut m = EdgeMonitor::new("r");
+        let n = MAX_CLOSED_KEPT as u64 + 100;
+        let mut emitted = 0;
+        for k in 0..n {
+            let t = k as f64;
+            emitted += m.update(kinds::DEADLINE, None, true, 1.0, t).iter().count();
+            emitted += m
+                .update(kinds::DEADLINE, None, false, 0.0, t + 0.5)
+                .iter()
+                .count();
+        }
+        m.update(kinds::DEADLINE, None, true, 1.0, n as f64);
+        assert_eq!(m.close_all(n as f64 + 1.0).len(), 1);
+        assert_eq!(emitted as u64, 2 * n);
+        assert_eq!(m.counts[kinds::DEADLINE], n + 1);
+        assert_eq!(m.closed.len(), MAX_CLOSED_KEPT);
+        assert_eq!(m.closed_not_kept, n + 1 - MAX_CLOSED_KEPT as u64);
+        assert_eq!(
+            m.closed[MAX_CLOSED_KEPT - 1].t_start,
+            (MAX_CLOSED_KEPT - 1) as f64
+        );
     }
 }

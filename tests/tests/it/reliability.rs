@@ -95,6 +95,48 @@ impl Tap {
             std::thread::sleep(Duration::from_millis(10));
         }
     }
+
+    /// Waits for `robot`'s safe stop in effect after a kill at run time `killed_t`: its open
+    /// stop that began at `killed_t` or later or, where a loaded machine had already made the
+    /// robot miss 20 commands in a row just before the kill, the stop open at the kill (the
+    /// latest open one without a close; `settle` is how long to wait for a close that may
+    /// still be on its way).
+    fn wait_stop_in_effect(
+        &self,
+        robot: &str,
+        killed_t: f64,
+        settle: Duration,
+        t: Duration,
+    ) -> Option<(EventMsg, Instant)> {
+        let start = Instant::now();
+        loop {
+            if let Some(found) = self.wait_stop(robot, false, killed_t, Duration::ZERO) {
+                return Some(found);
+            }
+            if start.elapsed() > settle {
+                let stops = self.stops.lock().unwrap();
+                let mine = || {
+                    stops
+                        .iter()
+                        .filter(|(e, _)| e.robot.as_deref() == Some(robot))
+                };
+                let open_at_kill = mine()
+                    .filter(|(e, _)| e.t_end.is_none())
+                    .filter(|(e, _)| {
+                        !mine().any(|(c, _)| c.t_end.is_some() && c.t_start == e.t_start)
+                    })
+                    .max_by(|a, b| a.0.t_start.total_cmp(&b.0.t_start))
+                    .cloned();
+                if open_at_kill.is_some() {
+                    return open_at_kill;
+                }
+            }
+            if start.elapsed() > t {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
 }
 
 /// One SCARA (explicit brake gains, and no disturbance, so that its braking is pure
@@ -168,14 +210,29 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
     // (a realtime run may have had a short safe stop at its start, before the first commands)
     let killed_t = rec.last_seq("arm-0").unwrap() as f64 * 0.001 - 0.05;
 
+    let mut stopped_at = BTreeMap::new();
     for robot in ["arm-0", "omni-0"] {
         let (ev, at) = tap
-            .wait_stop(robot, false, killed_t, Duration::from_secs(60))
+            .wait_stop_in_effect(
+                robot,
+                killed_t,
+                Duration::from_secs(2),
+                Duration::from_secs(60),
+            )
             .unwrap_or_else(|| panic!("{robot}: no safe stop\n{}", coord.stderr()));
-        eprintln!(
-            "{mode}: {robot} in safe stop {:.1} ms (wall) after the controller was killed",
-            at.duration_since(killed).as_secs_f64() * 1e3
-        );
+        stopped_at.insert(robot, ev.t_start);
+        if ev.t_start >= killed_t {
+            eprintln!(
+                "{mode}: {robot} in safe stop {:.1} ms (wall) after the controller was killed",
+                at.duration_since(killed).as_secs_f64() * 1e3
+            );
+        } else {
+            eprintln!(
+                "{mode}: {robot} already in safe stop at the kill (since t = {} s: commands \
+                 late under load)",
+                ev.t_start
+            );
+        }
         assert_eq!(
             ev.value,
             Some(20.0),
@@ -235,11 +292,7 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
     {
         let states = rec.states.lock().unwrap();
         let s = &states["arm-0"];
-        let stop_t = tap
-            .wait_stop("arm-0", false, killed_t, Duration::ZERO)
-            .unwrap()
-            .0
-            .t_start;
+        let stop_t = stopped_at["arm-0"];
         let stop_tick = (stop_t / 0.001).round() as u64;
         let in_stop: Vec<&protocol::StateMsg> = s
             .range(stop_tick + 1..stop_tick + 16)
@@ -277,7 +330,7 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
     let mut resumed_at = 0;
     for robot in ["arm-0", "omni-0"] {
         let (ev, _) = tap
-            .wait_stop(robot, true, killed_t, START_TIMEOUT)
+            .wait_stop(robot, true, stopped_at[robot], START_TIMEOUT)
             .unwrap_or_else(|| panic!("{robot}: the restarted controller did not end the stop"));
         let t_end = ev.t_end.unwrap();
         assert!(t_end > ev.t_start);

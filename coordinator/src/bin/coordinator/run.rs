@@ -98,8 +98,11 @@ struct Summary<'a> {
     fleet_rtt: Option<Percentiles>,
     /// The recorder's counts, when recording.
     recording: Option<&'a RecordStats>,
-    /// Every monitor interval of the run.
+    /// The monitor intervals of the run: each robot's first
+    /// [`coordinator::monitor::MAX_CLOSED_KEPT`] (all are recorded and counted per robot).
     events: &'a [EventMsg],
+    /// Intervals beyond those listed in `events` (recorded and counted, not listed).
+    events_not_listed: u64,
     /// This coordinator's CPU time and peak memory at the end of the run.
     coordinator_usage: Option<protocol::node::ProcessUsage>,
     /// Robot messages the coordinator's tracker channel lost (it was full).
@@ -380,6 +383,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                     fleet_rtt: f.fleet_rtt,
                     recording: f.recording.as_ref(),
                     events: &f.events,
+                    events_not_listed: f.events_not_listed,
                     coordinator_usage: protocol::node::process_usage("self"),
                     tracker_lost: f.tracker_lost,
                 };
@@ -428,6 +432,7 @@ struct Finished {
     steps: u64,
     recording: Option<RecordStats>,
     events: Vec<EventMsg>,
+    events_not_listed: u64,
     tracker_lost: u64,
 }
 
@@ -907,6 +912,7 @@ async fn watch(
         .values()
         .flat_map(|t| t.monitor.closed.iter().cloned())
         .collect();
+    let events_not_listed = trackers.values().map(|t| t.monitor.closed_not_kept).sum();
     let stats: Vec<RobotStats> = trackers.values_mut().map(|t| t.finish()).collect();
     let steps = stats.iter().map(|s| s.ticks_seen).sum();
     let rejected = rejects.total();
@@ -921,6 +927,7 @@ async fn watch(
             steps,
             recording,
             events,
+            events_not_listed,
             tracker_lost: 0,
         })),
     ))
