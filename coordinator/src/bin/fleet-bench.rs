@@ -45,6 +45,10 @@ struct Args {
     /// Recorder compression (none, lz4, zstd).
     #[arg(long, default_value = "zstd")]
     compression: String,
+    /// Start a new recording file every this many seconds (the coordinator's
+    /// `--split-duration`; a file's chunk index stays in memory until the file is finished).
+    #[arg(long)]
+    split_duration: Option<f64>,
     /// Lockstep run length (simulated s).
     #[arg(long, default_value_t = 5.0)]
     lockstep_duration: f64,
@@ -136,6 +140,17 @@ impl Usage {
         let to = *self.rss_samples_kib.last()?;
         Some((to as f64 - from as f64) / from.max(1) as f64)
     }
+
+    /// The resident set (MiB) at the start of each minute and at the end: the shape of any
+    /// growth (steady, or one step from a burst).
+    fn rss_mib_each_minute(&self) -> Vec<f64> {
+        let s = &self.rss_samples_kib;
+        let mut v: Vec<f64> = s.iter().step_by(60).map(|k| *k as f64 / 1024.0).collect();
+        if s.len() % 60 != 1 {
+            v.extend(s.last().map(|k| *k as f64 / 1024.0));
+        }
+        v
+    }
 }
 
 fn zargs(listen: u16, peers: &[u16]) -> Vec<String> {
@@ -188,6 +203,9 @@ fn run_fleet(
         a.compression.clone(),
         "--no-plots".into(),
     ];
+    if let Some(d) = a.split_duration {
+        coord_args.extend(["--split-duration".to_string(), d.to_string()]);
+    }
     coord_args.extend(zargs(pc, &[pp, pk]));
     let mut coord = spawn("coordinator", coord_args)?;
     let pids = [
@@ -410,6 +428,7 @@ fn main() -> anyhow::Result<()> {
         "tracker_lost": rt["tracker_lost"],
         "processes": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!({"cpu_s": u.cpu_s, "peak_rss_mib": u.peak_rss_kib as f64 / 1024.0}))).collect::<serde_json::Map<_, _>>(),
         "rss_growth_after_first_minute": growth,
+        "rss_mib_each_minute": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!(u.rss_mib_each_minute()))).collect::<serde_json::Map<_, _>>(),
         "realtime_wall_s": wall(&rt),
     });
     if a.json {
