@@ -159,47 +159,34 @@ fn mixed_fleet_across_three_hosts_through_routers_realtime() {
     assert_tracked(&o, 1200, false, 100, &[]);
 }
 
-fn openssl_missing() -> bool {
-    let missing = Command::new("openssl").arg("version").output().is_err();
-    if missing {
+/// `run` with `--tls` (mutual TLS inside QUIC, the routers' access control); `None` (with a
+/// message) where openssl, for the certificates, or namespaces are missing.
+fn run_tls(name: &str, text: &str) -> Option<(TempDir, Outcome)> {
+    if Command::new("openssl").arg("version").output().is_err() {
         eprintln!("SKIPPED multi-host TLS test: openssl (for make-certs.sh) is not installed");
+        return None;
     }
-    missing
+    let ran = run(name, text, &["--tls"])?;
+    assert!(ran.1.out.join("certs/router.pem").exists());
+    Some(ran)
 }
 
 /// The same through mutual TLS (inside QUIC) and the routers' access control, in lockstep:
 /// every state, every command, every funnel.
 #[test]
 fn mixed_fleet_across_three_hosts_with_tls_and_access_control_lockstep() {
-    if openssl_missing() {
-        return;
+    let text = manifest("mhtlslock", "lockstep", 0.001, 3.0);
+    if let Some((_d, o)) = run_tls("mh-tls-lock", &text) {
+        assert_tracked(&o, 3000, true, 0, &[]);
     }
-    let Some((_d, o)) = run(
-        "mh-tls-lock",
-        &manifest("mhtlslock", "lockstep", 0.001, 3.0),
-        &["--tls"],
-    ) else {
-        return;
-    };
-    assert_tracked(&o, 3000, true, 0, &[]);
-    assert!(o.out.join("certs/router.pem").exists());
 }
 
 /// And realtime at 200 Hz through mutual TLS and the access control.
 #[test]
 fn mixed_fleet_across_three_hosts_with_tls_and_access_control_realtime() {
-    if openssl_missing() {
-        return;
+    if let Some((_d, o)) = run_tls("mh-tls", &manifest("mhtls", "realtime", 0.005, 5.0)) {
+        assert_tracked(&o, 1000, false, 100, &[]);
     }
-    let Some((_d, o)) = run(
-        "mh-tls",
-        &manifest("mhtls", "realtime", 0.005, 5.0),
-        &["--tls"],
-    ) else {
-        return;
-    };
-    assert_tracked(&o, 1000, false, 100, &[]);
-    assert!(o.out.join("certs/router.pem").exists());
 }
 
 /// The mobile host's link is cut for 2 s mid-run: its robots (controllers on the coordinator's
