@@ -115,12 +115,12 @@ fn multihost() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/fleets/multihost.toml")
 }
 
-#[test]
-fn plan_prints_each_hosts_router_nodes_and_coordinator() {
+/// `coordinator plan deploy/fleets/multihost.toml ARGS`, which must succeed: its stdout.
+fn plan_multihost<S: AsRef<std::ffi::OsStr>>(args: impl IntoIterator<Item = S>) -> String {
     let out = coordinator()
         .arg("plan")
         .arg(multihost())
-        .args(["--host", "mobile", "--one-shot"])
+        .args(args)
         .output()
         .unwrap();
     assert!(
@@ -128,7 +128,12 @@ fn plan_prints_each_hosts_router_nodes_and_coordinator() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let text = String::from_utf8(out.stdout).unwrap();
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn plan_prints_each_hosts_router_nodes_and_coordinator() {
+    let text = plan_multihost(["--host", "mobile", "--one-shot"]);
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 2, "router and plant-sim: {text}");
     assert!(lines[0].starts_with("zenoh-router ") && lines[0].contains("-e tcp/10.77.0.1:7447"));
@@ -138,13 +143,7 @@ fn plan_prints_each_hosts_router_nodes_and_coordinator() {
         lines[1]
     );
     // the control host runs the omni robots' controller and the coordinator, no plant
-    let out = coordinator()
-        .arg("plan")
-        .arg(multihost())
-        .args(["--host", "control", "--tls-dir", "/etc/ppc/security"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = plan_multihost(["--host", "control", "--tls-dir", "/etc/ppc/security"]);
     assert!(text.contains("controller --fleet multihost --robots omni-1,omni-2 -c /etc/ppc/security/controller.json5 -e quic/localhost:7447"), "{text}");
     assert!(text.contains("coordinator run"), "{text}");
     assert!(!text.contains("plant-sim"), "{text}");
@@ -158,18 +157,7 @@ fn plan_prints_each_hosts_router_nodes_and_coordinator() {
 fn plan_writes_systemd_instances_and_names_a_missing_host() {
     let dir = std::env::temp_dir().join(format!("ppc-plan-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = coordinator()
-        .arg("plan")
-        .arg(multihost())
-        .arg("--systemd")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    plan_multihost(["--systemd".as_ref(), dir.as_os_str()]);
     let env = std::fs::read_to_string(dir.join("arms/ppc-plant-sim-multihost-arms.env")).unwrap();
     assert!(
         env.contains("PPC_ARGS=\"--fleet multihost --robots scara-1,scara-2,scara-3"),

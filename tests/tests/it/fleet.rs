@@ -89,45 +89,25 @@ fn lockstep_fleet_over_zenoh_equals_in_process_simulation() {
     let path = dir.write("fleet.toml", &manifest);
     let (pc, pp, pk) = (free_port(), free_port(), free_port());
     let rec = StateRecorder::connect("lock1", &[pp]);
-    let fleet_only = |extra: &[String]| {
-        [
-            vec![
-                "--fleet".to_string(),
-                "lock1".into(),
-                "--exit-on-stop".into(),
-            ],
-            extra.to_vec(),
-        ]
-        .concat()
-    };
+    let fleet_only = |z: Vec<String>| node_args("lock1", z);
     let mut plant = Proc::start(
         dir.path(),
         "plant",
         "plant-sim",
-        &fleet_only(&zenoh_args(pp, &[pc])),
+        &fleet_only(zenoh_args(pp, &[pc])),
     );
     let mut ctl = Proc::start(
         dir.path(),
         "controller",
         "controller",
-        &fleet_only(&zenoh_args(pk, &[pc, pp])),
+        &fleet_only(zenoh_args(pk, &[pc, pp])),
     );
     let out = dir.path().join("out");
     let mut coord = Proc::start(
         dir.path(),
         "coordinator",
         "coordinator",
-        &[
-            vec![
-                "run".into(),
-                path.display().to_string(),
-                "--no-spawn".into(),
-                "--out".into(),
-                out.display().to_string(),
-            ],
-            zenoh_args(pc, &[pp, pk]),
-        ]
-        .concat(),
+        &coordinator_args(&path, &out, zenoh_args(pc, &[pp, pk])),
     );
     let status = coord.wait_ok(START_TIMEOUT);
     assert!(
@@ -180,17 +160,7 @@ fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
     let path = dir.write("fleet.toml", &manifest);
     let (pc, pp, pk) = (free_port(), free_port(), free_port());
     let rec = StateRecorder::connect("restart1", &[pp]);
-    let node = |extra: Vec<String>| {
-        [
-            vec![
-                "--fleet".to_string(),
-                "restart1".into(),
-                "--exit-on-stop".into(),
-            ],
-            extra,
-        ]
-        .concat()
-    };
+    let node = |z: Vec<String>| node_args("restart1", z);
     let _plant = Proc::start(
         dir.path(),
         "plant",
@@ -203,19 +173,8 @@ fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
         "controller",
         &node(zenoh_args(pk, &[pc, pp])),
     );
-    let coord_args = |out: &str| {
-        [
-            vec![
-                "run".into(),
-                path.display().to_string(),
-                "--no-spawn".into(),
-                "--out".into(),
-                dir.path().join(out).display().to_string(),
-            ],
-            zenoh_args(pc, &[pp, pk]),
-        ]
-        .concat()
-    };
+    let coord_args =
+        |out: &str| coordinator_args(&path, &dir.path().join(out), zenoh_args(pc, &[pp, pk]));
     let mut c1 = Proc::start(
         dir.path(),
         "coordinator-1",
@@ -259,17 +218,10 @@ fn split_fleet(name: &str, batch: bool) {
     let (pc, p1, p2, k1, k2) = (ports[0], ports[1], ports[2], ports[3], ports[4]);
     let rec = StateRecorder::connect(name, &[p1, p2]);
     let node = |robots: &str, z: Vec<String>| {
-        [
-            vec![
-                "--fleet".to_string(),
-                name.into(),
-                "--exit-on-stop".into(),
-                "--robots".into(),
-                robots.into(),
-            ],
-            z,
-        ]
-        .concat()
+        node_args(
+            name,
+            [vec!["--robots".to_string(), robots.into()], z].concat(),
+        )
     };
     let mut nodes = [
         Proc::start(
@@ -302,17 +254,7 @@ fn split_fleet(name: &str, batch: bool) {
         dir.path(),
         "coordinator",
         "coordinator",
-        &[
-            vec![
-                "run".into(),
-                path.display().to_string(),
-                "--no-spawn".into(),
-                "--out".into(),
-                out.display().to_string(),
-            ],
-            zenoh_args(pc, &[p1, p2, k1, k2]),
-        ]
-        .concat(),
+        &coordinator_args(&path, &out, zenoh_args(pc, &[p1, p2, k1, k2])),
     );
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     for n in nodes.iter_mut() {

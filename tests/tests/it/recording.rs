@@ -16,18 +16,7 @@ fn run_owned(
 ) -> (Proc, std::path::PathBuf) {
     let path = dir.write(&format!("{name}.toml"), manifest);
     let (pc, pp, pk) = (free_port(), free_port(), free_port());
-    let fleet = name.to_string();
-    let node = |z: Vec<String>| {
-        [
-            vec![
-                "--fleet".to_string(),
-                fleet.clone(),
-                "--exit-on-stop".into(),
-            ],
-            z,
-        ]
-        .concat()
-    };
+    let node = |z: Vec<String>| node_args(name, z);
     let plant = Proc::start(
         dir.path(),
         &format!("{name}-plant"),
@@ -42,15 +31,8 @@ fn run_owned(
     );
     std::mem::forget((plant, ctl)); // reaped on exit (--exit-on-stop) or by the OS at test end
     let out = dir.path().join(format!("{name}-out"));
-    let mut args = vec![
-        "run".to_string(),
-        path.display().to_string(),
-        "--no-spawn".into(),
-        "--out".into(),
-        out.display().to_string(),
-    ];
-    args.extend(extra.iter().map(|s| s.to_string()));
-    args.extend(zenoh_args(pc, &[pp, pk]));
+    let extra: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
+    let args = coordinator_args(&path, &out, [extra, zenoh_args(pc, &[pp, pk])].concat());
     (
         Proc::start(
             dir.path(),

@@ -92,13 +92,7 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
         ]);
         v
     };
-    let node = |role: &str| {
-        [
-            vec!["--fleet".to_string(), name.into(), "--exit-on-stop".into()],
-            retry(client(role)),
-        ]
-        .concat()
-    };
+    let node = |role: &str| node_args(name, retry(client(role)));
     let mut plant = Proc::start(dir.path(), "plant", "plant-sim", &node("plant"));
     let mut ctl = Proc::start(dir.path(), "controller", "controller", &node("controller"));
 
