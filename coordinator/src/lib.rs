@@ -17,6 +17,7 @@
 //! * [`record`]: the MCAP recorder, lenient reader and recovery.
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
 //! * [`scenario`]: the paper's runs as ready-made configurations.
+//! * [`seq_window`]: ticks already seen (commands counted once per tick).
 //! * [`plan`]: `coordinator plan`: per host, the processes of a multi-host run and their
 //!   systemd unit instances.
 //! * [`plot`]: PNG/SVG figures of a recorded run (funnels, bounds, task space) and comparisons.
@@ -36,5 +37,6 @@ pub mod plan;
 pub mod plot;
 pub mod record;
 pub mod scenario;
+pub mod seq_window;
 pub mod sim;
 pub mod summary;

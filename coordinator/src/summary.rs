@@ -96,6 +96,8 @@ pub struct RobotTracker {
     series: Option<crate::plot::RobotSeries>,
     cmd_u: std::collections::BTreeMap<u64, Vec<f64>>,
     seqs: Vec<u64>,
+    /// The ticks whose command was already counted.
+    cmd_seqs: crate::seq_window::SeqWindow,
     /// The statistics so far.
     pub stats: RobotStats,
 }
@@ -128,6 +130,7 @@ impl RobotTracker {
             series: None,
             cmd_u: Default::default(),
             seqs: Vec::new(),
+            cmd_seqs: Default::default(),
             u_bar: law.u_bar().to_vec(),
             law,
             reference,
@@ -391,9 +394,14 @@ impl RobotTracker {
         ev
     }
 
-    /// Accounts a command; returns the input-bound events it opened or closed.
+    /// Accounts a command; returns the input-bound events it opened or closed. A tick's
+    /// command is counted once: the controller answers a lockstep re-send of a state with
+    /// the same command again.
     pub fn on_cmd(&mut self, c: &CmdMsg) -> Vec<EventMsg> {
         let mut events = Vec::new();
+        if !self.cmd_seqs.insert(c.seq) {
+            return events;
+        }
         self.stats.cmds_seen += 1;
         self.stats.last_cmd_seq = Some(self.stats.last_cmd_seq.map_or(c.seq, |s| s.max(c.seq)));
         if self.series.is_some() && c.seq.is_multiple_of(self.series_stride) {
@@ -548,4 +556,34 @@ pub fn table(stats: &[RobotStats]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A lockstep re-send of a state is answered again with the same command: each tick's
+    /// command is counted once, and the saturation share is over distinct ticks.
+    #[test]
+    fn a_repeated_command_is_counted_once() {
+        let fleet = crate::fleet::Fleet::default_fleet().expect("embedded fleet");
+        let cfg = &fleet.robots[0];
+        let mut tr = RobotTracker::new(cfg).expect("tracker");
+        let cmd = |seq: u64, u: f64| CmdMsg {
+            robot: cfg.id.clone(),
+            run_id: 1,
+            seq,
+            t: seq as f64 * cfg.run.dt,
+            u: vec![u; cfg.dof()],
+        };
+        let at_bound = tr.u_bar[0];
+        tr.on_cmd(&cmd(0, 0.0));
+        tr.on_cmd(&cmd(1, at_bound));
+        tr.on_cmd(&cmd(1, at_bound)); // the re-send's answer
+        tr.on_cmd(&cmd(3, 0.0));
+        tr.on_cmd(&cmd(2, 0.0)); // reordered, not repeated
+        assert_eq!(tr.stats.cmds_seen, 4);
+        assert_eq!(tr.stats.last_cmd_seq, Some(3));
+        assert!((tr.saturation_now() - 0.25).abs() < 1e-12);
+    }
 }
