@@ -96,23 +96,20 @@ impl Tap {
         }
     }
 
-    /// Waits for `robot`'s safe stop in effect after a kill at run time `killed_t`: its open
-    /// stop that began at `killed_t` or later or, where a loaded machine had already made the
-    /// robot miss 20 commands in a row just before the kill, the stop open at the kill (the
-    /// latest open one without a close; `settle` is how long to wait for a close that may
-    /// still be on its way).
+    /// Waits for `robot`'s safe stop in effect after a kill: the latest stop that opened and
+    /// has had no close for `settle` of wall time (a live controller ends a stop within
+    /// milliseconds, so only the kill's stop stays open). It began after the kill or, where a
+    /// loaded machine had already made the robot miss 20 commands in a row just before the
+    /// kill, before it. A short stop that a load spike opened just
+    /// before the kill, and the controller's next commands closed, is never taken for it.
     fn wait_stop_in_effect(
         &self,
         robot: &str,
-        killed_t: f64,
         settle: Duration,
         t: Duration,
     ) -> Option<(EventMsg, Instant)> {
         let start = Instant::now();
         loop {
-            if let Some(found) = self.wait_stop(robot, false, killed_t, Duration::ZERO) {
-                return Some(found);
-            }
             if start.elapsed() > settle {
                 let stops = self.stops.lock().unwrap();
                 let mine = || {
@@ -120,15 +117,17 @@ impl Tap {
                         .iter()
                         .filter(|(e, _)| e.robot.as_deref() == Some(robot))
                 };
-                let open_at_kill = mine()
+                let open = mine()
                     .filter(|(e, _)| e.t_end.is_none())
                     .filter(|(e, _)| {
                         !mine().any(|(c, _)| c.t_end.is_some() && c.t_start == e.t_start)
                     })
                     .max_by(|a, b| a.0.t_start.total_cmp(&b.0.t_start))
                     .cloned();
-                if open_at_kill.is_some() {
-                    return open_at_kill;
+                if let Some((e, at)) = open {
+                    if at.elapsed() > settle {
+                        return Some((e, at));
+                    }
                 }
             }
             if start.elapsed() > t {
@@ -207,18 +206,13 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
     );
     ctl.kill9();
     let killed = Instant::now();
-    // (a realtime run may have had a short safe stop at its start, before the first commands)
+    // the run time of the kill, less 50 ms for the states still on their way (for the report)
     let killed_t = rec.last_seq("arm-0").unwrap() as f64 * 0.001 - 0.05;
 
     let mut stopped_at = BTreeMap::new();
     for robot in ["arm-0", "omni-0"] {
         let (ev, at) = tap
-            .wait_stop_in_effect(
-                robot,
-                killed_t,
-                Duration::from_secs(2),
-                Duration::from_secs(60),
-            )
+            .wait_stop_in_effect(robot, Duration::from_secs(2), Duration::from_secs(60))
             .unwrap_or_else(|| panic!("{robot}: no safe stop\n{}", coord.stderr()));
         stopped_at.insert(robot, ev.t_start);
         if ev.t_start >= killed_t {
