@@ -12,6 +12,7 @@
 //! * [`disturbance`]: the disturbance scenarios a manifest names.
 //! * [`plant_params`]: physical parameters of the simulated plants.
 //! * [`node`]: what node processes share: shutdown, config fetch, precise sleeping.
+//! * [`ports`]: free local ports for listeners, picked outside the kernel's ephemeral range.
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
 //! * [`error`]: [`FieldError`], the one field-naming error of the workspace.
 
@@ -25,6 +26,7 @@ pub mod manifest;
 pub mod messages;
 pub mod node;
 pub mod plant_params;
+pub mod ports;
 pub mod rt_priority;
 pub mod task_path;
 pub mod zenoh_args;

@@ -116,9 +116,7 @@ fn manifest(a: &Args, mode: &str, duration: f64) -> String {
 }
 
 fn free_port() -> anyhow::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port())
+    Ok(protocol::ports::free_local_port()?)
 }
 
 /// One process's usage: final CPU time and peak memory, and its resident set sampled once a

@@ -63,13 +63,10 @@ impl Drop for TempDir {
     }
 }
 
-/// A free port on 127.0.0.1 (bound and released; each test asks for its own).
+/// A free port on 127.0.0.1, outside the ephemeral range (so no node's outgoing connection
+/// takes it before its listener binds it); each test asks for its own.
 pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .expect("bind")
-        .local_addr()
-        .expect("addr")
-        .port()
+    protocol::ports::free_local_port().expect("a free local port")
 }
 
 pub fn endpoint(port: u16) -> String {

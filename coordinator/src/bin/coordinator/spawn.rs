@@ -1,17 +1,15 @@
 //! Spawning the local controller and plant-sim processes of a run.
 
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 
-/// A free TCP port on 127.0.0.1 (bound, then released: the OS does not hand it out again
-/// at once).
+/// A free port on 127.0.0.1 for a spawned node's listener, outside the ephemeral range (so
+/// the other nodes' outgoing connections cannot take it before the node binds it).
 pub fn free_port() -> anyhow::Result<u16> {
-    let l = TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
-    Ok(l.local_addr()?.port())
+    protocol::ports::free_local_port().context("finding a free port")
 }
 
 /// Where the sibling binaries are: `--bin-dir`, else the directory of this executable.
