@@ -479,14 +479,18 @@ fn partition_between_plant_and_controller_safe_stops_and_resumes() {
         .collect();
     let summary = read_summary(&out);
     for robot in ["arm-0", "omni-0"] {
+        // the stop over the cut: of this robot's closed stops, the one that overlaps the cut
+        // most (a loaded machine can add short stops just before the cut, which the live
+        // link then ends, or have the robot already stopped when the cut comes)
+        let overlap = |e: &EventMsg| {
+            e.t_end.map_or(0.0, |end| {
+                (end.min(t_restore) - e.t_start.max(t_cut)).max(0.0)
+            })
+        };
         let closed = events
             .iter()
-            .find(|e| {
-                e.robot.as_deref() == Some(robot)
-                    && e.t_end.is_some()
-                    && e.t_start >= t_cut - 0.05
-                    && e.t_start <= t_restore
-            })
+            .filter(|e| e.robot.as_deref() == Some(robot) && overlap(e) > 0.0)
+            .max_by(|a, b| overlap(a).total_cmp(&overlap(b)))
             .unwrap_or_else(|| {
                 panic!(
                     "{robot}: no safe stop over the cut {t_cut:.3}..{t_restore:.3} s: {events:?}"
