@@ -4,6 +4,7 @@
 mod analyze_cmd;
 mod check;
 mod compare_cmd;
+mod nodes;
 mod plan_cmd;
 mod run;
 mod spawn;

@@ -20,6 +20,7 @@ use protocol::{EventMsg, Mode, RejectCounter, RobotConfig, Role, RunMsg, Severit
 use serde::Serialize;
 use zenoh::qos::CongestionControl;
 
+use crate::nodes::{alive_nodes, stop_nodes};
 use crate::spawn::{bin_dir, free_port, reap, spawn, Node};
 use crate::ExitCode;
 
@@ -347,7 +348,14 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     };
     let result = watch(&ctx, &mut traffic, &node_events, &infeasible).await;
     if let Ok((run_id, _)) = &result {
-        let _ = run_pub.put(RunMsg::Stop { run_id: *run_id }.encode()).await;
+        stop_nodes(
+            &session,
+            &fleet.keys,
+            &run_pub,
+            *run_id,
+            Duration::from_secs(3),
+        )
+        .await;
     }
     let grace = Duration::from_secs(5);
     tokio::task::spawn_blocking(move || reap(&mut nodes, grace))
@@ -475,23 +483,7 @@ async fn wait_alive(ctx: &Ctx<'_>) -> anyhow::Result<bool> {
         if ctx.shutdown.is_triggered() {
             return Ok(false);
         }
-        let mut alive = BTreeSet::new();
-        if let Ok(replies) = ctx
-            .session
-            .liveliness()
-            .get(keys.every_alive())
-            .with(zenoh::handlers::FifoChannel::new(1 << 16))
-            .timeout(Duration::from_millis(500))
-            .await
-        {
-            while let Ok(r) = replies.recv_async().await {
-                if let Ok(s) = r.result() {
-                    if let Some((role, id)) = keys.parse_alive(s.key_expr().as_str()) {
-                        alive.insert((role, id.to_string()));
-                    }
-                }
-            }
-        }
+        let alive = alive_nodes(ctx.session, keys, Duration::from_millis(500)).await;
         let host = |role: Role, id: &str| -> String {
             let d = ctx.fleet.manifest.deploy.as_ref();
             let r = ctx.fleet.manifest.robots.iter().find(|r| r.id == id);
