@@ -34,10 +34,15 @@ pub fn free_local_port() -> std::io::Result<u16> {
         return Ok(TcpListener::bind("127.0.0.1:0")?.local_addr()?.port());
     }
     let span = u32::from(eph_lo - FIRST_PORT);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let start = std::process::id().wrapping_mul(7919) ^ nanos;
+    // one start per process (calls then walk on from it, so a process never gets a port
+    // twice while fewer than `span` have been handed out)
+    static START: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    let start = *START.get_or_init(|| {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        std::process::id().wrapping_mul(7919) ^ nanos
+    });
     for _ in 0..span {
         let k = CALLS.fetch_add(1, Ordering::Relaxed);
         let port = FIRST_PORT + (start.wrapping_add(k) % span) as u16;
