@@ -98,10 +98,9 @@ impl Tap {
 
     /// Waits for `robot`'s safe stop in effect after a kill: the latest stop that opened and
     /// has had no close for `settle` of wall time (a live controller ends a stop within
-    /// milliseconds, so only the kill's stop stays open). It began after the kill or, where a
-    /// loaded machine had already made the robot miss 20 commands in a row just before the
-    /// kill, before it. A short stop that a load spike opened just
-    /// before the kill, and the controller's next commands closed, is never taken for it.
+    /// milliseconds, so only the kill's stop stays open; a short stop that a load spike
+    /// opened just before the kill is never taken for it). It began after the kill or, where
+    /// a loaded machine had already made the robot miss 20 commands in a row, before it.
     fn wait_stop_in_effect(
         &self,
         robot: &str,
@@ -110,7 +109,7 @@ impl Tap {
     ) -> Option<(EventMsg, Instant)> {
         let start = Instant::now();
         loop {
-            if start.elapsed() > settle {
+            {
                 let stops = self.stops.lock().unwrap();
                 let mine = || {
                     stops
@@ -122,12 +121,9 @@ impl Tap {
                     .filter(|(e, _)| {
                         !mine().any(|(c, _)| c.t_end.is_some() && c.t_start == e.t_start)
                     })
-                    .max_by(|a, b| a.0.t_start.total_cmp(&b.0.t_start))
-                    .cloned();
-                if let Some((e, at)) = open {
-                    if at.elapsed() > settle {
-                        return Some((e, at));
-                    }
+                    .max_by(|a, b| a.0.t_start.total_cmp(&b.0.t_start));
+                if let Some((e, at)) = open.filter(|(_, at)| at.elapsed() > settle) {
+                    return Some((e.clone(), *at));
                 }
             }
             if start.elapsed() > t {
