@@ -16,6 +16,8 @@
 //! * [`reference`]: reference trajectories (circle, figure-eight, sinusoids, SCARA IK).
 //! * [`build`]: the law and feasibility report of a robot's resolved manifest config.
 //! * [`error`]: parameter errors that name the field, and step faults.
+//! * [`robot_loop`]: one robot's controller as a node runs it (state in, command and
+//!   telemetry out), in the `controller` process or beside its plant.
 
 pub mod build;
 pub mod error;
@@ -23,6 +25,7 @@ pub mod feasibility;
 pub mod funnel;
 pub mod law;
 pub mod reference;
+pub mod robot_loop;
 pub mod transform;
 
 pub use error::{ParamError, StepFault};

@@ -25,6 +25,8 @@ fn payloads() -> Vec<Vec<u8>> {
                 deadline_misses: 0,
                 clamps: 0,
                 rtt_ns: 350_000,
+                late_rtt_ns: 0,
+                tick_late_ns: 0,
             }
             .encode()
         })

@@ -122,6 +122,8 @@ pub fn wire_seeds() -> Vec<Vec<u8>> {
         deadline_misses: 1,
         clamps: 3,
         rtt_ns: 51_000,
+        late_rtt_ns: 0,
+        tick_late_ns: 0,
     };
     let cmd = CmdMsg {
         robot: "arm-0".into(),

@@ -20,6 +20,8 @@
 //! * [`seq_window`]: ticks already seen (commands counted once per tick).
 //! * [`plan`]: `coordinator plan`: per host, the processes of a multi-host run and their
 //!   systemd unit instances.
+//! * [`verdict`]: a run's verdict per robot (funnels, input bound, deadline budget, safe
+//!   stops) and the exit status when a promise broke.
 //! * [`plot`]: PNG/SVG figures of a recorded run (funnels, bounds, task space) and comparisons.
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
@@ -40,3 +42,4 @@ pub mod scenario;
 pub mod seq_window;
 pub mod sim;
 pub mod summary;
+pub mod verdict;

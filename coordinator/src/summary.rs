@@ -51,6 +51,19 @@ pub struct RobotStats {
     pub rtt_p99_us: Option<f64>,
     /// max (µs).
     pub rtt_max_us: Option<f64>,
+    /// Commands that came only after the state following their own was published (each a
+    /// deadline miss; their round trips are in the percentiles above).
+    #[serde(default)]
+    pub late_cmds: u64,
+    /// How late the plant's tick thread woke, p99 over the run (µs; realtime).
+    #[serde(default)]
+    pub tick_late_p99_us: Option<f64>,
+    /// max (µs).
+    #[serde(default)]
+    pub tick_late_max_us: Option<f64>,
+    /// Where the robot's law ran (`separate` or `in-plant`).
+    #[serde(default)]
+    pub controller: protocol::manifest::ControllerPlacement,
     /// Commands seen.
     pub cmds_seen: u64,
     /// The last tick a command was seen for.
@@ -79,6 +92,7 @@ pub struct RobotTracker {
     u_bar: Vec<f64>,
     sum_sq: Vec<f64>,
     rtts: crate::histogram::LatencyHistogram,
+    tick_late: crate::histogram::LatencyHistogram,
     /// Keep every `series_stride`-th tick in the plot series (doubles when it is full).
     series_stride: u64,
     saturated: u64,
@@ -138,6 +152,7 @@ impl RobotTracker {
             v_ref: vec![0.0; n],
             sum_sq: vec![0.0; n],
             rtts: Default::default(),
+            tick_late: Default::default(),
             series_stride: 1,
             saturated: 0,
             stats: RobotStats {
@@ -159,6 +174,10 @@ impl RobotTracker {
                 rtt_p50_us: None,
                 rtt_p99_us: None,
                 rtt_max_us: None,
+                late_cmds: 0,
+                tick_late_p99_us: None,
+                tick_late_max_us: None,
+                controller: cfg.controller,
                 cmds_seen: 0,
                 last_cmd_seq: None,
                 telemetry_seen: 0,
@@ -275,6 +294,13 @@ impl RobotTracker {
         st.clamps = s.clamps;
         if s.rtt_ns > 0 {
             self.rtts.record(s.rtt_ns);
+        }
+        if s.late_rtt_ns > 0 {
+            self.rtts.record(s.late_rtt_ns);
+            st.late_cmds += 1;
+        }
+        if self.cfg.run.mode == Mode::Realtime {
+            self.tick_late.record(s.tick_late_ns.max(1));
         }
         let out = self
             .law
@@ -463,6 +489,10 @@ impl RobotTracker {
             st.rtt_p50_us = Some(p.p50_us);
             st.rtt_p99_us = Some(p.p99_us);
             st.rtt_max_us = Some(p.max_us);
+        }
+        if let Some(p) = self.tick_late.percentiles() {
+            st.tick_late_p99_us = Some(p.p99_us);
+            st.tick_late_max_us = Some(p.max_us);
         }
         st.clone()
     }

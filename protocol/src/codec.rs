@@ -172,6 +172,8 @@ mod tests {
             deadline_misses: 0,
             clamps: 3,
             rtt_ns: 51_000,
+            late_rtt_ns: 0,
+            tick_late_ns: 0,
         }
     }
 
@@ -206,9 +208,9 @@ mod tests {
         let bytes = state().encode();
         let e = StateMsg::decode(&CmdMsg::encoding(), &bytes).unwrap_err();
         assert!(matches!(e, DecodeError::WrongEncoding { .. }));
-        let v2 = Encoding::APPLICATION_OCTET_STREAM.with_schema("ppc.State/v2");
+        let v1 = Encoding::APPLICATION_OCTET_STREAM.with_schema("ppc.State/v1");
         assert!(matches!(
-            StateMsg::decode(&v2, &bytes),
+            StateMsg::decode(&v1, &bytes),
             Err(DecodeError::WrongEncoding { .. })
         ));
         assert!(matches!(
@@ -239,7 +241,7 @@ mod tests {
         assert!(EventMsg::decode(&EventMsg::encoding(), &ev.encode()).is_ok());
         assert_eq!(
             StateMsg::encoding().to_string(),
-            "application/octet-stream;ppc.State/v1"
+            "application/octet-stream;ppc.State/v2"
         );
     }
 }

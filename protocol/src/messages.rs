@@ -34,14 +34,25 @@ pub struct StateMsg {
     pub deadline_misses: u64,
     /// Input components clamped by the actuator so far.
     pub clamps: u64,
-    /// Round trip of the previous tick: state k−1 published → its command received (ns);
-    /// 0 when that command missed its deadline or in lockstep before it arrived.
+    /// Round trip of the previous tick: state k−1 published → its command received (ns),
+    /// whether on time or late, if it came before state k was published; 0 otherwise. With
+    /// the law in the plant's process: state k−1 built → command k−1 ready.
     pub rtt_ns: u64,
+    /// Round trip of an older command that came only after the state following its own
+    /// was published (a late command, so a deadline miss; the largest if several), 0 if
+    /// none: late commands keep their round trips, so percentiles are not censored.
+    #[serde(default)]
+    pub late_rtt_ns: u64,
+    /// How late the plant's tick thread woke for this tick, past t0 + k·dt (ns; 0 in
+    /// lockstep). Reported apart from the round trip: a command is on time only if it is
+    /// there by t0 + (k+1)·dt, however late the tick thread then wakes.
+    #[serde(default)]
+    pub tick_late_ns: u64,
 }
 
 impl WireMessage for StateMsg {
     const TYPE: &'static str = "State";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     const FORMAT: Format = Format::Postcard;
 }
 
@@ -193,7 +204,7 @@ pub struct StateBatchMsg {
 
 impl WireMessage for StateBatchMsg {
     const TYPE: &'static str = "StateBatch";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     const FORMAT: Format = Format::Postcard;
 }
 

@@ -156,6 +156,8 @@ fn message_path_allocations_per_tick_are_reported() {
                 deadline_misses: 0,
                 clamps: 0,
                 rtt_ns: 1000,
+                late_rtt_ns: 0,
+                tick_late_ns: 0,
             };
             let bytes = s.encode();
             let back = StateMsg::decode(&StateMsg::encoding(), &bytes).expect("state decodes");

@@ -338,6 +338,8 @@ fn main() -> anyhow::Result<()> {
         deadline_misses: 0,
         clamps: 0,
         rtt_ns: 100_000,
+        late_rtt_ns: 0,
+        tick_late_ns: 0,
     };
     let size = if a.batch {
         protocol::StateBatchMsg {

@@ -491,6 +491,8 @@ mod tests {
             deadline_misses: 0,
             clamps: 0,
             rtt_ns: 0,
+            late_rtt_ns: 0,
+            tick_late_ns: 0,
         }
         .encode()
     }

@@ -117,6 +117,9 @@ pub struct RobotConfig {
     /// Safe-stop brake gains (`None`: τ_max / v̄ per axis).
     #[serde(default)]
     pub brake: Option<Vec<f64>>,
+    /// Where the law runs: the robot's own setting, else `run.controller`.
+    #[serde(default)]
+    pub controller: super::types::ControllerPlacement,
 }
 
 impl WireMessage for RobotConfig {
@@ -247,7 +250,13 @@ impl RobotConfig {
             x0: r.x0.clone(),
             v0: r.v0.clone(),
             brake: r.brake.clone(),
+            controller: r.controller.unwrap_or(m.run.controller),
         })
+    }
+
+    /// Whether the law runs inside the plant-sim process.
+    pub fn in_plant(&self) -> bool {
+        self.controller == super::types::ControllerPlacement::InPlant
     }
 
     /// The fleet name.

@@ -17,7 +17,7 @@ pub mod validate;
 pub use config::{FunnelParams, ResolvedBounds, ResolvedReference, RobotConfig};
 pub use deploy::{DeploySettings, Topology};
 pub use types::{
-    BoundsDef, FunnelDef, LawKind, Manifest, PerAxis, ReferenceDef, RobotDef, RobotKind,
-    RunSettings,
+    BoundsDef, ControllerPlacement, FunnelDef, LawKind, Manifest, PerAxis, ReferenceDef, RobotDef,
+    RobotKind, RunSettings,
 };
 pub use validate::{ManifestError, ManifestIssue};

@@ -75,6 +75,36 @@ pub struct RunSettings {
     /// waits one 50 ms re-send only, so simulated time goes on without its controller.
     #[serde(default = "default_lockstep_timeout")]
     pub lockstep_timeout: f64,
+    /// Where each robot's law runs by default: in its own `controller` process
+    /// (`separate`) or inside the plant-sim process that hosts its plant (`in-plant`), as
+    /// ros2_control's controller manager runs controllers beside the hardware interface.
+    /// Either way state, command and telemetry go out on the same keys.
+    #[serde(default)]
+    pub controller: ControllerPlacement,
+    /// The share of ticks a robot may miss its deadline (realtime) before `coordinator run`
+    /// calls its guarantee broken (exit status 5); default 0.01.
+    #[serde(default = "default_miss_budget")]
+    pub miss_budget: f64,
+}
+
+fn default_miss_budget() -> f64 {
+    0.01
+}
+
+/// Where a robot's law runs (`[run] controller`, overridable per robot).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerPlacement {
+    /// In a `controller` process: the loop crosses Zenoh twice per tick (state out,
+    /// command back), so its deadline is bounded by the inter-process round trip.
+    #[default]
+    Separate,
+    /// In the plant-sim process, on its tick thread: state k, law, command k with no
+    /// transport in between; state, command and telemetry are still published for the
+    /// coordinator and outside clients, off the loop, on a reliable path.
+    InPlant,
 }
 
 fn default_watchdog_ticks() -> u64 {
@@ -439,6 +469,9 @@ pub struct RobotDef {
     /// The `[deploy]` host of this robot's controller (default `deploy.default_host`).
     #[serde(default)]
     pub controller_host: Option<String>,
+    /// Where this robot's law runs (default `run.controller`).
+    #[serde(default)]
+    pub controller: Option<ControllerPlacement>,
 }
 
 fn default_transform() -> String {

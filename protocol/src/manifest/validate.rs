@@ -142,6 +142,12 @@ pub fn validate(m: &Manifest) -> Vec<ManifestIssue> {
             "must be finite and > 0 (wall seconds)",
         );
     }
+    if !(run.miss_budget.is_finite() && (0.0..=1.0).contains(&run.miss_budget)) {
+        is.push(
+            "run.miss_budget",
+            format!("{} must be a share in [0, 1]", run.miss_budget),
+        );
+    }
     if run.stale_periods == 0 {
         is.push("run.stale_periods", "must be >= 1");
     }

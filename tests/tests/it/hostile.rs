@@ -108,6 +108,8 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
             deadline_misses: 0,
             clamps: 0,
             rtt_ns: 0,
+            late_rtt_ns: 0,
+            tick_late_ns: 0,
         };
         let cmd = |robot: &str, n: usize| CmdMsg {
             robot: robot.into(),

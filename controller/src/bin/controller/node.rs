@@ -3,15 +3,12 @@
 //! A repeated state (a lockstep re-send) is answered with the cached command, unrecomputed.
 
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
 
-use anyhow::Context;
-use controller::reference::Trajectory;
-use controller::{Law, Measurement};
+use controller::robot_loop::{Answer, RobotLoop};
 use protocol::node::{NodeArgs, NodeStart, Shutdown};
 use protocol::{
-    CmdMsg, EventMsg, RefSampleMsg, RejectCounter, RobotConfig, Role, RunMsg, Severity, StateMsg,
-    TelemetryMsg, WireMessage,
+    CmdMsg, EventMsg, RefSampleMsg, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg,
+    WireMessage,
 };
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
@@ -28,150 +25,36 @@ pub struct Args {
     pub node: NodeArgs,
 }
 
-/// The latest sample of a streamed reference.
-#[derive(Debug, Default)]
-struct Streamed {
-    sample: Option<(RefSampleMsg, Instant)>,
-}
-
-/// Everything one robot's callback touches.
+/// Everything one robot's callback touches: its controller and its publishers.
 struct RobotCtl {
-    cfg: RobotConfig,
-    law: Law,
-    reference: Option<Box<dyn Trajectory>>,
-    streamed: Option<(Arc<Mutex<Streamed>>, Duration)>,
-    x_ref: Vec<f64>,
-    v_ref: Vec<f64>,
-    /// (run, seq) of the last command, and the command.
-    last: Option<(u64, u64, CmdMsg)>,
-    stale_reported: bool,
+    ctl: RobotLoop,
     cmd_pub: Publisher<'static>,
     tel_pub: Publisher<'static>,
     events: Publisher<'static>,
 }
 
-/// A robot's answer to one state: the command, and telemetry when it is due.
-struct Answer {
-    cmd: CmdMsg,
-    tel: Option<TelemetryMsg>,
-}
-
 impl RobotCtl {
+    /// The answer to `s`; a staleness change of a streamed reference is published here.
+    fn answer(&mut self, s: &StateMsg) -> Option<Answer> {
+        let mut a = self.ctl.answer(s)?;
+        if let Some(ev) = a.event.take() {
+            tracing::warn!(robot = %self.ctl.config().id, "{}", ev.message);
+            let _ = self.events.put(ev.encode()).wait();
+        }
+        Some(a)
+    }
+
     /// Per-robot mode: answer on this robot's own keys.
-    fn on_state(&mut self, s: StateMsg) {
+    fn on_state(&mut self, s: &StateMsg) {
         let Some(a) = self.answer(s) else { return };
         if let Err(e) = self.cmd_pub.put(a.cmd.encode()).wait() {
-            tracing::warn!(robot = %self.cfg.id, "publishing command: {e}");
+            tracing::warn!(robot = %self.ctl.config().id, "publishing command: {e}");
         }
         if let Some(tel) = a.tel {
             if let Err(e) = self.tel_pub.put(tel.encode()).wait() {
-                tracing::debug!(robot = %self.cfg.id, "publishing telemetry: {e}");
+                tracing::debug!(robot = %self.ctl.config().id, "publishing telemetry: {e}");
             }
         }
-    }
-
-    /// The command for state `s` (the cached one for a lockstep re-send; `None` for a state
-    /// older than the one already answered), with telemetry every `telemetry_every` ticks.
-    fn answer(&mut self, s: StateMsg) -> Option<Answer> {
-        if let Some((run, seq, cmd)) = &self.last {
-            if *run == s.run_id && *seq == s.seq {
-                return Some(Answer {
-                    cmd: cmd.clone(),
-                    tel: None,
-                });
-            }
-            if *run == s.run_id && s.seq < *seq {
-                return None; // reordered: an older state than the one already answered
-            }
-        }
-        let started = Instant::now();
-        let ref_stale = self.update_reference(s.t);
-        let out = self
-            .law
-            .step(s.t, &Measurement { x: &s.x, v: &s.v }, &self.x_ref);
-        let cmd = CmdMsg {
-            robot: s.robot.clone(),
-            run_id: s.run_id,
-            seq: s.seq,
-            t: s.t,
-            u: out.u.as_slice().to_vec(),
-        };
-        let compute_ns = started.elapsed().as_nanos() as u64;
-        self.last = Some((s.run_id, s.seq, cmd.clone()));
-        let tel = s
-            .seq
-            .is_multiple_of(self.cfg.run.telemetry_every.max(1))
-            .then(|| TelemetryMsg {
-                robot: s.robot,
-                run_id: s.run_id,
-                seq: s.seq,
-                t: s.t,
-                x_ref: self.x_ref.clone(),
-                v_ref: self.v_ref.clone(),
-                e_x: out.e_x.as_slice().to_vec(),
-                rho_x: out.rho_x.as_slice().to_vec(),
-                e_v: out.e_v.as_slice().to_vec(),
-                rho_v: out.rho_v.as_slice().to_vec(),
-                v_r: out.v_r.as_slice().to_vec(),
-                u: cmd.u.clone(),
-                fault: out.fault.map(|f| f.to_string()),
-                ref_stale,
-                compute_ns,
-            });
-        Some(Answer { cmd, tel })
-    }
-
-    /// Fills x_ref, v_ref for time t; returns whether a streamed reference is stale.
-    fn update_reference(&mut self, t: f64) -> bool {
-        if let Some(r) = &self.reference {
-            r.eval(t, &mut self.x_ref, &mut self.v_ref);
-            return false;
-        }
-        let Some((streamed, timeout)) = &self.streamed else {
-            return false;
-        };
-        let g = streamed.lock().unwrap_or_else(|e| e.into_inner());
-        let stale = match &g.sample {
-            Some((s, at)) => {
-                self.x_ref.copy_from_slice(&s.x);
-                self.v_ref.copy_from_slice(&s.v);
-                at.elapsed() > *timeout
-            }
-            None => true, // holding x0 until the first sample
-        };
-        drop(g);
-        if stale != self.stale_reported {
-            self.stale_reported = stale;
-            let ev = EventMsg {
-                kind: if stale {
-                    "reference-stale"
-                } else {
-                    "reference-resumed"
-                }
-                .into(),
-                robot: Some(self.cfg.id.clone()),
-                axis: None,
-                severity: if stale {
-                    Severity::Warning
-                } else {
-                    Severity::Info
-                },
-                t_start: t,
-                t_end: None,
-                value: None,
-                message: if stale {
-                    format!(
-                        "streamed reference silent for more than {:.3} s: holding the last sample",
-                        timeout.as_secs_f64()
-                    )
-                } else {
-                    "streamed reference samples resumed".into()
-                },
-            };
-            tracing::warn!(robot = %self.cfg.id, "{}", ev.message);
-            let _ = self.events.put(ev.encode()).wait();
-        }
-        stale
     }
 }
 
@@ -225,7 +108,7 @@ async fn batch_subscriber(
                     );
                     continue;
                 }
-                if let Some(a) = ctl.lock().unwrap_or_else(|e| e.into_inner()).answer(s) {
+                if let Some(a) = ctl.lock().unwrap_or_else(|e| e.into_inner()).answer(&s) {
                     cmds.push(a.cmd);
                     tels.extend(a.tel);
                 }
@@ -300,47 +183,43 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     let node_id = format!("controller-{}", std::process::id());
     let mut hosted: std::collections::HashMap<String, (usize, Arc<Mutex<RobotCtl>>)> =
         std::collections::HashMap::new();
+    let (configs, in_plant): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| !c.in_plant());
+    if !in_plant.is_empty() {
+        tracing::info!(robots = ?in_plant.iter().map(|c| &c.id).collect::<Vec<_>>(), "not hosted here: their laws run in their plant-sim (controller = \"in-plant\")");
+    }
+    if configs.is_empty() {
+        anyhow::bail!(
+            "fleet {}: every robot asked of this controller runs its law in its plant-sim process (controller = \"in-plant\"): nothing to host",
+            args.fleet
+        );
+    }
     for cfg in configs {
-        let law = controller::build::law_for(&cfg)
-            .with_context(|| format!("robot {}: building the law", cfg.id))?;
-        let reference = controller::reference::reference_for(&cfg)
-            .with_context(|| format!("robot {}: building the reference", cfg.id))?;
+        let ctl = RobotLoop::new(cfg.clone())?;
         let n = cfg.dof();
-        let streamed = match &cfg.reference {
-            protocol::manifest::ResolvedReference::Streamed { name, timeout, .. } => {
-                let slot = Arc::new(Mutex::new(Streamed::default()));
-                let (s2, rj, dim) = (slot.clone(), rejects.clone(), n);
-                let key = keys.reference(name);
-                let sub = session
-                    .declare_subscriber(key.clone())
-                    .callback(move |sample| {
-                        let bytes = sample.payload().to_bytes();
-                        match RefSampleMsg::decode(sample.encoding(), &bytes) {
-                            Ok(m)
-                                if m.x.len() == dim
-                                    && m.v.len() == dim
-                                    && m.x.iter().chain(&m.v).all(|v| v.is_finite()) =>
-                            {
-                                s2.lock().unwrap_or_else(|e| e.into_inner()).sample =
-                                    Some((m, Instant::now()));
+        if let Some((name, dim, slot)) = ctl.streamed() {
+            let (rj, key) = (rejects.clone(), keys.reference(name));
+            let sub = session
+                .declare_subscriber(key.clone())
+                .callback(move |sample| {
+                    let bytes = sample.payload().to_bytes();
+                    match RefSampleMsg::decode(sample.encoding(), &bytes) {
+                        Ok(m) => {
+                            if !slot.offer(m, dim) {
+                                rj.record(
+                                    &key,
+                                    &protocol::DecodeError::Malformed(
+                                        "wrong dimension or non-finite sample".into(),
+                                    ),
+                                );
                             }
-                            Ok(_) => rj.record(
-                                &key,
-                                &protocol::DecodeError::Malformed(
-                                    "wrong dimension or non-finite sample".into(),
-                                ),
-                            ),
-                            Err(e) => rj.record(&key, &e),
                         }
-                    })
-                    .await
-                    .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
-                keep.push(sub);
-                Some((slot, Duration::from_secs_f64(*timeout)))
-            }
-            _ => None,
-        };
-        let x0 = cfg.x0.clone().unwrap_or_else(|| vec![0.0; n]);
+                        Err(e) => rj.record(&key, &e),
+                    }
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
+            keep.push(sub);
+        }
         let cmd_pub = session
             .declare_publisher(keys.cmd(&cfg.id))
             .encoding(CmdMsg::encoding())
@@ -361,22 +240,14 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?;
         let id = cfg.id.clone();
         let ctl = Arc::new(Mutex::new(RobotCtl {
-            law,
-            reference,
-            streamed,
-            x_ref: x0,
-            v_ref: vec![0.0; n],
-            last: None,
-            stale_reported: false,
+            ctl,
             cmd_pub,
             tel_pub,
             events: ev_pub,
-            cfg,
         }));
         hosted.insert(id.clone(), (n, ctl.clone()));
         let key = keys.state(&id);
         let rj = rejects.clone();
-        let rid = id.clone();
         if batch {
             tokens.push(
                 session
@@ -392,21 +263,20 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .callback(move |sample| {
                 let bytes = sample.payload().to_bytes();
                 match StateMsg::decode(sample.encoding(), &bytes) {
-                    Ok(s)
-                        if s.robot == rid
-                            && s.x.len() == n
-                            && s.v.len() == n
-                            && s.t.is_finite()
-                            && s.x.iter().chain(&s.v).all(|v| v.is_finite()) =>
-                    {
-                        ctl.lock().unwrap_or_else(|e| e.into_inner()).on_state(s);
+                    Ok(s) => {
+                        let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
+                        if g.ctl.accepts(&s) {
+                            g.on_state(&s);
+                        } else {
+                            drop(g);
+                            rj.record(
+                                &key,
+                                &protocol::DecodeError::Malformed(
+                                    "wrong robot or dimension, or non-finite state".into(),
+                                ),
+                            );
+                        }
                     }
-                    Ok(_) => rj.record(
-                        &key,
-                        &protocol::DecodeError::Malformed(
-                            "wrong robot or dimension, or non-finite state".into(),
-                        ),
-                    ),
                     Err(e) => rj.record(&key, &e),
                 }
             })

@@ -26,6 +26,9 @@ pub enum ExitCode {
     /// `check --estimate-bounds`: feasible as declared, but some declared model bound is
     /// more optimistic than the plant model allows.
     Optimistic = 4,
+    /// `run`: some robot broke its guarantee (funnels of a feasible robot, input bound,
+    /// deadline budget, safe stop; [`coordinator::verdict`]).
+    GuaranteeBroken = 5,
     /// Interrupted by a signal.
     Interrupted = 130,
 }

@@ -65,12 +65,25 @@ pub struct RunArgs {
     /// Recorder queue capacity (messages); when full, messages are dropped and counted.
     #[arg(long, default_value_t = 1 << 16)]
     pub record_queue: usize,
+    /// What the verdict does: `exit` (default) ends with status 5 when a robot broke its
+    /// guarantee; `report` only prints it.
+    #[arg(long, value_enum, default_value_t = VerdictMode::Exit)]
+    pub verdict: VerdictMode,
     /// Skip the plots at the end of the run.
     #[arg(long)]
     pub no_plots: bool,
     /// Zenoh flags.
     #[command(flatten)]
     pub zenoh: CommonArgs,
+}
+
+/// `--verdict`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum VerdictMode {
+    /// Exit with status 5 when a robot broke its guarantee.
+    Exit,
+    /// Print the verdict only.
+    Report,
 }
 
 /// The manifest's `mode`, on the command line.
@@ -108,6 +121,8 @@ struct Summary<'a> {
     coordinator_usage: Option<protocol::node::ProcessUsage>,
     /// Robot messages the coordinator's tracker channel lost (it was full).
     tracker_lost: u64,
+    /// Each robot's verdict.
+    verdicts: &'a [coordinator::verdict::RobotVerdict],
 }
 
 /// What the status queryable answers.
@@ -325,15 +340,17 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
             "plant-sim",
             &base(&plant_ep, coord_ep.iter().cloned().collect()),
         )?);
-        nodes.push(spawn(
-            &dir,
-            "controller",
-            "controller",
-            &base(
-                &ctl_ep,
-                coord_ep.iter().cloned().chain([plant_ep.clone()]).collect(),
-            ),
-        )?);
+        if fleet.robots.iter().any(|r| !r.in_plant()) {
+            nodes.push(spawn(
+                &dir,
+                "controller",
+                "controller",
+                &base(
+                    &ctl_ep,
+                    coord_ep.iter().cloned().chain([plant_ep.clone()]).collect(),
+                ),
+            )?);
+        }
     }
 
     let ctx = Ctx {
@@ -372,6 +389,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     match outcome {
         Outcome::Finished(f) => {
             println!("{}", summary_table(&f.stats));
+            let verdicts =
+                coordinator::verdict::verdicts(&f.stats, &fleet.robots, &feas, run.ticks());
+            println!("{}", coordinator::verdict::table(&verdicts));
             if let Some(rs) = &f.recording {
                 println!("{}", rs.table());
             }
@@ -394,6 +414,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                     events_not_listed: f.events_not_listed,
                     coordinator_usage: protocol::node::process_usage("self"),
                     tracker_lost: f.tracker_lost,
+                    verdicts: &verdicts,
                 };
                 let path = dir.join("summary.json");
                 std::fs::write(&path, serde_json::to_vec_pretty(&s)?)
@@ -413,6 +434,12 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                         }
                     }
                 }
+            }
+            if args.verdict == VerdictMode::Exit && verdicts.iter().any(|v| !v.kept) {
+                eprintln!(
+                    "a robot broke its guarantee: exit status 5 (--verdict report only prints it)"
+                );
+                return Ok(ExitCode::GuaranteeBroken);
             }
             Ok(ExitCode::Ok)
         }

@@ -2,7 +2,9 @@
 //! applies their commands, in lockstep or realtime.
 
 mod events;
+mod hosting;
 mod node;
+mod outbox;
 mod ticker;
 
 use clap::Parser;

@@ -1,16 +1,19 @@
 //! The plant-sim node: config from the coordinator, one publisher/subscriber pair per robot,
 //! one tick thread per run stepping every hosted robot.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Instant;
 
 use anyhow::Context;
 use protocol::node::{NodeArgs, NodeStart, Shutdown};
-use protocol::{CmdMsg, RejectCounter, Role, RunMsg, WireMessage};
-use zenoh::qos::{CongestionControl, Priority};
+use protocol::{CmdMsg, RejectCounter, RunMsg, WireMessage};
+use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
-use crate::ticker::{run_ticks, RobotRun};
+use crate::hosting::Hosted;
+use crate::outbox::Outbox;
+use crate::ticker::{run_ticks, InPlant, Out, RobotRun, TickCtx};
 
 /// Command-line arguments.
 #[derive(Debug, clap::Parser)]
@@ -18,6 +21,11 @@ use crate::ticker::{run_ticks, RobotRun};
 pub struct Args {
     #[command(flatten)]
     pub node: NodeArgs,
+    /// SCHED_FIFO priority of the tick thread alone (1..=99; 0 = normal scheduling). It
+    /// sleeps most of each period, so it cannot starve the machine; where the OS refuses
+    /// (no CAP_SYS_NICE or `ulimit -r`) the thread runs at normal priority with a warning.
+    #[arg(long, default_value_t = 80)]
+    pub tick_priority: i32,
 }
 
 /// The latest command per hosted robot, filled by the subscriber callbacks.
@@ -29,164 +37,104 @@ pub struct Inbox {
     pub cv: Condvar,
 }
 
+/// How many ticks back a command's round trip can still be measured.
+pub const HISTORY: u64 = 16;
+
 /// One robot's inbox slot.
 #[derive(Debug, Default, Clone)]
 pub struct Slot {
     /// The newest command of the current run.
     pub cmd: Option<CmdMsg>,
+    /// When it came.
+    pub arrived: Option<Instant>,
     /// Run the slot belongs to.
     pub run_id: u64,
-    /// Seq and instant of the last state published (for the round trip).
+    /// Seq and instant of the last state published.
     pub sent: Option<(u64, Instant)>,
+    /// Seq and instant of the last [`HISTORY`] states published, at seq % HISTORY.
+    pub history: [Option<(u64, Instant)>; HISTORY as usize],
     /// Round trip of the command answering `sent`, once it arrived (ns).
     pub rtt_ns: Option<u64>,
+    /// Round trip of an older command that came after a newer state was published (ns;
+    /// the largest since the tick thread last took it).
+    pub late_rtt_ns: Option<u64>,
 }
 
 /// Takes `cmd` into slot `s` unless it belongs to another run or is not newer than the one
-/// held (never apply a stale or reordered command); stamps the round trip. `true` if taken.
-fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> bool {
+/// held (never apply a stale or reordered command); stamps its arrival and round trip. A
+/// command answering an older state than the last one published is late: its round trip
+/// goes to `late_rtt_ns`. `true` if taken.
+pub fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> bool {
     if cmd.run_id != s.run_id || s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
         return false;
     }
-    if let Some((seq, at)) = s.sent {
+    let latest = s.sent.map(|(seq, _)| seq);
+    if let Some((seq, at)) = s.history[(cmd.seq % HISTORY) as usize] {
         if seq == cmd.seq {
-            s.rtt_ns = Some(now.duration_since(at).as_nanos() as u64);
+            let rtt = now.duration_since(at).as_nanos() as u64;
+            if latest == Some(cmd.seq) {
+                s.rtt_ns = Some(rtt);
+            } else {
+                s.late_rtt_ns = Some(s.late_rtt_ns.unwrap_or(0).max(rtt));
+            }
         }
     }
     s.cmd = Some(cmd);
+    s.arrived = Some(now);
     true
 }
 
 pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
+    let tick_priority = args.tick_priority;
+    if !(0..=99).contains(&tick_priority) {
+        anyhow::bail!("--tick-priority {tick_priority}: must be 0..=99");
+    }
     let args = args.node;
     let NodeStart {
         session,
         keys,
         configs,
     } = args.start(&shutdown).await?;
-    // fail early on a config this node cannot simulate
+    // fail early on a config this node cannot simulate or control
     for c in &configs {
         plant_sim::build::plant_for(c)
             .with_context(|| format!("robot {}: building the plant", c.id))?;
+        if c.in_plant() {
+            controller::robot_loop::RobotLoop::new(c.clone())?;
+        }
     }
     let ids: Vec<String> = configs.iter().map(|c| c.id.clone()).collect();
-    tracing::info!(fleet = %args.fleet, robots = ?ids, "plant-sim hosting");
+    let in_plant: Vec<&str> = configs
+        .iter()
+        .filter(|c| c.in_plant())
+        .map(|c| c.id.as_str())
+        .collect();
+    tracing::info!(fleet = %args.fleet, robots = ?ids, laws_in_process = ?in_plant, "plant-sim hosting");
 
     let inbox = Arc::new(Inbox::default());
     *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) = vec![Slot::default(); configs.len()];
     let rejects = Arc::new(RejectCounter::default());
-    let mut subscribers = Vec::new();
-    let mut publishers = Vec::new();
-    let mut tokens = Vec::new();
-    for (i, c) in configs.iter().enumerate() {
-        let inbox = inbox.clone();
-        let rejects = rejects.clone();
-        let id = c.id.clone();
-        let key = keys.cmd(&c.id);
-        let sub = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample| {
-                let bytes = sample.payload().to_bytes();
-                let cmd = match CmdMsg::decode(sample.encoding(), &bytes) {
-                    Ok(c) => c,
-                    Err(e) => return rejects.record(&key, &e),
-                };
-                if cmd.robot != id || cmd.u.iter().any(|u| !u.is_finite()) {
-                    return rejects.record(
-                        &key,
-                        &protocol::DecodeError::Malformed(
-                            "wrong robot or non-finite command".into(),
-                        ),
-                    );
-                }
-                let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                if accept(&mut slots[i], cmd, Instant::now()) {
-                    drop(slots);
-                    inbox.cv.notify_all();
-                }
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.cmd(&c.id)))?;
-        subscribers.push(sub);
-        let publisher = session
-            .declare_publisher(keys.state(&c.id))
-            .encoding(protocol::StateMsg::encoding())
-            .congestion_control(protocol::node::loop_congestion(c.run.mode))
-            .priority(Priority::RealTime)
-            .express(true)
-            .await
-            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.state(&c.id)))?;
-        publishers.push(publisher);
-        let token = session
-            .liveliness()
-            .declare_token(keys.alive(Role::Plant, &c.id))
-            .await
-            .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
-        tokens.push(token);
-    }
-    let publishers = Arc::new(publishers);
-    let batch = configs.first().is_some_and(|c| c.run.batch);
     let node_id = format!("plant-{}", std::process::id());
-    let out = if batch {
-        let index: std::collections::HashMap<String, usize> = configs
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (c.id.clone(), i))
-            .collect();
-        let (inbox, rejects, key) = (
-            inbox.clone(),
-            rejects.clone(),
-            keys.batch_cmds_for(&node_id),
-        );
-        let key2 = key.clone();
-        let sub = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample| {
-                let bytes = sample.payload().to_bytes();
-                let batch = match protocol::CmdBatchMsg::decode(sample.encoding(), &bytes) {
-                    Ok(b) => b,
-                    Err(e) => return rejects.record(&key2, &e),
-                };
-                let now = Instant::now();
-                let mut taken = false;
-                let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                for cmd in batch.cmds {
-                    match index.get(&cmd.robot) {
-                        Some(&i) if cmd.u.iter().all(|u| u.is_finite()) => {
-                            taken |= accept(&mut slots[i], cmd, now);
-                        }
-                        _ => rejects.record(
-                            &key2,
-                            &protocol::DecodeError::Malformed(
-                                "unknown robot or non-finite command in a batch".into(),
-                            ),
-                        ),
-                    }
-                }
-                drop(slots);
-                if taken {
-                    inbox.cv.notify_all();
-                }
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))?;
-        subscribers.push(sub);
-        let publisher = session
-            .declare_publisher(keys.batch_state(&node_id))
-            .encoding(protocol::StateBatchMsg::encoding())
-            .congestion_control(protocol::node::loop_congestion(configs[0].run.mode))
-            .priority(Priority::RealTime)
-            .express(true)
-            .await
-            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_state(&node_id)))?;
-        tracing::info!(node = %node_id, "batch mode: one state message per tick");
-        Arc::new(crate::ticker::Out::Batch {
-            node: node_id,
-            publisher: Arc::new(publisher),
-        })
+    let hosted = Hosted::declare(&session, &keys, &configs, &node_id, &inbox, &rejects).await?;
+    let Hosted {
+        subscribers,
+        loop_out,
+        outbox_pubs,
+        outbox_index,
+        streamed,
+        tokens,
+    } = hosted;
+    let (outbox, outbox_thread) = if outbox_pubs.is_empty() {
+        (None, None)
     } else {
-        Arc::new(crate::ticker::Out::PerRobot(publishers.clone()))
+        let (o, h) = Outbox::start(outbox_pubs).context("starting the outbox thread")?;
+        (Some(o), Some(h))
     };
+    let out = Arc::new(Out {
+        node: node_id.clone(),
+        loop_out,
+        outbox: outbox.clone().zip(outbox_index),
+    });
     let (events, events_thread) = crate::events::EventSink::start(
         session
             .declare_publisher(keys.events())
@@ -201,11 +149,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         .declare_subscriber(keys.run())
         .await
         .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.run()))?;
-    let mut current: Option<(
-        u64,
-        std::thread::JoinHandle<()>,
-        Arc<std::sync::atomic::AtomicBool>,
-    )> = None;
+    let mut current: Option<(u64, std::thread::JoinHandle<()>, Arc<AtomicBool>)> = None;
     loop {
         tokio::select! {
             _ = shutdown.wait() => break,
@@ -224,10 +168,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                                 continue;
                             }
                         }
-                        let mut robots = Vec::new();
-                        for (i, c) in configs.iter().enumerate() {
-                            robots.push(RobotRun::new(i, c.clone(), plant_sim::build::plant_for(c)?));
-                        }
+                        let robots = robots_for_run(&configs, &streamed)?;
                         {
                             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
                             for s in slots.iter_mut() {
@@ -235,18 +176,22 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                             }
                         }
                         tracing::info!(run_id, ?mode, ticks, "run start");
-                        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-                        let (inbox, pubs, sd, st, ev, ses) = (inbox.clone(), out.clone(), shutdown.clone(), stop.clone(), events.clone(), session.clone());
+                        let stop = Arc::new(AtomicBool::new(false));
+                        let (inbox, out, sd, st, ev, ses) = (inbox.clone(), out.clone(), shutdown.clone(), stop.clone(), events.clone(), session.clone());
                         let handle = std::thread::Builder::new()
                             .name("tick".into())
-                            .spawn(move || run_ticks(run_id, mode, t0_unix_ns, ticks, robots, &inbox, &pubs, &ev, &ses, &sd, &st))
+                            .spawn(move || {
+                                raise_tick_priority(tick_priority);
+                                let cx = TickCtx { run_id, inbox: &inbox, out: &out, events: &ev, session: &ses, shutdown: &sd, stop: &st };
+                                run_ticks(&cx, mode, t0_unix_ns, ticks, robots)
+                            })
                             .context("spawning the tick thread")?;
                         current = Some((run_id, handle, stop));
                     }
                     RunMsg::Stop { run_id } => {
                         if let Some((id, _, stop)) = &current {
                             if *id == run_id {
-                                stop.store(true, std::sync::atomic::Ordering::SeqCst);
+                                stop.store(true, Ordering::SeqCst);
                             }
                         }
                         if args.exit_on_stop {
@@ -259,14 +204,17 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         }
     }
     if let Some((_, handle, stop)) = current.take() {
-        stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        stop.store(true, Ordering::SeqCst);
         inbox.cv.notify_all();
         let _ = tokio::task::spawn_blocking(move || handle.join()).await;
     }
     drop(tokens);
     drop(subscribers);
     drop(out);
-    drop(publishers);
+    drop(outbox);
+    if let Some(h) = outbox_thread {
+        let _ = tokio::task::spawn_blocking(move || h.join()).await;
+    }
     drop(events);
     let _ = tokio::task::spawn_blocking(move || events_thread.join()).await;
     rejects.report();
@@ -275,4 +223,43 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("closing the session: {e}"))?;
     Ok(())
+}
+
+/// Puts the calling (tick) thread under SCHED_FIFO at `prio` (0: leave it); a refusal is
+/// logged and the thread goes on at normal priority.
+fn raise_tick_priority(prio: i32) {
+    if prio == 0 {
+        return;
+    }
+    match protocol::rt_priority::set_thread_fifo(0, prio) {
+        Ok(_) => tracing::info!(prio, "tick thread under SCHED_FIFO"),
+        Err(e) => tracing::warn!("tick thread at normal priority: {e}"),
+    }
+}
+
+/// Fresh plants (and in-plant laws) for a new run; an in-plant law with a streamed
+/// reference reads the slot its subscriber, declared once, fills.
+fn robots_for_run(
+    configs: &[protocol::RobotConfig],
+    streamed: &std::collections::HashMap<usize, Arc<controller::robot_loop::StreamedSlot>>,
+) -> anyhow::Result<Vec<RobotRun>> {
+    let mut robots = Vec::new();
+    for (i, c) in configs.iter().enumerate() {
+        let in_plant = if c.in_plant() {
+            let mut ctl = controller::robot_loop::RobotLoop::new(c.clone())?;
+            if let Some(slot) = streamed.get(&i) {
+                ctl.share_streamed(slot.clone());
+            }
+            Some(InPlant::new(ctl))
+        } else {
+            None
+        };
+        robots.push(RobotRun::new(
+            i,
+            c.clone(),
+            plant_sim::build::plant_for(c)?,
+            in_plant,
+        ));
+    }
+    Ok(robots)
 }

@@ -6,6 +6,16 @@
 //!   arrived in time, else hold the last applied input and count a deadline miss; then
 //!   publish state k. Without misses this is exactly the lockstep trajectory.
 //!
+//! A command is on time only if it is there by the wall instant t0 + (k+1)·dt at which it
+//! is needed, however late the tick thread itself wakes (libfranka's rule): a command that
+//! came in the slot after that instant is a miss even if the thread, waking late, finds it.
+//! Late commands keep their round trips (`StateMsg::late_rtt_ns`), and each state carries
+//! how late its tick woke (`tick_late_ns`).
+//!
+//! A robot whose law runs here (`controller = "in-plant"`) is answered on this thread right
+//! after its state k is built; its command k is on time if it was ready by t0 + (k+1)·dt.
+//! Its state, command and telemetry leave through the [`crate::outbox`] thread.
+//!
 //! Both feed every robot's command watchdog ([`plant_sim::watchdog`]): after
 //! `run.watchdog_ticks` ticks without a command the robot is stepped with its safe-stop
 //! input (brake or zero velocity) until a newer command arrives; both changes are events.
@@ -20,12 +30,30 @@ use plant_sim::Plant;
 use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
 use std::sync::Arc;
 
-use protocol::{EventMsg, Mode, RobotConfig, Severity, StateBatchMsg, StateMsg, WireMessage};
+use protocol::{
+    CmdBatchMsg, EventMsg, Mode, RobotConfig, Severity, StateBatchMsg, StateMsg, TelemetryBatchMsg,
+    WireMessage,
+};
 use zenoh::pubsub::Publisher;
 use zenoh::Wait;
 
 use crate::events::EventSink;
 use crate::node::Inbox;
+use crate::outbox::{Item, Kind, Outbox};
+
+/// A robot's law running on the tick thread.
+pub struct InPlant {
+    pub ctl: controller::robot_loop::RobotLoop,
+    /// The command answering the last state: seq, u, when it was ready, and how long
+    /// state → command took (ns).
+    pending: Option<(u64, Vec<f64>, Instant, u64)>,
+}
+
+impl InPlant {
+    pub fn new(ctl: controller::robot_loop::RobotLoop) -> Self {
+        Self { ctl, pending: None }
+    }
+}
 
 /// One robot during a run.
 pub struct RobotRun {
@@ -40,10 +68,12 @@ pub struct RobotRun {
     safe: SafeStop,
     /// Run time the current safe stop began.
     stopped_at: Option<f64>,
+    /// The robot's law, when it runs in this process.
+    in_plant: Option<InPlant>,
 }
 
 impl RobotRun {
-    pub fn new(index: usize, cfg: RobotConfig, plant: Plant) -> Self {
+    pub fn new(index: usize, cfg: RobotConfig, plant: Plant, in_plant: Option<InPlant>) -> Self {
         let n = cfg.dof();
         let safe = match plant.model() {
             plant_sim::PlantModel::Velocity(_) => SafeStop::ZeroVelocity,
@@ -58,6 +88,7 @@ impl RobotRun {
             watchdog: Watchdog::new(cfg.run.watchdog_ticks),
             safe,
             stopped_at: None,
+            in_plant,
             cfg,
             plant,
             misses: 0,
@@ -127,7 +158,7 @@ impl RobotRun {
         }
     }
 
-    fn state(&self, run_id: u64, seq: u64, rtt_ns: u64) -> StateMsg {
+    fn state(&self, run_id: u64, seq: u64, r: &TickReport) -> StateMsg {
         StateMsg {
             robot: self.cfg.id.clone(),
             run_id,
@@ -139,7 +170,9 @@ impl RobotRun {
             u_applied: self.plant.actuator().applied().to_vec(),
             deadline_misses: self.misses,
             clamps: self.plant.actuator().clamp_count(),
-            rtt_ns,
+            rtt_ns: r.rtt_ns[self.index],
+            late_rtt_ns: r.late_rtt_ns[self.index],
+            tick_late_ns: r.tick_late_ns,
         }
     }
 
@@ -189,30 +222,65 @@ impl RobotRun {
     }
 }
 
-/// Where states go: one publisher per robot, or one batch publisher for the node.
-pub enum Out {
-    /// `ppc/<fleet>/robot/<id>/state` per robot (indexed like the robots).
-    PerRobot(Arc<Vec<Publisher<'static>>>),
-    /// `ppc/<fleet>/batch/<node>/state`.
-    Batch {
-        /// This plant node's id.
-        node: String,
-        /// The batch publisher.
-        publisher: Arc<Publisher<'static>>,
-    },
+/// What each state of a tick reports about the loop (indexed like the robots).
+struct TickReport {
+    rtt_ns: Vec<u64>,
+    late_rtt_ns: Vec<u64>,
+    tick_late_ns: u64,
 }
 
-/// Publishes the states of `robots` at tick `seq` (and stamps their send time). The run's
-/// last states go through `reliable` (`CongestionControl::Block`) when given: a realtime
-/// loop's publishers drop under congestion, but the coordinator waits for every robot's last
-/// tick.
-fn publish<'a>(
+impl TickReport {
+    fn new(n: usize) -> Self {
+        Self {
+            rtt_ns: vec![0; n],
+            late_rtt_ns: vec![0; n],
+            tick_late_ns: 0,
+        }
+    }
+}
+
+/// Where the loop's states go: one publisher per robot, or one batch publisher for the node.
+pub enum LoopOut {
+    /// `ppc/<fleet>/robot/<id>/state` per robot (indexed like the robots).
+    /// `None` for a robot whose law runs here.
+    PerRobot(Arc<Vec<Option<Publisher<'static>>>>),
+    /// `ppc/<fleet>/batch/<node>/state`.
+    Batch(Arc<Publisher<'static>>),
+}
+
+/// Where a tick's messages go.
+pub struct Out {
+    /// This plant node's id.
+    pub node: String,
+    /// The states of robots whose controller is another process.
+    pub loop_out: LoopOut,
+    /// The messages of in-plant robots, and the outbox publisher of each: per robot
+    /// (state, command, telemetry), or in batch mode the node's three batch publishers.
+    pub outbox: Option<(Outbox, OutboxPubs)>,
+}
+
+/// Indexes into the outbox's publishers.
+pub enum OutboxPubs {
+    /// Per robot index (absent for robots with a separate controller).
+    PerRobot(Vec<Option<[usize; 3]>>),
+    /// The node's state, command and telemetry batch publishers.
+    Batch([usize; 3]),
+}
+
+/// Publishes the states of the live `robots` at tick `seq` (stamping their send time) and
+/// answers the in-plant ones at once. The run's last states go through `reliable`
+/// (`CongestionControl::Block`) when given: a realtime loop's publishers drop under
+/// congestion, but the coordinator waits for every robot's last tick.
+#[allow(clippy::too_many_arguments)]
+fn publish(
     inbox: &Inbox,
     out: &Out,
-    robots: impl Iterator<Item = &'a RobotRun>,
+    robots: &mut [RobotRun],
+    only: Option<&[usize]>,
     run_id: u64,
     seq: u64,
-    rtts: &[u64],
+    report: &TickReport,
+    events: &EventSink,
     reliable: Option<&zenoh::Session>,
 ) {
     let send = |p: &Publisher<'static>, bytes: Vec<u8>| match reliable {
@@ -225,202 +293,372 @@ fn publish<'a>(
             .wait(),
         None => p.put(bytes).wait(),
     };
-    let robots: Vec<&RobotRun> = robots.collect();
+    let live = |r: &RobotRun| !r.failed && only.is_none_or(|o| o.contains(&r.index));
     {
         let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
         let now = Instant::now();
-        for r in &robots {
-            slots[r.index].sent = Some((seq, now));
-            slots[r.index].rtt_ns = None;
+        for r in robots.iter().filter(|r| live(r) && r.in_plant.is_none()) {
+            let s = &mut slots[r.index];
+            s.sent = Some((seq, now));
+            s.history[(seq % crate::node::HISTORY) as usize] = Some((seq, now));
+            s.rtt_ns = None;
         }
     }
-    match out {
-        Out::PerRobot(pubs) => {
-            for r in robots {
-                if let Err(e) = send(&pubs[r.index], r.state(run_id, seq, rtts[r.index]).encode()) {
+    let separate = robots.iter().filter(|r| live(r) && r.in_plant.is_none());
+    match &out.loop_out {
+        LoopOut::PerRobot(pubs) => {
+            for r in separate {
+                let Some(p) = pubs.get(r.index).and_then(Option::as_ref) else {
+                    continue;
+                };
+                if let Err(e) = send(p, r.state(run_id, seq, report).encode()) {
                     tracing::warn!(robot = %r.cfg.id, "publishing state: {e}");
                 }
             }
         }
-        Out::Batch { node, publisher } => {
-            if robots.is_empty() {
-                return;
+        LoopOut::Batch(publisher) => {
+            let states: Vec<StateMsg> = separate.map(|r| r.state(run_id, seq, report)).collect();
+            if !states.is_empty() {
+                let batch = StateBatchMsg {
+                    node: out.node.clone(),
+                    states,
+                };
+                if let Err(e) = send(publisher, batch.encode()) {
+                    tracing::warn!(node = %out.node, "publishing the state batch: {e}");
+                }
             }
-            let batch = StateBatchMsg {
+        }
+    }
+    if let Some((outbox, pubs)) = &out.outbox {
+        answer_in_plant(
+            outbox, pubs, &out.node, robots, &live, run_id, seq, report, events,
+        );
+    }
+}
+
+/// Builds the states of the live in-plant robots, answers each with its law on this thread
+/// (the command for tick `seq`, held as `pending`), and queues state, command and telemetry
+/// on the outbox.
+#[allow(clippy::too_many_arguments)]
+fn answer_in_plant(
+    outbox: &Outbox,
+    pubs: &OutboxPubs,
+    node: &str,
+    robots: &mut [RobotRun],
+    live: &dyn Fn(&RobotRun) -> bool,
+    run_id: u64,
+    seq: u64,
+    report: &TickReport,
+    events: &EventSink,
+) {
+    let mut batch = (Vec::new(), Vec::new(), Vec::new());
+    for r in robots
+        .iter_mut()
+        .filter(|r| live(r) && r.in_plant.is_some())
+    {
+        let built = Instant::now();
+        let state = r.state(run_id, seq, report);
+        let Some(ip) = r.in_plant.as_mut() else {
+            continue;
+        };
+        let answer = ip.ctl.answer(&state);
+        if let Some(a) = &answer {
+            let ready = Instant::now();
+            let rtt = ready.duration_since(built).as_nanos() as u64;
+            ip.pending = Some((seq, a.cmd.u.clone(), ready, rtt));
+        }
+        let (a_cmd, a_tel) = match answer {
+            Some(mut a) => {
+                if let Some(ev) = a.event.take() {
+                    events.send(ev);
+                }
+                (Some(a.cmd), a.tel)
+            }
+            None => (None, None),
+        };
+        match pubs {
+            OutboxPubs::PerRobot(per) => {
+                let Some([ps, pc, pt]) = per.get(r.index).copied().flatten() else {
+                    continue;
+                };
+                let item = |publisher, kind, bytes| Item {
+                    publisher,
+                    kind,
+                    bytes,
+                };
+                outbox.send(item(ps, Kind::State, state.encode()));
+                if let Some(c) = a_cmd {
+                    outbox.send(item(pc, Kind::Cmd, c.encode()));
+                }
+                if let Some(t) = a_tel {
+                    outbox.send(item(pt, Kind::Telemetry, t.encode()));
+                }
+            }
+            OutboxPubs::Batch(_) => {
+                batch.0.push(state);
+                batch.1.extend(a_cmd);
+                batch.2.extend(a_tel);
+            }
+        }
+    }
+    if let OutboxPubs::Batch([ps, pc, pt]) = pubs {
+        let (states, cmds, items) = batch;
+        let node = node.to_string();
+        let queue = |publisher, kind, bytes| {
+            outbox.send(Item {
+                publisher,
+                kind,
+                bytes,
+            })
+        };
+        if !states.is_empty() {
+            let m = StateBatchMsg {
                 node: node.clone(),
-                states: robots
-                    .iter()
-                    .map(|r| r.state(run_id, seq, rtts[r.index]))
-                    .collect(),
+                states,
             };
-            if let Err(e) = send(publisher, batch.encode()) {
-                tracing::warn!(node = %node, "publishing the state batch: {e}");
-            }
+            queue(*ps, Kind::State, m.encode());
+        }
+        if !cmds.is_empty() {
+            let m = CmdBatchMsg {
+                node: node.clone(),
+                cmds,
+            };
+            queue(*pc, Kind::Cmd, m.encode());
+        }
+        if !items.is_empty() {
+            let m = TelemetryBatchMsg { node, items };
+            queue(*pt, Kind::Telemetry, m.encode());
         }
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-pub fn run_ticks(
-    run_id: u64,
-    mode: Mode,
-    t0_unix_ns: u64,
-    ticks: u64,
-    mut robots: Vec<RobotRun>,
-    inbox: &Inbox,
-    out: &Out,
+/// Steps every live robot with its command for the tick just ended (`None`: missed).
+fn step_all(
+    robots: &mut [RobotRun],
+    cmds: Vec<Option<(u64, Vec<f64>)>>,
+    held: &mut [Vec<f64>],
     events: &EventSink,
-    session: &zenoh::Session,
-    shutdown: &Shutdown,
-    stop: &AtomicBool,
 ) {
-    let halted = || shutdown.is_triggered() || stop.load(Ordering::SeqCst);
-    match mode {
-        Mode::Lockstep => {
-            let mut rtts = vec![0u64; robots.len()];
-            let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
-            for k in 0..=ticks {
-                publish(
-                    inbox,
-                    out,
-                    robots.iter().filter(|r| !r.failed),
-                    run_id,
-                    k,
-                    &rtts,
-                    (k == ticks).then_some(session),
-                );
-                if k == ticks {
-                    break;
-                }
-                // wait for every live robot's command k: up to lockstep_timeout for a robot
-                // that answered its last tick, one re-send for one that stays silent
-                let started = Instant::now();
-                let patience = |r: &RobotRun| {
-                    if r.watchdog.silent_ticks() > 0 {
-                        Duration::from_millis(50)
-                    } else {
-                        Duration::from_secs_f64(r.cfg.run.lockstep_timeout)
-                    }
-                };
-                let mut last_send = Instant::now();
-                let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                loop {
-                    if halted() {
-                        return;
-                    }
-                    let missing: Vec<usize> = robots
-                        .iter()
-                        .filter(|r| {
-                            !r.failed
-                                && slots[r.index].cmd.as_ref().map(|c| c.seq) != Some(k)
-                                && started.elapsed() < patience(r)
-                        })
-                        .map(|r| r.index)
-                        .collect();
-                    if missing.is_empty() {
-                        break;
-                    }
-                    if last_send.elapsed() > Duration::from_millis(50) {
-                        drop(slots);
-                        publish(
-                            inbox,
-                            out,
-                            robots.iter().filter(|r| missing.contains(&r.index)),
-                            run_id,
-                            k,
-                            &rtts,
-                            None,
-                        );
-                        last_send = Instant::now();
-                        slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                        continue;
-                    }
-                    slots = inbox
-                        .cv
-                        .wait_timeout(slots, Duration::from_millis(10))
-                        .unwrap_or_else(|e| e.into_inner())
-                        .0;
-                }
-                let cmds: Vec<Option<(u64, Vec<f64>)>> = robots
-                    .iter()
-                    .map(|r| {
-                        slots[r.index]
-                            .cmd
-                            .as_ref()
-                            .filter(|c| c.seq == k)
-                            .map(|c| (c.seq, c.u.clone()))
-                    })
-                    .collect();
-                for r in &robots {
-                    rtts[r.index] = slots[r.index].rtt_ns.unwrap_or(0);
-                }
-                drop(slots);
-                for (r, cmd) in robots.iter_mut().zip(cmds) {
-                    if r.failed {
-                        continue;
-                    }
-                    if cmd.is_none() {
-                        r.misses += 1;
-                    }
-                    let u = r.input(
-                        cmd.as_ref().map(|(s, u)| (*s, u.as_slice())),
-                        &mut held[r.index],
-                        events,
-                    );
-                    r.step(&u, events);
-                }
-            }
+    for (r, cmd) in robots.iter_mut().zip(cmds) {
+        if r.failed {
+            continue;
         }
-        Mode::Realtime => {
-            let t0 = instant_of_unix_ns(t0_unix_ns);
-            let dt = robots.first().map(|r| r.cfg.run.dt).unwrap_or(1e-3);
-            let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
-            let mut rtts = vec![0u64; robots.len()];
-            for k in 0..=ticks {
-                sleep_until_precise(t0 + Duration::from_secs_f64(k as f64 * dt));
-                if halted() {
-                    return;
-                }
-                if k > 0 {
-                    let cmds: Vec<Option<(u64, Vec<f64>)>> = {
-                        let slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                        robots
-                            .iter()
-                            .map(|r| {
-                                let s = &slots[r.index];
-                                rtts[r.index] = 0;
-                                s.cmd.as_ref().filter(|c| c.seq == k - 1).map(|c| {
-                                    rtts[r.index] = s.rtt_ns.unwrap_or(0);
-                                    (c.seq, c.u.clone())
-                                })
-                            })
-                            .collect()
-                    };
-                    for (r, cmd) in robots.iter_mut().zip(cmds) {
-                        if cmd.is_none() {
-                            r.misses += 1;
-                        }
-                        if r.failed {
-                            continue;
-                        }
-                        let u = r.input(
-                            cmd.as_ref().map(|(s, u)| (*s, u.as_slice())),
-                            &mut held[r.index],
-                            events,
-                        );
-                        r.step(&u, events);
-                    }
-                }
-                publish(
-                    inbox,
-                    out,
-                    robots.iter().filter(|r| !r.failed),
-                    run_id,
-                    k,
-                    &rtts,
-                    (k == ticks).then_some(session),
-                );
-            }
+        if cmd.is_none() {
+            r.misses += 1;
         }
+        let u = r.input(
+            cmd.as_ref().map(|(s, u)| (*s, u.as_slice())),
+            &mut held[r.index],
+            events,
+        );
+        r.step(&u, events);
     }
+}
+
+/// The in-plant command for tick `seq`, if it was ready by `due` (`None`: no deadline),
+/// and its state → command time (ns), which is reported whether on time or not.
+fn take_pending(
+    r: &mut RobotRun,
+    seq: u64,
+    due: Option<Instant>,
+) -> (Option<(u64, Vec<f64>)>, u64) {
+    let Some((s, u, ready, rtt)) = r.in_plant.as_mut().and_then(|ip| ip.pending.take()) else {
+        return (None, 0);
+    };
+    let on_time = s == seq && due.is_none_or(|d| ready <= d);
+    (on_time.then_some((s, u)), rtt)
+}
+
+/// Everything a run's tick loop needs.
+pub struct TickCtx<'a> {
+    pub run_id: u64,
+    pub inbox: &'a Inbox,
+    pub out: &'a Out,
+    pub events: &'a EventSink,
+    pub session: &'a zenoh::Session,
+    pub shutdown: &'a Shutdown,
+    pub stop: &'a AtomicBool,
+}
+
+impl TickCtx<'_> {
+    fn halted(&self) -> bool {
+        self.shutdown.is_triggered() || self.stop.load(Ordering::SeqCst)
+    }
+}
+
+pub fn run_ticks(cx: &TickCtx<'_>, mode: Mode, t0_unix_ns: u64, ticks: u64, robots: Vec<RobotRun>) {
+    match mode {
+        Mode::Lockstep => lockstep(cx, ticks, robots),
+        Mode::Realtime => realtime(cx, t0_unix_ns, ticks, robots),
+    }
+    if let Some((outbox, _)) = &cx.out.outbox {
+        let c = outbox.counts();
+        let [states, cmds, telemetry] = c.published();
+        tracing::info!(
+            run_id = cx.run_id,
+            states,
+            cmds,
+            telemetry,
+            queue_dropped = c.dropped(),
+            failed = c.failed(),
+            "in-plant robots: messages published so far"
+        );
+    }
+}
+
+fn lockstep(cx: &TickCtx<'_>, ticks: u64, mut robots: Vec<RobotRun>) {
+    let mut report = TickReport::new(robots.len());
+    let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
+    for k in 0..=ticks {
+        let last = (k == ticks).then_some(cx.session);
+        publish(
+            cx.inbox,
+            cx.out,
+            &mut robots,
+            None,
+            cx.run_id,
+            k,
+            &report,
+            cx.events,
+            last,
+        );
+        if k == ticks {
+            break;
+        }
+        // wait for every live separate robot's command k: up to lockstep_timeout for a
+        // robot that answered its last tick, one re-send for one that stays silent
+        let started = Instant::now();
+        let patience = |r: &RobotRun| {
+            if r.watchdog.silent_ticks() > 0 {
+                Duration::from_millis(50)
+            } else {
+                Duration::from_secs_f64(r.cfg.run.lockstep_timeout)
+            }
+        };
+        let mut last_send = Instant::now();
+        let mut slots = cx.inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if cx.halted() {
+                return;
+            }
+            let missing: Vec<usize> = robots
+                .iter()
+                .filter(|r| {
+                    !r.failed
+                        && r.in_plant.is_none()
+                        && slots[r.index].cmd.as_ref().map(|c| c.seq) != Some(k)
+                        && started.elapsed() < patience(r)
+                })
+                .map(|r| r.index)
+                .collect();
+            if missing.is_empty() {
+                break;
+            }
+            if last_send.elapsed() > Duration::from_millis(50) {
+                drop(slots);
+                let only = Some(missing.as_slice());
+                publish(
+                    cx.inbox,
+                    cx.out,
+                    &mut robots,
+                    only,
+                    cx.run_id,
+                    k,
+                    &report,
+                    cx.events,
+                    None,
+                );
+                last_send = Instant::now();
+                slots = cx.inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+                continue;
+            }
+            slots = cx
+                .inbox
+                .cv
+                .wait_timeout(slots, Duration::from_millis(10))
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+        let mut cmds = Vec::with_capacity(robots.len());
+        for r in robots.iter_mut() {
+            let s = &slots[r.index];
+            if r.in_plant.is_some() {
+                let (cmd, rtt) = take_pending(r, k, None);
+                report.rtt_ns[r.index] = rtt;
+                cmds.push(cmd);
+                continue;
+            }
+            report.rtt_ns[r.index] = s.rtt_ns.unwrap_or(0);
+            cmds.push(
+                s.cmd
+                    .as_ref()
+                    .filter(|c| c.seq == k)
+                    .map(|c| (c.seq, c.u.clone())),
+            );
+        }
+        drop(slots);
+        step_all(&mut robots, cmds, &mut held, cx.events);
+    }
+}
+
+fn realtime(cx: &TickCtx<'_>, t0_unix_ns: u64, ticks: u64, mut robots: Vec<RobotRun>) {
+    let t0 = instant_of_unix_ns(t0_unix_ns);
+    let dt = robots.first().map(|r| r.cfg.run.dt).unwrap_or(1e-3);
+    let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
+    let mut report = TickReport::new(robots.len());
+    for k in 0..=ticks {
+        let due = t0 + Duration::from_secs_f64(k as f64 * dt);
+        sleep_until_precise(due);
+        report.tick_late_ns = Instant::now().saturating_duration_since(due).as_nanos() as u64;
+        if cx.halted() {
+            return;
+        }
+        if k > 0 {
+            let cmds = commands_due(cx.inbox, &mut robots, &mut report, k - 1, due);
+            step_all(&mut robots, cmds, &mut held, cx.events);
+        }
+        let last = (k == ticks).then_some(cx.session);
+        publish(
+            cx.inbox,
+            cx.out,
+            &mut robots,
+            None,
+            cx.run_id,
+            k,
+            &report,
+            cx.events,
+            last,
+        );
+    }
+}
+
+/// Realtime: each robot's command for tick `seq` if it was there by `due` (= t0 + (seq+1)·dt),
+/// and the round trips to report with the next states (late ones included).
+fn commands_due(
+    inbox: &Inbox,
+    robots: &mut [RobotRun],
+    report: &mut TickReport,
+    seq: u64,
+    due: Instant,
+) -> Vec<Option<(u64, Vec<f64>)>> {
+    let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+    let mut cmds = Vec::with_capacity(robots.len());
+    for r in robots.iter_mut() {
+        if r.in_plant.is_some() {
+            let (cmd, rtt) = take_pending(r, seq, Some(due));
+            report.rtt_ns[r.index] = rtt;
+            cmds.push(cmd);
+            continue;
+        }
+        let s = &mut slots[r.index];
+        report.rtt_ns[r.index] = s.rtt_ns.unwrap_or(0);
+        report.late_rtt_ns[r.index] = s.late_rtt_ns.take().unwrap_or(0);
+        cmds.push(
+            s.cmd
+                .as_ref()
+                .filter(|c| c.seq == seq && s.arrived.is_some_and(|a| a <= due))
+                .map(|c| (c.seq, c.u.clone())),
+        );
+    }
+    cmds
 }

@@ -1,0 +1,317 @@
+//! What a plant-sim declares for the robots it hosts, once, before any run:
+//!
+//! * every robot: its plant's liveliness token;
+//! * a robot with a separate controller: its command subscriber and its loop state
+//!   publisher (`express`, real-time priority, dropping under congestion in realtime), or in
+//!   batch mode the node's command-batch subscriber and state-batch publisher;
+//! * a robot whose law runs here (`controller = "in-plant"`): the controller's liveliness
+//!   token too (this process is its controller), a streamed reference's subscriber, and
+//!   reliable, data-priority publishers for its state, command and telemetry (per robot, or
+//!   the node's three batch publishers), driven by the [`crate::outbox`] thread.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use controller::robot_loop::StreamedSlot;
+use protocol::{
+    CmdBatchMsg, CmdMsg, FleetKeys, RefSampleMsg, RejectCounter, RobotConfig, Role, StateBatchMsg,
+    StateMsg, TelemetryBatchMsg, TelemetryMsg, WireMessage,
+};
+use zenoh::bytes::Encoding;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+
+use crate::node::{accept, Inbox};
+use crate::ticker::{LoopOut, OutboxPubs};
+
+/// The declarations of a plant-sim's robots.
+pub struct Hosted {
+    pub subscribers: Vec<Subscriber<()>>,
+    pub loop_out: LoopOut,
+    /// The outbox's publishers (empty when no law runs here).
+    pub outbox_pubs: Vec<Publisher<'static>>,
+    pub outbox_index: Option<OutboxPubs>,
+    /// Per robot index: the slot of its streamed reference (in-plant laws only).
+    pub streamed: HashMap<usize, Arc<StreamedSlot>>,
+    pub tokens: Vec<LivelinessToken>,
+}
+
+async fn publisher(
+    session: &zenoh::Session,
+    key: String,
+    encoding: Encoding,
+    congestion: CongestionControl,
+    priority: Priority,
+    express: bool,
+) -> anyhow::Result<Publisher<'static>> {
+    session
+        .declare_publisher(key.clone())
+        .encoding(encoding)
+        .congestion_control(congestion)
+        .priority(priority)
+        .express(express)
+        .await
+        .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))
+}
+
+/// A monitoring-path publisher: reliable, below the loops' priority, batched by Zenoh.
+async fn monitoring(
+    session: &zenoh::Session,
+    key: String,
+    encoding: Encoding,
+) -> anyhow::Result<Publisher<'static>> {
+    publisher(
+        session,
+        key,
+        encoding,
+        CongestionControl::Block,
+        Priority::Data,
+        false,
+    )
+    .await
+}
+
+impl Hosted {
+    pub async fn declare(
+        session: &zenoh::Session,
+        keys: &FleetKeys,
+        configs: &[RobotConfig],
+        node_id: &str,
+        inbox: &Arc<Inbox>,
+        rejects: &Arc<RejectCounter>,
+    ) -> anyhow::Result<Hosted> {
+        let batch = configs.first().is_some_and(|c| c.run.batch);
+        let mode = configs.first().map(|c| c.run.mode).unwrap_or_default();
+        let mut h = Hosted {
+            subscribers: Vec::new(),
+            loop_out: LoopOut::PerRobot(Arc::new(Vec::new())),
+            outbox_pubs: Vec::new(),
+            outbox_index: None,
+            streamed: HashMap::new(),
+            tokens: Vec::new(),
+        };
+        let mut loop_pubs = Vec::new();
+        let mut per_robot_outbox = Vec::new();
+        for (i, c) in configs.iter().enumerate() {
+            h.token(session, keys.alive(Role::Plant, &c.id)).await?;
+            if c.in_plant() {
+                h.token(session, keys.alive(Role::Controller, &c.id))
+                    .await?;
+                h.streamed_subscriber(session, keys, c, i, rejects).await?;
+                loop_pubs.push(None);
+                per_robot_outbox.push(if batch {
+                    None
+                } else {
+                    let first = h.outbox_pubs.len();
+                    for (key, enc) in [
+                        (keys.state(&c.id), StateMsg::encoding()),
+                        (keys.cmd(&c.id), CmdMsg::encoding()),
+                        (keys.telemetry(&c.id), TelemetryMsg::encoding()),
+                    ] {
+                        h.outbox_pubs.push(monitoring(session, key, enc).await?);
+                    }
+                    Some([first, first + 1, first + 2])
+                });
+                continue;
+            }
+            per_robot_outbox.push(None);
+            if batch {
+                loop_pubs.push(None);
+                continue;
+            }
+            h.subscribers
+                .push(cmd_subscriber(session, keys, c, i, inbox, rejects).await?);
+            let p = publisher(
+                session,
+                keys.state(&c.id),
+                StateMsg::encoding(),
+                protocol::node::loop_congestion(mode),
+                Priority::RealTime,
+                true,
+            )
+            .await?;
+            loop_pubs.push(Some(p));
+        }
+        let any_in_plant = configs.iter().any(|c| c.in_plant());
+        if !batch {
+            h.loop_out = LoopOut::PerRobot(Arc::new(loop_pubs));
+            h.outbox_index = any_in_plant.then_some(OutboxPubs::PerRobot(per_robot_outbox));
+            return Ok(h);
+        }
+        let separate: HashMap<String, usize> = configs
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| !c.in_plant())
+            .map(|(i, c)| (c.id.clone(), i))
+            .collect();
+        if !separate.is_empty() {
+            let sub =
+                batch_cmd_subscriber(session, keys, node_id, separate, inbox, rejects).await?;
+            h.subscribers.push(sub);
+        }
+        let p = publisher(
+            session,
+            keys.batch_state(node_id),
+            StateBatchMsg::encoding(),
+            protocol::node::loop_congestion(mode),
+            Priority::RealTime,
+            true,
+        )
+        .await?;
+        h.loop_out = LoopOut::Batch(Arc::new(p));
+        tracing::info!(node = %node_id, "batch mode: one state message per tick");
+        if any_in_plant {
+            let first = h.outbox_pubs.len();
+            for (key, enc) in [
+                (keys.batch_state(node_id), StateBatchMsg::encoding()),
+                (keys.batch_cmd(node_id, node_id), CmdBatchMsg::encoding()),
+                (keys.batch_telemetry(node_id), TelemetryBatchMsg::encoding()),
+            ] {
+                h.outbox_pubs.push(monitoring(session, key, enc).await?);
+            }
+            h.outbox_index = Some(OutboxPubs::Batch([first, first + 1, first + 2]));
+        }
+        Ok(h)
+    }
+
+    async fn token(&mut self, session: &zenoh::Session, key: String) -> anyhow::Result<()> {
+        let t = session
+            .liveliness()
+            .declare_token(key)
+            .await
+            .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
+        self.tokens.push(t);
+        Ok(())
+    }
+
+    /// An in-plant law's streamed reference: a subscriber filling a slot kept across runs.
+    async fn streamed_subscriber(
+        &mut self,
+        session: &zenoh::Session,
+        keys: &FleetKeys,
+        c: &RobotConfig,
+        i: usize,
+        rejects: &Arc<RejectCounter>,
+    ) -> anyhow::Result<()> {
+        let protocol::manifest::ResolvedReference::Streamed { name, dim, .. } = &c.reference else {
+            return Ok(());
+        };
+        let slot = Arc::new(StreamedSlot::default());
+        let (s2, rj, dim, key) = (slot.clone(), rejects.clone(), *dim, keys.reference(name));
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| {
+                let bytes = sample.payload().to_bytes();
+                match RefSampleMsg::decode(sample.encoding(), &bytes) {
+                    Ok(m) => {
+                        if !s2.offer(m, dim) {
+                            rj.record(
+                                &key,
+                                &protocol::DecodeError::Malformed(
+                                    "wrong dimension or non-finite sample".into(),
+                                ),
+                            );
+                        }
+                    }
+                    Err(e) => rj.record(&key, &e),
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
+        self.subscribers.push(sub);
+        self.streamed.insert(i, slot);
+        Ok(())
+    }
+}
+
+/// A separate controller's commands for robot `i`, into its inbox slot.
+async fn cmd_subscriber(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    c: &RobotConfig,
+    i: usize,
+    inbox: &Arc<Inbox>,
+    rejects: &Arc<RejectCounter>,
+) -> anyhow::Result<Subscriber<()>> {
+    let (inbox, rejects, id, key) = (
+        inbox.clone(),
+        rejects.clone(),
+        c.id.clone(),
+        keys.cmd(&c.id),
+    );
+    let k2 = key.clone();
+    session
+        .declare_subscriber(key.clone())
+        .callback(move |sample| {
+            let now = Instant::now();
+            let bytes = sample.payload().to_bytes();
+            let cmd = match CmdMsg::decode(sample.encoding(), &bytes) {
+                Ok(c) => c,
+                Err(e) => return rejects.record(&k2, &e),
+            };
+            if cmd.robot != id || cmd.u.iter().any(|u| !u.is_finite()) {
+                return rejects.record(
+                    &k2,
+                    &protocol::DecodeError::Malformed("wrong robot or non-finite command".into()),
+                );
+            }
+            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+            if accept(&mut slots[i], cmd, now) {
+                drop(slots);
+                inbox.cv.notify_all();
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+}
+
+/// Batch mode: the command batches of every controller for this node's separate robots
+/// (`index`: robot id → slot). This node's own batches (its in-plant laws' commands, on the
+/// same key pattern for the coordinator) are skipped.
+async fn batch_cmd_subscriber(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    node_id: &str,
+    index: HashMap<String, usize>,
+    inbox: &Arc<Inbox>,
+    rejects: &Arc<RejectCounter>,
+) -> anyhow::Result<Subscriber<()>> {
+    let (inbox, rejects, key) = (inbox.clone(), rejects.clone(), keys.batch_cmds_for(node_id));
+    let (k2, own) = (key.clone(), node_id.to_string());
+    session
+        .declare_subscriber(key.clone())
+        .callback(move |sample| {
+            let now = Instant::now();
+            let bytes = sample.payload().to_bytes();
+            let batch = match CmdBatchMsg::decode(sample.encoding(), &bytes) {
+                Ok(b) => b,
+                Err(e) => return rejects.record(&k2, &e),
+            };
+            if batch.node == own {
+                return;
+            }
+            let mut taken = false;
+            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+            for cmd in batch.cmds {
+                match index.get(&cmd.robot) {
+                    Some(&i) if cmd.u.iter().all(|u| u.is_finite()) => {
+                        taken |= accept(&mut slots[i], cmd, now);
+                    }
+                    _ => rejects.record(
+                        &k2,
+                        &protocol::DecodeError::Malformed(
+                            "unknown robot or non-finite command in a batch".into(),
+                        ),
+                    ),
+                }
+            }
+            drop(slots);
+            if taken {
+                inbox.cv.notify_all();
+            }
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+}
