@@ -7,6 +7,7 @@
 //! * [`fuzzing`]: fuzz targets of every decoder (wire, recorder, manifest) and a bounded
 //!   mutation driver for the test suite (`fuzz/` runs them under libFuzzer).
 //! * [`compare`]: the paper's comparison table (bounded law vs classic PPC, PID, MPC).
+//! * [`hops`]: the loop's latency budget hop by hop, from the nodes' trace files.
 //! * [`histogram`]: constant-memory latency histograms (percentiles within 0.8 %).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
@@ -15,6 +16,8 @@
 //!   controllers' telemetry).
 //! * [`monitor`]: edge-triggered runtime monitors (funnels, input bound, ā_r, d̄, stale, deadlines).
 //! * [`record`]: the MCAP recorder, lenient reader and recovery.
+//! * [`preflight`]: before a realtime run, whether this machine keeps the period (tick
+//!   wake-ups, Zenoh round trips) and which period would.
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
 //! * [`scenario`]: the paper's runs as ready-made configurations.
 //! * [`seq_window`]: ticks already seen (commands counted once per tick).
@@ -33,10 +36,12 @@ pub mod feasibility;
 pub mod fleet;
 pub mod fuzzing;
 pub mod histogram;
+pub mod hops;
 pub mod model_bounds;
 pub mod monitor;
 pub mod plan;
 pub mod plot;
+pub mod preflight;
 pub mod record;
 pub mod scenario;
 pub mod seq_window;

@@ -117,6 +117,7 @@ pub fn plan(fleet: &Fleet, o: &PlanOptions) -> Result<BTreeMap<String, Vec<Proce
                 argv,
             });
         }
+        let in_plant = |id: &str| fleet.robots.iter().any(|c| c.id == id && c.in_plant());
         for (role, bin) in [("plant", "plant-sim"), ("controller", "controller")] {
             let ids: Vec<&str> = fleet
                 .manifest
@@ -130,6 +131,8 @@ pub fn plan(fleet: &Fleet, o: &PlanOptions) -> Result<BTreeMap<String, Vec<Proce
                     };
                     host_of(h) == *host
                 })
+                // a law in its plant's process needs no controller process
+                .filter(|r| role == "plant" || !in_plant(&r.id))
                 .map(|r| r.id.as_str())
                 .collect();
             if ids.is_empty() {

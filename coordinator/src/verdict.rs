@@ -2,8 +2,10 @@
 //!
 //! * **Funnels** — |e_x| < ρ_x (and |e_v| < ρ_v for two-stage laws) at every tick seen —
 //!   are promised only for a robot running the paper's bounded law whose feasibility report
-//!   holds (feas1 and feas2): the paper guarantees nothing otherwise, so an infeasible robot
-//!   leaving its funnels (the jerk scenarios, by design) is reported, not failed.
+//!   holds (feas1 and feas2) and whose run kept the report's assumptions (no
+//!   `disturbance-exceeded` or `a_r-exceeded` monitor interval): the paper guarantees
+//!   nothing otherwise, so a robot leaving its funnels after a jerk beyond d̄ (by design) is
+//!   reported, not failed.
 //! * **Input bound** — |u_i| ≤ ū_i for every command — is promised for the bounded law
 //!   (it holds by construction; a violation would be a bug).
 //! * **Deadlines** — misses ≤ `run.miss_budget` of the ticks (default 1 %), and no safe stop
@@ -14,6 +16,7 @@
 use serde::Serialize;
 
 use crate::feasibility::RobotFeasibility;
+use crate::monitor::kinds;
 use crate::summary::RobotStats;
 use protocol::{LawKind, RobotConfig};
 
@@ -25,8 +28,11 @@ pub const EXIT_GUARANTEE_BROKEN: u8 = 5;
 pub struct RobotVerdict {
     /// Robot id.
     pub robot: String,
-    /// Whether the funnels were promised (bounded law, feasibility report holds).
+    /// Whether the funnels were promised (bounded law, feasibility report holds, its
+    /// assumptions held during the run).
     pub funnels_promised: bool,
+    /// Why not, when they were not.
+    pub not_promised_because: Option<String>,
     /// Whether the robot stayed inside both funnels at every tick seen.
     pub funnels_kept: bool,
     /// Whether every command respected ū (always promised for the bounded law).
@@ -65,7 +71,25 @@ pub fn verdicts(
                 .find(|f| f.robot == st.robot)
                 .is_some_and(|f| f.report.feasible);
             let budget = cfg.map(|c| c.run.miss_budget).unwrap_or(0.01);
-            judge(st, bounded && feasible, bounded, budget, ticks)
+            let violated: Vec<&str> = [kinds::DISTURBANCE, kinds::A_R_EXCEEDED]
+                .into_iter()
+                .filter(|k| st.events.get(*k).copied().unwrap_or(0) > 0)
+                .collect();
+            let because = if !bounded {
+                Some("not the bounded law".to_string())
+            } else if !feasible {
+                Some("feasibility report fails".to_string())
+            } else if !violated.is_empty() {
+                Some(format!(
+                    "assumption broken during the run: {}",
+                    violated.join(", ")
+                ))
+            } else {
+                None
+            };
+            let mut v = judge(st, because.is_none(), bounded, budget, ticks);
+            v.not_promised_because = because;
+            v
         })
         .collect()
 }
@@ -112,6 +136,7 @@ pub fn judge(
     RobotVerdict {
         robot: st.robot.clone(),
         funnels_promised,
+        not_promised_because: None,
         funnels_kept,
         input_bound_kept,
         miss_share,
@@ -127,12 +152,13 @@ pub fn table(vs: &[RobotVerdict]) -> String {
     let mut s = String::from("verdict:\n");
     for v in vs {
         let what = if v.kept {
+            let why = v.not_promised_because.as_deref().unwrap_or("-");
             let funnels = if v.funnels_promised {
-                "funnels kept"
+                "funnels kept".to_string()
             } else if v.funnels_kept {
-                "inside its funnels (not promised: infeasible or not the bounded law)"
+                format!("inside its funnels (not promised: {why})")
             } else {
-                "left its funnels (not promised: infeasible or not the bounded law)"
+                format!("left its funnels (not promised: {why})")
             };
             format!(
                 "kept: {funnels}, {:.2} % misses (budget {:.2} %)",

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# netns-fleet.sh MANIFEST OUT_DIR [--tls] [--cut HOST AFTER_S FOR_S] [--bin-dir DIR]
+# netns-fleet.sh MANIFEST OUT_DIR [--tls] [--cut HOST AFTER_S FOR_S] [--verdict report] [--bin-dir DIR]
 #
 # Runs a multi-host fleet on one machine: every host of MANIFEST's [deploy] section becomes
 # a network namespace, joined to the coordinator's host by a veth link (a star, the
@@ -15,21 +15,24 @@
 #                   (with the coordinator host's address in their names) into OUT_DIR/certs,
 #                   the shipped configs pointed at them in OUT_DIR/security
 #   --cut H A F     A seconds after the coordinator starts, take H's link down for F seconds
+#   --verdict report  the coordinator only prints its verdict (default: it exits 5, and so
+#                   does this script, when a robot broke its guarantee)
 #   --bin-dir DIR   where plant-sim, controller, coordinator, zenoh-router are (default: PATH,
 #                   then target/release, then target/debug)
 #
 # Logs: OUT_DIR/logs/<host>-<process>.log. Exit status: the coordinator's.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-manifest=${1:?usage: netns-fleet.sh MANIFEST OUT_DIR [--tls] [--cut HOST AFTER_S FOR_S] [--bin-dir DIR]}
+manifest=${1:?usage: netns-fleet.sh MANIFEST OUT_DIR [--tls] [--cut HOST AFTER_S FOR_S] [--verdict report] [--bin-dir DIR]}
 out=${2:?usage: netns-fleet.sh MANIFEST OUT_DIR ...}
 shift 2
-tls=0; cut_host=""; cut_after=0; cut_for=0; bin_dir=""
+tls=0; cut_host=""; cut_after=0; cut_for=0; bin_dir=""; verdict=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --tls) tls=1; shift ;;
     --cut) cut_host=$2; cut_after=$3; cut_for=$4; shift 4 ;;
     --bin-dir) bin_dir=$2; shift 2 ;;
+    --verdict) verdict="--verdict $2"; shift 2 ;;
     *) echo "netns-fleet.sh: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -113,7 +116,7 @@ for pass in router nodes coordinator; do
         router:zenoh-router*) start "$name" "$i-router" "$line" ;;
         nodes:plant-sim*) start "$name" "$i-plant-sim" "$line" ;;
         nodes:controller*) start "$name" "$i-controller" "$line" ;;
-        coordinator:coordinator*) start "$name" "$i-coordinator" "$line"; coord=$! ;;
+        coordinator:coordinator*) start "$name" "$i-coordinator" "$line $verdict"; coord=$! ;;
       esac
     done < <(coordinator plan "$manifest" --host "$name" "${plan_args[@]}")
   done

@@ -12,7 +12,9 @@
 //! * [`disturbance`]: the disturbance scenarios a manifest names.
 //! * [`plant_params`]: physical parameters of the simulated plants.
 //! * [`node`]: what node processes share: shutdown, config fetch, precise sleeping.
+//! * [`orphan`]: spawned nodes exit once their coordinator has been gone for a grace period.
 //! * [`ports`]: free local ports for listeners, picked outside the kernel's ephemeral range.
+//! * [`trace`]: hop-by-hop timestamps of the loop (`--trace`), for the latency budget.
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
 //! * [`error`]: [`FieldError`], the one field-naming error of the workspace.
 
@@ -25,10 +27,12 @@ pub mod keys;
 pub mod manifest;
 pub mod messages;
 pub mod node;
+pub mod orphan;
 pub mod plant_params;
 pub mod ports;
 pub mod rt_priority;
 pub mod task_path;
+pub mod trace;
 pub mod zenoh_args;
 
 pub use baseline_params::{ClassicParams, MpcParams, PidParams};

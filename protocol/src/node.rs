@@ -232,6 +232,14 @@ pub struct NodeArgs {
     /// `ulimit -r`): what a 1 kHz loop sharing its machine wants. Default: normal scheduling.
     #[arg(long)]
     pub rt_priority: Option<i32>,
+    /// Exit once no coordinator of the fleet has been alive for this long (s); what a
+    /// coordinator passes to the nodes it spawns, so they never outlive it. Default: stay.
+    #[arg(long)]
+    pub orphan_timeout: Option<f64>,
+    /// Write hop-by-hop timestamps of the loop to this CSV file at exit
+    /// ([`crate::trace`]; what `fleet-bench --hops` reads).
+    #[arg(long)]
+    pub trace: Option<std::path::PathBuf>,
     /// Zenoh flags.
     #[command(flatten)]
     pub zenoh: crate::zenoh_args::CommonArgs,
@@ -255,6 +263,9 @@ pub enum NodeError {
     /// The configs did not come.
     #[error(transparent)]
     Fetch(#[from] FetchError),
+    /// `--orphan-timeout` is not a positive number of seconds.
+    #[error("--orphan-timeout {0}: must be finite and > 0 (s)")]
+    OrphanTimeout(f64),
     /// The fleet has no robot for this node.
     #[error("fleet {0:?} has no robots for this node")]
     Empty(String),
@@ -280,6 +291,17 @@ impl NodeArgs {
         if let Some(p) = self.rt_priority {
             let n = crate::rt_priority::set_all_threads_fifo(p)?;
             tracing::info!(priority = p, threads = n, "SCHED_FIFO");
+        }
+        if let Some(g) = self.orphan_timeout {
+            if !(g.is_finite() && g > 0.0) {
+                return Err(NodeError::OrphanTimeout(g));
+            }
+            crate::orphan::exit_when_orphaned(
+                session.clone(),
+                keys.clone(),
+                Duration::from_secs_f64(g),
+                shutdown.clone(),
+            );
         }
         let wanted = parse_robot_list(self.robots.as_deref());
         let configs = fetch_configs(

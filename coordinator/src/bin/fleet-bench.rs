@@ -65,6 +65,14 @@ struct Args {
     /// priority (their `--rt-priority`; the coordinator stays at normal priority).
     #[arg(long)]
     rt_priority: Option<i32>,
+    /// Run every robot's law in its plant-sim process (`[run] controller = "in-plant"`): no
+    /// controller process, the loop crosses no process boundary.
+    #[arg(long)]
+    in_plant: bool,
+    /// Trace the realtime run hop by hop (the nodes' `--trace`) and print the latency
+    /// budget: each hop's p50 / p99 / max.
+    #[arg(long)]
+    hops: bool,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -81,12 +89,15 @@ impl Args {
 
 fn manifest(a: &Args, mode: &str, duration: f64) -> String {
     let mut s = format!(
-        "[run]\nname = \"bench\"\nduration = {duration}\ndt = {}\nmode = \"{mode}\"\nbatch = {}\ntelemetry_every = {}\n\n\
+        "[run]\nname = \"bench\"\nduration = {duration}\ndt = {}\nmode = \"{mode}\"\nbatch = {}\ntelemetry_every = {}\ncontroller = \"{}\"\n\n\
          [references.circle]\ntype = \"circle\"\ncenter = [1.2, 0.0]\nradius = 0.3\nomega = 0.5\n\n\
          [references.ring]\ntype = \"circle\"\ncenter = [0.0, 0.0]\nradius = 0.5\nomega = 0.1\n\n\
          [references.ready]\ntype = \"joint-sinusoid\"\noffset = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]\n\
          amplitude = [0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]\nomega = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5]\n",
-        a.dt, a.batch, a.telemetry_every
+        a.dt,
+        a.batch,
+        a.telemetry_every,
+        if a.in_plant { "in-plant" } else { "separate" }
     );
     for i in 0..a.scara {
         s += &format!(
@@ -125,6 +136,8 @@ fn free_port() -> anyhow::Result<u16> {
 struct Usage {
     cpu_s: f64,
     peak_rss_kib: u64,
+    /// Most threads seen at once.
+    threads: usize,
     rss_samples_kib: Vec<u64>,
 }
 
@@ -187,10 +200,28 @@ fn run_fleet(
             .spawn()
             .with_context(|| format!("starting {bin}"))
     };
-    let node =
-        |z: Vec<String>| [vec!["--fleet".to_string(), "bench".into()], a.rt_args(), z].concat();
-    let mut plant = spawn("plant-sim", node(zargs(pp, &[pc])))?;
-    let mut ctl = spawn("controller", node(zargs(pk, &[pc, pp])))?;
+    let tracing = a.hops && mode == "realtime";
+    let node = |bin: &str, z: Vec<String>| {
+        let mut v = [vec!["--fleet".to_string(), "bench".into()], a.rt_args(), z].concat();
+        if tracing {
+            let t = dir.join(format!("{bin}-trace.csv"));
+            v.extend([
+                "--trace".into(),
+                t.display().to_string(),
+                "--exit-on-stop".into(),
+            ]);
+        }
+        v
+    };
+    let mut plant = spawn("plant-sim", node("plant-sim", zargs(pp, &[pc])))?;
+    let mut ctl = if a.in_plant {
+        None
+    } else {
+        Some(spawn(
+            "controller",
+            node("controller", zargs(pk, &[pc, pp])),
+        )?)
+    };
     let mut coord_args = vec![
         "run".to_string(),
         m.display().to_string(),
@@ -200,17 +231,19 @@ fn run_fleet(
         "--compression".into(),
         a.compression.clone(),
         "--no-plots".into(),
+        "--verdict".into(),
+        "report".into(),
     ];
     if let Some(d) = a.split_duration {
         coord_args.extend(["--split-duration".to_string(), d.to_string()]);
     }
-    coord_args.extend(zargs(pc, &[pp, pk]));
+    let peers: Vec<u16> = if a.in_plant { vec![pp] } else { vec![pp, pk] };
+    coord_args.extend(zargs(pc, &peers));
     let mut coord = spawn("coordinator", coord_args)?;
-    let pids = [
-        ("plant-sim", plant.id()),
-        ("controller", ctl.id()),
-        ("coordinator", coord.id()),
-    ];
+    let mut pids = vec![("plant-sim", plant.id()), ("coordinator", coord.id())];
+    if let Some(c) = &ctl {
+        pids.push(("controller", c.id()));
+    }
     let mut usage: std::collections::BTreeMap<String, Usage> = pids
         .iter()
         .map(|(n, _)| (n.to_string(), Usage::default()))
@@ -219,24 +252,34 @@ fn run_fleet(
         if let Some(st) = coord.try_wait()? {
             break st;
         }
-        for (name, pid) in pids {
+        for (name, pid) in &pids {
             if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
                 let e = usage.entry(name.to_string()).or_default();
                 e.rss_samples_kib.push(u.rss_kib);
                 e.cpu_s = u.cpu_s;
                 e.peak_rss_kib = u.peak_rss_kib;
             }
+            let threads = std::fs::read_dir(format!("/proc/{pid}/task"))
+                .map(|d| d.count())
+                .unwrap_or(0);
+            let e = usage.entry(name.to_string()).or_default();
+            e.threads = e.threads.max(threads);
         }
         std::thread::sleep(Duration::from_secs(1));
     };
-    for (name, pid) in &pids[..2] {
+    for (name, pid) in pids.iter().filter(|(n, _)| *n != "coordinator") {
         if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
             let e = usage.entry(name.to_string()).or_default();
             e.cpu_s = u.cpu_s;
             e.peak_rss_kib = u.peak_rss_kib;
         }
     }
-    for c in [&mut plant, &mut ctl] {
+    for c in std::iter::once(&mut plant).chain(ctl.as_mut()) {
+        // a traced node writes its file as it exits on the run's Stop
+        let until = std::time::Instant::now() + Duration::from_secs(if tracing { 20 } else { 0 });
+        while tracing && std::time::Instant::now() < until && c.try_wait()?.is_none() {
+            std::thread::sleep(Duration::from_millis(100));
+        }
         let _ = c.kill();
         let _ = c.wait();
     }
@@ -359,6 +402,18 @@ fn main() -> anyhow::Result<()> {
     let bare = bare_zenoh(&bins, &a, size, pairs, interval, count)?;
     let (lock, _) = run_fleet(&dir, &bins, &a, "lockstep", a.lockstep_duration)?;
     let (rt, usage) = run_fleet(&dir, &bins, &a, "realtime", a.realtime_duration)?;
+    let hops = if a.hops {
+        let mut marks = coordinator::hops::Marks::new();
+        for bin in ["plant-sim", "controller"] {
+            let p = dir.join(format!("{bin}-trace.csv"));
+            if p.exists() {
+                coordinator::hops::read_into(&p, &mut marks)?;
+            }
+        }
+        coordinator::hops::hops(&marks)
+    } else {
+        Vec::new()
+    };
     let _ = std::fs::remove_dir_all(&dir);
 
     let steps = lock["robot_steps_per_s"].as_f64().unwrap_or(0.0);
@@ -371,6 +426,25 @@ fn main() -> anyhow::Result<()> {
         f(rtt, "max_us"),
     );
     let (z50, z99) = (f(&bare, "p50_us"), f(&bare, "p99_us"));
+    let bare_miss = f(&bare, "miss_share");
+    let robots_max = |k: &str| -> f64 {
+        rt["robots"]
+            .as_array()
+            .map(|r| {
+                r.iter()
+                    .filter_map(|x| x[k].as_f64())
+                    .fold(f64::NAN, f64::max)
+            })
+            .unwrap_or(f64::NAN)
+    };
+    let (late99, late_max) = (
+        robots_max("tick_late_p99_us"),
+        robots_max("tick_late_max_us"),
+    );
+    let late_cmds: u64 = rt["robots"]
+        .as_array()
+        .map(|r| r.iter().filter_map(|x| x["late_cmds"].as_u64()).sum())
+        .unwrap_or(0);
     let ticks = rt["ticks"].as_u64().unwrap_or(0).max(1);
     let per_robot: Vec<u64> = rt["robots"]
         .as_array()
@@ -419,7 +493,10 @@ fn main() -> anyhow::Result<()> {
         "realtime_rtt_p999_us": rt999, "realtime_rtt_max_us": rtmax,
         "bare_zenoh_rtt_p50_us": z50, "bare_zenoh_rtt_p99_us": z99,
         "ratio_p50": rt50 / z50, "ratio_p99": rt99 / z99,
+        "in_plant": a.in_plant, "bare_zenoh_miss_share": bare_miss,
         "deadline_miss_share": miss_share, "worst_robot_miss_share": worst_robot_share,
+        "late_cmds": late_cmds, "tick_late_p99_us": late99, "tick_late_max_us": late_max,
+        "threads": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!(u.threads))).collect::<serde_json::Map<_, _>>(),
         "realtime_messages_per_s": rt_msgs_per_s,
         "realtime_robot_messages_per_s": rt_robot_msgs_per_s, "bare_zenoh_pairs": pairs,
         "rt_priority": a.rt_priority,
@@ -430,6 +507,7 @@ fn main() -> anyhow::Result<()> {
         "rss_growth_after_first_minute": growth,
         "rss_mib_each_minute": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!(u.rss_mib_each_minute()))).collect::<serde_json::Map<_, _>>(),
         "realtime_wall_s": wall(&rt),
+        "hops": hops,
     });
     if a.json {
         println!("{report}");
@@ -439,22 +517,25 @@ fn main() -> anyhow::Result<()> {
                 .get(k)
                 .map(|u| {
                     format!(
-                        "{:.1} s / {:.0} MiB",
+                        "{:.1} s / {:.0} MiB / {}",
                         u.cpu_s,
-                        u.peak_rss_kib as f64 / 1024.0
+                        u.peak_rss_kib as f64 / 1024.0,
+                        u.threads
                     )
                 })
                 .unwrap_or_else(|| "-".into())
         };
-        println!("| robots | batch | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B, {pairs} pair(s)) | ratio p50 / p99 | misses fleet / worst robot | msg/s wire / robot | MCAP recv / written / dropped | CPU / peak RSS: plant, controller, coordinator |");
-        println!("|---|---|---|---|---|---|---|---|---|---|---|");
+        println!("| robots | batch | law | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B, {pairs} pair(s)) | ratio p50 / p99 | misses fleet / worst robot (late cmds) | bare Zenoh misses | tick lateness p99 / max (µs) | msg/s wire / robot | MCAP recv / written / dropped | CPU / peak RSS / threads: plant, controller, coordinator |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
         println!(
-            "| {n} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % | {rt_msgs_per_s:.0} / {rt_robot_msgs_per_s:.0} | {} / {} / {} | {}, {}, {} |",
+            "| {n} | {} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % ({late_cmds}) | {:.2} % | {late99:.0} / {late_max:.0} | {rt_msgs_per_s:.0} / {rt_robot_msgs_per_s:.0} | {} / {} / {} | {}, {}, {} |",
             if a.batch { "yes" } else { "no" },
+            if a.in_plant { "in plant" } else { "separate" },
             rt50 / z50,
             rt99 / z99,
             100.0 * miss_share,
             100.0 * worst_robot_share,
+            100.0 * bare_miss,
             rec(&rt, "received"),
             rec(&rt, "written"),
             rec(&rt, "dropped"),
@@ -462,6 +543,21 @@ fn main() -> anyhow::Result<()> {
             u("controller"),
             u("coordinator"),
         );
+        if !hops.is_empty() {
+            println!("\n| hop | p50 (µs) | p99 (µs) | max (µs) | samples |\n|---|---|---|---|---|");
+            for h in &hops {
+                let p = &h.percentiles;
+                println!(
+                    "| {} | {:.1} | {:.1} | {:.1} | {} |",
+                    h.name, p.p50_us, p.p99_us, p.max_us, p.count
+                );
+            }
+            let threads: Vec<String> = usage
+                .iter()
+                .map(|(k, u)| format!("{k} {}", u.threads))
+                .collect();
+            println!("\nthreads (most at once): {}", threads.join(", "));
+        }
     }
     Ok(())
 }

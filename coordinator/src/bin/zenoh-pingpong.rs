@@ -46,9 +46,12 @@ enum Cmd {
         /// Pings sent first and not timed.
         #[arg(long, default_value_t = 500)]
         warmup: usize,
-        /// Pause between pings (µs); 0 = back to back.
+        /// Period of the pings (µs): each round starts at t0 + k·period; 0 = back to back.
         #[arg(long, default_value_t = 0)]
         interval_us: u64,
+        /// Print every round trip (µs), one per line, instead of the JSON summary.
+        #[arg(long)]
+        raw: bool,
     },
 }
 
@@ -95,6 +98,7 @@ fn main() -> anyhow::Result<()> {
             count,
             warmup,
             interval_us,
+            raw,
         } => {
             // each pong callback stamps its pair's receipt and reports the pair
             let got: Arc<Mutex<Vec<Option<Instant>>>> = Arc::new(Mutex::new(vec![None; pairs]));
@@ -136,7 +140,13 @@ fn main() -> anyhow::Result<()> {
                 }
             }
             let mut rtts = Vec::with_capacity(count * pairs);
+            // pings at fixed instants t0 + k·interval, as a plant's ticks are
+            let t0 = Instant::now();
             for round in 0..warmup + count {
+                if interval_us > 0 {
+                    let due = t0 + Duration::from_micros(interval_us * round as u64);
+                    protocol::node::sleep_until_precise(due);
+                }
                 got.lock()
                     .unwrap_or_else(|e| e.into_inner())
                     .iter_mut()
@@ -160,17 +170,28 @@ fn main() -> anyhow::Result<()> {
                         }
                     }
                 }
-                if interval_us > 0 {
-                    std::thread::sleep(Duration::from_micros(interval_us));
+            }
+            if raw {
+                for r in &rtts {
+                    println!("{:.1}", *r as f64 / 1e3);
                 }
+                return Ok(());
             }
             rtts.sort_unstable();
             if rtts.is_empty() {
                 anyhow::bail!("no round trip timed");
             }
             let p = |q: f64| rtts[((rtts.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
+            // the share of round trips longer than the period: what a loop at this period
+            // would miss over bare Zenoh (every round trip timed, none censored)
+            let over = rtts.iter().filter(|r| **r > interval_us * 1000).count();
+            let miss_share = if interval_us > 0 {
+                over as f64 / rtts.len() as f64
+            } else {
+                0.0
+            };
             println!(
-                "{{\"size\":{size},\"pairs\":{pairs},\"count\":{count},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1}}}",
+                "{{\"size\":{size},\"pairs\":{pairs},\"count\":{count},\"interval_us\":{interval_us},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1},\"miss_share\":{miss_share}}}",
                 p(0.5),
                 p(0.99),
                 p(0.999),

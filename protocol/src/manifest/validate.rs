@@ -99,7 +99,18 @@ pub fn validate(m: &Manifest) -> Vec<ManifestIssue> {
         for (path, msg) in d.issues(&robots) {
             is.push(path, msg);
         }
-    } else {
+    }
+    for (i, r) in m.robots.iter().enumerate() {
+        let in_plant =
+            r.controller.unwrap_or(m.run.controller) == super::types::ControllerPlacement::InPlant;
+        if in_plant && r.controller_host.is_some() && r.controller_host != r.plant_host {
+            is.push(
+                format!("robots[{i}] ({}).controller_host", r.id),
+                "the law runs in its plant's process (controller = \"in-plant\"): no controller host to set",
+            );
+        }
+    }
+    if m.deploy.is_none() {
         for (i, r) in m.robots.iter().enumerate() {
             if r.plant_host.is_some() || r.controller_host.is_some() {
                 is.push(

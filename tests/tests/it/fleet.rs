@@ -19,7 +19,7 @@ pub(crate) type States =
     std::collections::BTreeMap<String, std::collections::BTreeMap<u64, protocol::StateMsg>>;
 
 /// As [`assert_equals_simulation`], for states by robot and tick from any source.
-fn assert_states_equal_simulation(manifest: &str, states: &States) {
+pub(crate) fn assert_states_equal_simulation(manifest: &str, states: &States) {
     let fleet = Fleet::load_str("test", manifest).expect("valid manifest");
     for cfg in &fleet.robots {
         let trace = simulate_config(cfg).expect("simulates");
@@ -370,6 +370,9 @@ fn realtime_run_measures_latency_and_deadline_misses() {
             path.display().to_string(),
             "--out".into(),
             out.display().to_string(),
+            // the deadline share depends on the machine: this test checks the accounting
+            "--verdict".into(),
+            "report".into(),
         ],
     );
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
@@ -384,11 +387,36 @@ fn realtime_run_measures_latency_and_deadline_misses() {
         let misses = r["deadline_misses"].as_u64().unwrap();
         assert!(misses <= 1000);
         assert!(r["worst_u_ratio"].as_f64().unwrap() <= 1.0);
-        // every tick whose command arrived in time has a round trip
+        // every command's round trip is measured, late ones included
         let p50 = r["rtt_p50_us"].as_f64().expect("round trips measured");
         assert!(
             p50 > 0.0 && p50 < 1000.0,
             "p50 {p50} µs within the 1 ms period"
+        );
+        assert!(
+            r["late_cmds"].as_u64().unwrap() <= misses,
+            "a late command is a miss"
+        );
+        assert!(
+            r["tick_late_p99_us"].as_f64().is_some(),
+            "tick lateness measured"
+        );
+    }
+    // the verdict agrees with the figures it judges
+    for v in s["verdicts"].as_array().unwrap() {
+        let r = s["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["robot"] == v["robot"])
+            .unwrap();
+        let share = r["deadline_misses"].as_f64().unwrap() / 1000.0;
+        assert!((v["miss_share"].as_f64().unwrap() - share).abs() < 1e-12);
+        let over = share > v["miss_budget"].as_f64().unwrap();
+        assert_eq!(
+            v["kept"].as_bool().unwrap(),
+            !over && r["events"].get("safe-stop").is_none(),
+            "{v}"
         );
     }
 }
@@ -517,6 +545,8 @@ fn streamed_reference_is_held_and_reported_when_silent() {
                 path.display().to_string(),
                 "--out".into(),
                 out.display().to_string(),
+                "--verdict".into(),
+                "report".into(),
             ],
             vec!["--no-multicast-scouting".into(), "-l".into(), endpoint(pc)],
         ]

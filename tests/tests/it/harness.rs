@@ -116,6 +116,17 @@ impl Proc {
             c.args(ip_prefix).arg(bin(bin_name));
             c
         };
+        // the process dies with the test thread that started it: nothing a test starts
+        // outlives it (prctl's parent-death signal, kept across the exec of `ip netns exec`)
+        // SAFETY: prctl is async-signal-safe, and nothing else runs between fork and exec.
+        unsafe {
+            std::os::unix::process::CommandExt::pre_exec(&mut cmd, || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
         let child = cmd
             .args(args)
             .env("RUST_LOG", "info,zenoh=warn")
@@ -160,6 +171,11 @@ impl Proc {
                 );
             }
         }
+    }
+
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
     }
 
     pub fn kill9(&mut self) {

@@ -12,3 +12,4 @@ mod recording;
 mod reliability;
 mod scale;
 mod security;
+mod topology;

@@ -36,8 +36,9 @@ struct Outcome {
 /// One multi-host fleet at a time (each is eight processes; two cores).
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// Runs the script; `None` (with a message) where namespaces cannot be made.
-fn run(name: &str, text: &str, extra: &[&str]) -> Option<(TempDir, Outcome)> {
+/// Runs the script, which must exit with `expect` (the coordinator's status: 0, or 5 when a
+/// robot broke its guarantee); `None` (with a message) where namespaces cannot be made.
+fn run(name: &str, text: &str, extra: &[&str], expect: i32) -> Option<(TempDir, Outcome)> {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     if let Err(why) = crate::netns::Netns::available() {
         eprintln!("SKIPPED multi-host test: cannot create network namespaces here ({why})");
@@ -67,9 +68,10 @@ fn run(name: &str, text: &str, extra: &[&str]) -> Option<(TempDir, Outcome)> {
         }
         s
     };
-    assert!(
-        status.status.success(),
-        "netns-fleet.sh failed: {}\n{}",
+    assert_eq!(
+        status.status.code(),
+        Some(expect),
+        "netns-fleet.sh: {}\n{}",
         String::from_utf8_lossy(&status.stderr),
         logs()
     );
@@ -142,7 +144,12 @@ fn assert_tracked(o: &Outcome, ticks: u64, complete: bool, max_gap: u64, except:
 
 #[test]
 fn mixed_fleet_across_three_hosts_through_routers_lockstep() {
-    let Some((_d, o)) = run("mh-lock", &manifest("mhlock", "lockstep", 0.001, 3.0), &[]) else {
+    let Some((_d, o)) = run(
+        "mh-lock",
+        &manifest("mhlock", "lockstep", 0.001, 3.0),
+        &[],
+        0,
+    ) else {
         return;
     };
     assert_tracked(&o, 3000, true, 0, &[]);
@@ -150,10 +157,12 @@ fn mixed_fleet_across_three_hosts_through_routers_lockstep() {
 
 /// Realtime at 200 Hz: through two routers a debug build's round trip is 0.7–1.4 ms here, so
 /// 1 kHz would be all deadline misses (see the README's multi-machine section). The funnels
-/// are checked in lockstep above.
+/// are checked in lockstep above, and this run's deadline share depends on the machine's
+/// load, so its verdict is only reported.
 #[test]
 fn mixed_fleet_across_three_hosts_through_routers_realtime() {
-    let Some((_d, o)) = run("mh-rt", &manifest("mhrt", "realtime", 0.005, 6.0), &[]) else {
+    let text = manifest("mhrt", "realtime", 0.005, 6.0);
+    let Some((_d, o)) = run("mh-rt", &text, &["--verdict", "report"], 0) else {
         return;
     };
     assert_tracked(&o, 1200, false, 100, &[]);
@@ -161,12 +170,12 @@ fn mixed_fleet_across_three_hosts_through_routers_realtime() {
 
 /// `run` with `--tls` (mutual TLS inside QUIC, the routers' access control); `None` (with a
 /// message) where openssl, for the certificates, or namespaces are missing.
-fn run_tls(name: &str, text: &str) -> Option<(TempDir, Outcome)> {
+fn run_tls(name: &str, text: &str, extra: &[&str]) -> Option<(TempDir, Outcome)> {
     if Command::new("openssl").arg("version").output().is_err() {
         eprintln!("SKIPPED multi-host TLS test: openssl (for make-certs.sh) is not installed");
         return None;
     }
-    let ran = run(name, text, &["--tls"])?;
+    let ran = run(name, text, &[&["--tls"], extra].concat(), 0)?;
     assert!(ran.1.out.join("certs/router.pem").exists());
     Some(ran)
 }
@@ -176,7 +185,7 @@ fn run_tls(name: &str, text: &str) -> Option<(TempDir, Outcome)> {
 #[test]
 fn mixed_fleet_across_three_hosts_with_tls_and_access_control_lockstep() {
     let text = manifest("mhtlslock", "lockstep", 0.001, 3.0);
-    if let Some((_d, o)) = run_tls("mh-tls-lock", &text) {
+    if let Some((_d, o)) = run_tls("mh-tls-lock", &text, &[]) {
         assert_tracked(&o, 3000, true, 0, &[]);
     }
 }
@@ -184,7 +193,8 @@ fn mixed_fleet_across_three_hosts_with_tls_and_access_control_lockstep() {
 /// And realtime at 200 Hz through mutual TLS and the access control.
 #[test]
 fn mixed_fleet_across_three_hosts_with_tls_and_access_control_realtime() {
-    if let Some((_d, o)) = run_tls("mh-tls", &manifest("mhtls", "realtime", 0.005, 5.0)) {
+    let text = manifest("mhtls", "realtime", 0.005, 5.0);
+    if let Some((_d, o)) = run_tls("mh-tls", &text, &["--verdict", "report"]) {
         assert_tracked(&o, 1000, false, 100, &[]);
     }
 }
@@ -192,13 +202,15 @@ fn mixed_fleet_across_three_hosts_with_tls_and_access_control_realtime() {
 /// The mobile host's link is cut for 2 s mid-run: its robots (controllers on the coordinator's
 /// host) safe-stop and resume; the arms, whose plant and controller share their host, track
 /// on undisturbed; the coordinator reports the interval it heard nothing from the mobile
-/// robots.
+/// robots. The safe stops broke the run's guarantee, so the script exits 5 (the
+/// coordinator's status): what a CI job running a fleet relies on.
 #[test]
 fn cutting_a_host_link_safe_stops_the_robots_behind_it_and_they_resume() {
     let Some((_d, o)) = run(
         "mh-cut",
         &manifest("mhcut", "realtime", 0.005, 10.0),
         &["--cut", "mobile", "4", "2"],
+        coordinator::verdict::EXIT_GUARANTEE_BROKEN as i32,
     ) else {
         return;
     };

@@ -29,7 +29,7 @@ fn run_owned(
         "controller",
         &node(zenoh_args(pk, &[pc, pp])),
     );
-    std::mem::forget((plant, ctl)); // reaped on exit (--exit-on-stop) or by the OS at test end
+    std::mem::forget((plant, ctl)); // exit on the Stop (--exit-on-stop), or die with the test's thread (harness)
     let out = dir.path().join(format!("{name}-out"));
     let extra: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
     let args = coordinator_args(&path, &out, [extra, zenoh_args(pc, &[pp, pk])].concat());

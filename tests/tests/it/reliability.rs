@@ -327,9 +327,25 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
         resumed_at = resumed_at.max((t_end / 0.001).round() as u64);
     }
     let status = coord.wait_ok(START_TIMEOUT);
-    assert!(status.success(), "coordinator: {}", coord.stderr());
+    // a safe stop broke the run's promise: the coordinator says so in its exit status
+    assert_eq!(
+        status.code(),
+        Some(coordinator::verdict::EXIT_GUARANTEE_BROKEN as i32),
+        "coordinator: {}",
+        coord.stderr()
+    );
 
     let summary = read_summary(&dir.path().join("out"));
+    for v in summary["verdicts"].as_array().unwrap() {
+        assert_eq!(v["kept"], false, "{v}");
+        assert!(v["safe_stops"].as_u64().unwrap() > 0, "{v}");
+        let why = v["broken"].as_array().unwrap();
+        assert!(
+            why.iter()
+                .any(|b| b.as_str().unwrap().contains("safe stop")),
+            "{v}"
+        );
+    }
     for r in summary["robots"].as_array().unwrap() {
         let id = r["robot"].as_str().unwrap();
         assert_eq!(r["last_seq"].as_u64(), Some(ticks), "{id} reached the end");
@@ -448,7 +464,13 @@ fn partition_between_plant_and_controller_safe_stops_and_resumes() {
     let restore_ns = protocol::node::unix_now_ns();
     ns.set_link(0, true).expect("restore");
     let status = coord.wait_ok(START_TIMEOUT);
-    assert!(status.success(), "coordinator: {}", coord.stderr());
+    // a safe stop broke the run's promise: the coordinator says so in its exit status
+    assert_eq!(
+        status.code(),
+        Some(coordinator::verdict::EXIT_GUARANTEE_BROKEN as i32),
+        "coordinator: {}",
+        coord.stderr()
+    );
 
     let rec = coordinator::record::read_recording(&out.join("run.mcap")).expect("recording");
     let t0 = rec

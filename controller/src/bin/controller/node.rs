@@ -6,6 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use controller::robot_loop::{Answer, RobotLoop};
 use protocol::node::{NodeArgs, NodeStart, Shutdown};
+use protocol::trace::{self, Stage};
 use protocol::{
     CmdMsg, EventMsg, RefSampleMsg, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg,
     WireMessage,
@@ -27,6 +28,8 @@ pub struct Args {
 
 /// Everything one robot's callback touches: its controller and its publishers.
 struct RobotCtl {
+    /// Index among this controller's robots (for the trace).
+    index: usize,
     ctl: RobotLoop,
     cmd_pub: Publisher<'static>,
     tel_pub: Publisher<'static>,
@@ -37,6 +40,7 @@ impl RobotCtl {
     /// The answer to `s`; a staleness change of a streamed reference is published here.
     fn answer(&mut self, s: &StateMsg) -> Option<Answer> {
         let mut a = self.ctl.answer(s)?;
+        trace::mark(self.index, s.seq, Stage::LawDone);
         if let Some(ev) = a.event.take() {
             tracing::warn!(robot = %self.ctl.config().id, "{}", ev.message);
             let _ = self.events.put(ev.encode()).wait();
@@ -50,6 +54,7 @@ impl RobotCtl {
         if let Err(e) = self.cmd_pub.put(a.cmd.encode()).wait() {
             tracing::warn!(robot = %self.ctl.config().id, "publishing command: {e}");
         }
+        trace::mark(self.index, s.seq, Stage::CmdPut);
         if let Some(tel) = a.tel {
             if let Err(e) = self.tel_pub.put(tel.encode()).wait() {
                 tracing::debug!(robot = %self.ctl.config().id, "publishing telemetry: {e}");
@@ -84,6 +89,7 @@ async fn batch_subscriber(
     let sub = session
         .declare_subscriber(key.clone())
         .callback(move |sample| {
+            let rx_ns = trace::enabled().then(trace::mono_ns);
             let bytes = sample.payload().to_bytes();
             let batch = match protocol::StateBatchMsg::decode(sample.encoding(), &bytes) {
                 Ok(b) => b,
@@ -91,6 +97,7 @@ async fn batch_subscriber(
             };
             let mut cmds = Vec::new();
             let mut tels = Vec::new();
+            let mut answered = Vec::new();
             for s in batch.states {
                 let Some((n, ctl)) = hosted.get(&s.robot) else {
                     continue; // another controller's robot
@@ -108,7 +115,12 @@ async fn batch_subscriber(
                     );
                     continue;
                 }
-                if let Some(a) = ctl.lock().unwrap_or_else(|e| e.into_inner()).answer(&s) {
+                let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
+                if let Some(t) = rx_ns {
+                    trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
+                }
+                if let Some(a) = g.answer(&s) {
+                    answered.push((g.index, s.seq));
                     cmds.push(a.cmd);
                     tels.extend(a.tel);
                 }
@@ -143,6 +155,9 @@ async fn batch_subscriber(
                 };
                 if let Err(e) = p.put(msg.encode()).wait() {
                     tracing::warn!("publishing a command batch: {e}");
+                }
+                for (i, seq) in answered {
+                    trace::mark(i, seq, Stage::CmdPut);
                 }
             }
             drop(pubs);
@@ -193,6 +208,13 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             args.fleet
         );
     }
+    if let Some(path) = &args.trace {
+        trace::init(
+            path,
+            configs.iter().map(|c| c.id.clone()).collect(),
+            1 << 23,
+        );
+    }
     for cfg in configs {
         let ctl = RobotLoop::new(cfg.clone())?;
         let n = cfg.dof();
@@ -240,6 +262,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?;
         let id = cfg.id.clone();
         let ctl = Arc::new(Mutex::new(RobotCtl {
+            index: hosted.len(),
             ctl,
             cmd_pub,
             tel_pub,
@@ -261,10 +284,14 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let sub = session
             .declare_subscriber(key.clone())
             .callback(move |sample| {
+                let rx_ns = trace::enabled().then(trace::mono_ns);
                 let bytes = sample.payload().to_bytes();
                 match StateMsg::decode(sample.encoding(), &bytes) {
                     Ok(s) => {
                         let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
+                        if let Some(t) = rx_ns {
+                            trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
+                        }
                         if g.ctl.accepts(&s) {
                             g.on_state(&s);
                         } else {
@@ -318,6 +345,11 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     drop(tokens);
     drop(keep);
     rejects.report();
+    match trace::finish() {
+        Ok(0) => {}
+        Ok(n) => tracing::info!(rows = n, "trace written"),
+        Err(e) => tracing::warn!("writing the trace: {e}"),
+    }
     session
         .close()
         .await

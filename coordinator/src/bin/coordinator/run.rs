@@ -69,6 +69,10 @@ pub struct RunArgs {
     /// guarantee; `report` only prints it.
     #[arg(long, value_enum, default_value_t = VerdictMode::Exit)]
     pub verdict: VerdictMode,
+    /// Skip the realtime preflight (about a second of probing the tick timer and, for
+    /// robots with a controller process, Zenoh's round trip, before the nodes start).
+    #[arg(long)]
+    pub no_preflight: bool,
     /// Skip the plots at the end of the run.
     #[arg(long)]
     pub no_plots: bool,
@@ -76,6 +80,9 @@ pub struct RunArgs {
     #[command(flatten)]
     pub zenoh: CommonArgs,
 }
+
+/// Spawned nodes exit once no coordinator has been alive for this long (s).
+const ORPHAN_GRACE_S: f64 = 10.0;
 
 /// `--verdict`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -307,6 +314,10 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .map_err(zerr("subscribing to node events"))?;
 
     let mut nodes: Vec<Node> = Vec::new();
+    if spawning && run.mode == Mode::Realtime && !args.no_preflight {
+        let dir = bin_dir(args.bin_dir.as_deref())?;
+        preflight(&fleet, &dir).await;
+    }
     if spawning {
         let dir = bin_dir(args.bin_dir.as_deref())?;
         let coord_ep = zargs
@@ -321,6 +332,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                 "--fleet".to_string(),
                 fleet.name().to_string(),
                 "--exit-on-stop".into(),
+                // never outlive this coordinator; the grace lets a new one attach
+                "--orphan-timeout".into(),
+                ORPHAN_GRACE_S.to_string(),
             ];
             let mut z = CommonArgs {
                 listen: vec![listen.to_string()],
@@ -444,6 +458,46 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
             Ok(ExitCode::Ok)
         }
         Outcome::Interrupted => Ok(ExitCode::Interrupted),
+    }
+}
+
+/// Probes this machine for the run's period and says what to expect (nothing is refused).
+async fn preflight(fleet: &Fleet, bin_dir: &std::path::Path) {
+    use coordinator::preflight::{probe_ticks, probe_zenoh, Probe};
+    let (dt, budget) = (fleet.manifest.run.dt, fleet.manifest.run.miss_budget);
+    let in_plant = fleet.robots.iter().any(|r| r.in_plant());
+    let separate = fleet.robots.iter().any(|r| !r.in_plant());
+    let dir = bin_dir.to_path_buf();
+    let probes = tokio::task::spawn_blocking(move || {
+        let mut v = Vec::new();
+        if in_plant {
+            v.extend(Probe::of(
+                "tick (laws in the plant)",
+                probe_ticks(dt, 1.0, 20.0),
+                dt,
+                budget,
+            ));
+        }
+        if separate {
+            v.extend(Probe::of(
+                "loop (controller process)",
+                probe_zenoh(&dir, dt, 1.0),
+                dt,
+                budget,
+            ));
+        }
+        v
+    })
+    .await
+    .unwrap_or_default();
+    for p in &probes {
+        eprintln!("{}", p.line(dt, budget));
+    }
+    if probes.iter().any(|p| p.expected_miss_share > budget) {
+        eprintln!(
+            "preflight: this machine is not expected to keep the {:.1} ms period within the miss budget; the run goes on (--no-preflight skips the probe)",
+            dt * 1e3
+        );
     }
 }
 

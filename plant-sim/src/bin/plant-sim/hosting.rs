@@ -14,6 +14,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use controller::robot_loop::StreamedSlot;
+use protocol::trace::{self, Stage};
 use protocol::{
     CmdBatchMsg, CmdMsg, FleetKeys, RefSampleMsg, RejectCounter, RobotConfig, Role, StateBatchMsg,
     StateMsg, TelemetryBatchMsg, TelemetryMsg, WireMessage,
@@ -246,6 +247,7 @@ async fn cmd_subscriber(
         .declare_subscriber(key.clone())
         .callback(move |sample| {
             let now = Instant::now();
+            let rx_ns = trace::enabled().then(trace::mono_ns);
             let bytes = sample.payload().to_bytes();
             let cmd = match CmdMsg::decode(sample.encoding(), &bytes) {
                 Ok(c) => c,
@@ -257,10 +259,14 @@ async fn cmd_subscriber(
                     &protocol::DecodeError::Malformed("wrong robot or non-finite command".into()),
                 );
             }
+            let seq = cmd.seq;
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             if accept(&mut slots[i], cmd, now) {
                 drop(slots);
                 inbox.cv.notify_all();
+            }
+            if let Some(t) = rx_ns {
+                trace::mark_ns(i, seq, Stage::CmdRx, t);
             }
         })
         .await
@@ -284,6 +290,7 @@ async fn batch_cmd_subscriber(
         .declare_subscriber(key.clone())
         .callback(move |sample| {
             let now = Instant::now();
+            let rx_ns = trace::enabled().then(trace::mono_ns);
             let bytes = sample.payload().to_bytes();
             let batch = match CmdBatchMsg::decode(sample.encoding(), &bytes) {
                 Ok(b) => b,
@@ -297,6 +304,9 @@ async fn batch_cmd_subscriber(
             for cmd in batch.cmds {
                 match index.get(&cmd.robot) {
                     Some(&i) if cmd.u.iter().all(|u| u.is_finite()) => {
+                        if let Some(t) = rx_ns {
+                            trace::mark_ns(i, cmd.seq, Stage::CmdRx, t);
+                        }
                         taken |= accept(&mut slots[i], cmd, now);
                     }
                     _ => rejects.record(

@@ -37,6 +37,9 @@ pub struct Inbox {
     pub cv: Condvar,
 }
 
+/// At most this many trace rows (24 B each) are kept with `--trace`.
+const TRACE_ROWS: usize = 1 << 23;
+
 /// How many ticks back a command's round trip can still be measured.
 pub const HISTORY: u64 = 16;
 
@@ -111,6 +114,9 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         .collect();
     tracing::info!(fleet = %args.fleet, robots = ?ids, laws_in_process = ?in_plant, "plant-sim hosting");
 
+    if let Some(path) = &args.trace {
+        protocol::trace::init(path, ids.clone(), TRACE_ROWS);
+    }
     let inbox = Arc::new(Inbox::default());
     *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) = vec![Slot::default(); configs.len()];
     let rejects = Arc::new(RejectCounter::default());
@@ -211,13 +217,31 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     drop(tokens);
     drop(subscribers);
     drop(out);
+    let counts = outbox.as_ref().map(Outbox::counts);
     drop(outbox);
     if let Some(h) = outbox_thread {
         let _ = tokio::task::spawn_blocking(move || h.join()).await;
     }
+    if let Some(c) = counts {
+        // every message of the in-plant robots, now that the outbox has drained
+        let [states, cmds, telemetry] = c.published();
+        tracing::info!(
+            states,
+            cmds,
+            telemetry,
+            queue_dropped = c.dropped(),
+            failed = c.failed(),
+            "in-plant robots: messages published"
+        );
+    }
     drop(events);
     let _ = tokio::task::spawn_blocking(move || events_thread.join()).await;
     rejects.report();
+    match protocol::trace::finish() {
+        Ok(0) => {}
+        Ok(n) => tracing::info!(rows = n, "trace written"),
+        Err(e) => tracing::warn!("writing the trace: {e}"),
+    }
     session
         .close()
         .wait()

@@ -85,9 +85,9 @@ impl Outbox {
         }
     }
 
-    /// The counts so far.
-    pub fn counts(&self) -> &Counts {
-        &self.counts
+    /// The counts, shared: they stay readable after the outbox is gone.
+    pub fn counts(&self) -> Arc<Counts> {
+        self.counts.clone()
     }
 }
 

@@ -28,6 +28,7 @@ use std::time::{Duration, Instant};
 use plant_sim::watchdog::{SafeStop, Transition, Watchdog};
 use plant_sim::Plant;
 use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
+use protocol::trace::{self, Stage};
 use std::sync::Arc;
 
 use protocol::{
@@ -311,13 +312,20 @@ fn publish(
                 let Some(p) = pubs.get(r.index).and_then(Option::as_ref) else {
                     continue;
                 };
+                trace::mark(r.index, seq, Stage::StateBuilt);
                 if let Err(e) = send(p, r.state(run_id, seq, report).encode()) {
                     tracing::warn!(robot = %r.cfg.id, "publishing state: {e}");
                 }
+                trace::mark(r.index, seq, Stage::StatePut);
             }
         }
         LoopOut::Batch(publisher) => {
-            let states: Vec<StateMsg> = separate.map(|r| r.state(run_id, seq, report)).collect();
+            let built = trace::enabled().then(trace::mono_ns);
+            let in_batch: Vec<&RobotRun> = separate.collect();
+            let states: Vec<StateMsg> = in_batch
+                .iter()
+                .map(|r| r.state(run_id, seq, report))
+                .collect();
             if !states.is_empty() {
                 let batch = StateBatchMsg {
                     node: out.node.clone(),
@@ -325,6 +333,13 @@ fn publish(
                 };
                 if let Err(e) = send(publisher, batch.encode()) {
                     tracing::warn!(node = %out.node, "publishing the state batch: {e}");
+                }
+                if let Some(built) = built {
+                    let put = trace::mono_ns();
+                    for r in in_batch {
+                        trace::mark_ns(r.index, seq, Stage::StateBuilt, built);
+                        trace::mark_ns(r.index, seq, Stage::StatePut, put);
+                    }
                 }
             }
         }
@@ -357,6 +372,7 @@ fn answer_in_plant(
         .filter(|r| live(r) && r.in_plant.is_some())
     {
         let built = Instant::now();
+        trace::mark(r.index, seq, Stage::StateBuilt);
         let state = r.state(run_id, seq, report);
         let Some(ip) = r.in_plant.as_mut() else {
             continue;
@@ -364,6 +380,7 @@ fn answer_in_plant(
         let answer = ip.ctl.answer(&state);
         if let Some(a) = &answer {
             let ready = Instant::now();
+            trace::mark(r.index, seq, Stage::LawDone);
             let rtt = ready.duration_since(built).as_nanos() as u64;
             ip.pending = Some((seq, a.cmd.u.clone(), ready, rtt));
         }
@@ -491,19 +508,6 @@ pub fn run_ticks(cx: &TickCtx<'_>, mode: Mode, t0_unix_ns: u64, ticks: u64, robo
         Mode::Lockstep => lockstep(cx, ticks, robots),
         Mode::Realtime => realtime(cx, t0_unix_ns, ticks, robots),
     }
-    if let Some((outbox, _)) = &cx.out.outbox {
-        let c = outbox.counts();
-        let [states, cmds, telemetry] = c.published();
-        tracing::info!(
-            run_id = cx.run_id,
-            states,
-            cmds,
-            telemetry,
-            queue_dropped = c.dropped(),
-            failed = c.failed(),
-            "in-plant robots: messages published so far"
-        );
-    }
 }
 
 fn lockstep(cx: &TickCtx<'_>, ticks: u64, mut robots: Vec<RobotRun>) {
@@ -609,12 +613,20 @@ fn realtime(cx: &TickCtx<'_>, t0_unix_ns: u64, ticks: u64, mut robots: Vec<Robot
     for k in 0..=ticks {
         let due = t0 + Duration::from_secs_f64(k as f64 * dt);
         sleep_until_precise(due);
+        let woke_ns = trace::enabled().then(trace::mono_ns);
         report.tick_late_ns = Instant::now().saturating_duration_since(due).as_nanos() as u64;
         if cx.halted() {
             return;
         }
         if k > 0 {
             let cmds = commands_due(cx.inbox, &mut robots, &mut report, k - 1, due);
+            if let Some(woke) = woke_ns {
+                for (r, c) in robots.iter().zip(&cmds) {
+                    if c.is_some() {
+                        trace::mark_ns(r.index, k - 1, Stage::Applied, woke);
+                    }
+                }
+            }
             step_all(&mut robots, cmds, &mut held, cx.events);
         }
         let last = (k == ticks).then_some(cx.session);

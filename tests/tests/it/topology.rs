@@ -1,0 +1,268 @@
+//! Issue 14: where the law runs (`controller = "in-plant"`), what the recording holds of it,
+//! and spawned nodes that never outlive their coordinator.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use protocol::StateMsg;
+
+use crate::fleet::{assert_states_equal_simulation, States};
+use crate::harness::*;
+
+/// `mixed_manifest` with `[run] controller = "in-plant"` (and `extra` run settings).
+fn in_plant_manifest(name: &str, scara: usize, omni: usize, duration: f64, mode: &str) -> String {
+    mixed_manifest(name, scara, omni, duration, mode).replacen(
+        &format!("mode = \"{mode}\"\n"),
+        &format!("mode = \"{mode}\"\ncontroller = \"in-plant\"\n"),
+        1,
+    )
+}
+
+/// `coordinator run MANIFEST --out OUT` with the nodes spawned by the coordinator.
+fn run_spawning(dir: &TempDir, manifest: &str, extra: &[&str]) -> (Proc, std::path::PathBuf) {
+    let path = dir.write("fleet.toml", manifest);
+    let out = dir.path().join("out");
+    let mut args = vec![
+        "run".to_string(),
+        path.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--bin-dir".into(),
+        bin("plant-sim").parent().unwrap().display().to_string(),
+        "--no-plots".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    (
+        Proc::start(dir.path(), "coordinator", "coordinator", &args),
+        out,
+    )
+}
+
+/// Recorded messages per (topic kind, robot): "state", "cmd", "telemetry".
+fn counts(file: &Path) -> (BTreeMap<(String, String), u64>, States) {
+    let rec = coordinator::record::read_recording(file).expect("recording");
+    let mut n = BTreeMap::new();
+    let mut states = States::new();
+    for m in &rec.messages {
+        let parts: Vec<&str> = m.topic.split('/').collect();
+        if let ["ppc", _, "robot", robot, kind] = parts[..] {
+            *n.entry((kind.to_string(), robot.to_string())).or_insert(0) += 1;
+            if kind == "state" {
+                let s: StateMsg = serde_json::from_slice(&m.data).expect("state JSON");
+                states.entry(s.robot.clone()).or_default().insert(s.seq, s);
+            }
+        }
+    }
+    (n, states)
+}
+
+/// The laws in the plant's process, lockstep: no controller process, and the recorded
+/// trajectory equals the in-process simulation; every state, command and telemetry message
+/// of every tick is in the recording.
+#[test]
+fn in_plant_lockstep_fleet_equals_the_simulation_with_every_message_recorded() {
+    let dir = TempDir::new("inplant-lock");
+    let manifest = in_plant_manifest("ipl1", 2, 2, 1.0, "lockstep");
+    let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let (n, states) = counts(&out.join("run.mcap"));
+    assert_states_equal_simulation(&manifest, &states);
+    for robot in ["arm-0", "arm-1", "omni-0", "omni-1"] {
+        for kind in ["state", "cmd", "telemetry"] {
+            assert_eq!(
+                n.get(&(kind.to_string(), robot.to_string())),
+                Some(&1001),
+                "{robot} {kind}: ticks 0..=1000 recorded"
+            );
+        }
+    }
+    let s = read_summary(&out);
+    for r in s["robots"].as_array().unwrap() {
+        assert_eq!(r["controller"], "in-plant", "{r}");
+    }
+    // the coordinator started no controller process: nobody else answered
+    assert!(
+        !coord.stderr().contains("controller hosting"),
+        "{}",
+        coord.stderr()
+    );
+    assert!(
+        coord.stderr().contains("messages published"),
+        "{}",
+        coord.stderr()
+    );
+}
+
+/// One robot in its plant's process, the others through a controller process, batched:
+/// both loops in one plant-sim, and still the simulation's trajectory.
+#[test]
+fn mixed_placement_batched_equals_the_simulation() {
+    let dir = TempDir::new("inplant-mixed");
+    let manifest = mixed_manifest("ipm1", 2, 1, 1.0, "lockstep")
+        .replacen(
+            "mode = \"lockstep\"\n",
+            "mode = \"lockstep\"\nbatch = true\n",
+            1,
+        )
+        .replacen(
+            "id = \"arm-1\"\n",
+            "id = \"arm-1\"\ncontroller = \"in-plant\"\n",
+            1,
+        );
+    let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let (_, states) = counts(&out.join("run.mcap"));
+    assert_states_equal_simulation(&manifest, &states);
+    let s = read_summary(&out);
+    let placement: BTreeMap<&str, &str> = s["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["robot"].as_str().unwrap(),
+                r["controller"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(placement["arm-1"], "in-plant");
+    assert_eq!(placement["arm-0"], "separate");
+    for r in s["robots"].as_array().unwrap() {
+        assert!(r["cmds_seen"].as_u64().unwrap() >= 1000, "{r}");
+    }
+}
+
+/// Realtime with the laws in the plant: the monitoring path is reliable, so the recording
+/// holds every message the plant-sim published (its own count, logged at exit), 0 dropped.
+/// The deadline share depends on the machine, so the verdict is only reported here.
+#[test]
+fn in_plant_realtime_recording_holds_everything_published() {
+    let dir = TempDir::new("inplant-rt");
+    let manifest = in_plant_manifest("ipr1", 3, 2, 2.0, "realtime");
+    let (mut coord, out) = run_spawning(&dir, &manifest, &["--verdict", "report"]);
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    let (n, _) = counts(&out.join("run.mcap"));
+    let recorded = |kind: &str| -> u64 {
+        n.iter()
+            .filter(|((k, _), _)| k == kind)
+            .map(|(_, c)| *c)
+            .sum()
+    };
+    // the plant-sim's own count of what it published, from its exit log line
+    let log = coord.stderr();
+    let line = log
+        .lines()
+        .find(|l| l.contains("in-plant robots: messages published"))
+        .unwrap_or_else(|| panic!("no count logged: {log}"));
+    let field = |name: &str| -> u64 {
+        let plain: String = strip_ansi(line);
+        let at = plain
+            .find(&format!("{name}="))
+            .unwrap_or_else(|| panic!("{name} in {plain}"));
+        plain[at + name.len() + 1..]
+            .split(|c: char| !c.is_ascii_digit())
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert_eq!(field("queue_dropped"), 0, "{line}");
+    for (kind, name) in [
+        ("state", "states"),
+        ("cmd", "cmds"),
+        ("telemetry", "telemetry"),
+    ] {
+        assert_eq!(recorded(kind), field(name), "{kind}: recorded = published");
+        assert_eq!(recorded(kind), 5 * 2001, "{kind}: every tick of 5 robots");
+    }
+    let s = read_summary(&out);
+    let dropped: u64 = s["recording"]["channels"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|c| c["dropped"].as_u64().unwrap())
+        .sum();
+    assert_eq!(dropped, 0);
+    for r in s["robots"].as_array().unwrap() {
+        // the law beside the plant: state built → command ready within the period
+        let p50 = r["rtt_p50_us"].as_f64().unwrap();
+        assert!(p50 > 0.0 && p50 < 1000.0, "{r}");
+        assert!(r["tick_late_max_us"].as_f64().is_some(), "{r}");
+    }
+}
+
+fn strip_ansi(s: &str) -> String {
+    let mut out = String::new();
+    let mut esc = false;
+    for c in s.chars() {
+        match (esc, c) {
+            (false, '\x1b') => esc = true,
+            (true, 'm') => esc = false,
+            (true, _) => {}
+            (false, c) => out.push(c),
+        }
+    }
+    out
+}
+
+/// Pids of the live children of `pid` (from /proc).
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).unwrap_or_default();
+        // fields after the parenthesised name: state, ppid
+        let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        if f.get(1).and_then(|x| x.parse::<u32>().ok()) == Some(pid) {
+            v.push(p);
+        }
+    }
+    v
+}
+
+/// Whether `pid` still runs (a zombie does not).
+fn running(pid: u32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    let state = stat
+        .rsplit_once(')')
+        .and_then(|(_, r)| r.split_whitespace().next().map(str::to_string));
+    matches!(state.as_deref(), Some(s) if s != "Z" && s != "X")
+}
+
+/// SIGKILL a coordinator that spawned its nodes: they notice its liveliness token is gone
+/// and exit after the grace period (10 s) instead of running on for ever.
+#[test]
+fn spawned_nodes_exit_when_their_coordinator_is_killed() {
+    let dir = TempDir::new("orphans");
+    let manifest = mixed_manifest("orph1", 1, 1, 300.0, "realtime");
+    let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
+    let start = Instant::now();
+    let file = out.join("run.mcap");
+    while std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0) < 50_000 {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "run starts: {}",
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let kids = children_of(coord.pid());
+    assert_eq!(kids.len(), 2, "plant-sim and controller spawned: {kids:?}");
+    coord.kill9();
+    let killed = Instant::now();
+    while kids.iter().any(|p| running(*p)) {
+        assert!(
+            killed.elapsed() < Duration::from_secs(60),
+            "spawned nodes still running {:?} s after their coordinator died",
+            killed.elapsed()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let took = killed.elapsed().as_secs_f64();
+    eprintln!("orphaned nodes exited {took:.1} s after the coordinator's SIGKILL");
+    assert!(took >= 5.0, "they waited for the grace period: {took}");
+}
