@@ -148,7 +148,9 @@ pub fn plan(fleet: &Fleet, o: &PlanOptions) -> Result<BTreeMap<String, Vec<Proce
             if o.one_shot {
                 argv.push("--exit-on-stop".into());
             }
-            argv.extend(zenoh(role));
+            // a plant-sim running laws needs the rights of both (the plant-controller role)
+            let runs_laws = role == "plant" && ids.iter().any(|id| in_plant(id));
+            argv.extend(zenoh(if runs_laws { "plant-controller" } else { role }));
             procs.push(Process { role: bin, argv });
         }
         if *host == d.coordinator_host {

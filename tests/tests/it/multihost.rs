@@ -17,11 +17,17 @@ fn script() -> PathBuf {
 
 /// `deploy/fleets/multihost.toml` with this test's mode, period and length.
 fn manifest(name: &str, mode: &str, dt: f64, duration: f64) -> String {
+    manifest_of("multihost", name, mode, dt, duration)
+}
+
+/// `deploy/fleets/<file>.toml` (a `[deploy]` fleet named `<file>`) with this test's name,
+/// mode, period and length.
+fn manifest_of(file: &str, name: &str, mode: &str, dt: f64, duration: f64) -> String {
     let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/fleets/multihost.toml"),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../deploy/fleets/{file}.toml")),
     )
-    .expect("deploy/fleets/multihost.toml");
-    text.replace("name = \"multihost\"", &format!("name = \"{name}\""))
+    .expect("the deploy manifest");
+    text.replace(&format!("name = \"{file}\""), &format!("name = \"{name}\""))
         .replace("mode = \"realtime\"", &format!("mode = \"{mode}\""))
         .replace("dt = 0.001", &format!("dt = {dt}"))
         .replace("duration = 10.0", &format!("duration = {duration}"))
@@ -259,6 +265,45 @@ fn cutting_a_host_link_safe_stops_the_robots_behind_it_and_they_resume() {
             stops.iter().all(|(a, b)| b - a < 1.0),
             "{arm} stopped as long as the cut, though its loop never crossed the cut link: \
              {stops:?}"
+        );
+    }
+}
+
+/// The shipped in-plant multi-host example at 1 kHz through mutual TLS and the routers'
+/// access control: no controller process anywhere (each plant-sim runs its robots' laws,
+/// with the plant-controller role), and the recording holds every state, command and
+/// telemetry message of every robot: the access control lets a plant-controller publish
+/// its robots' commands and telemetry. Its deadline share depends on the machine's load,
+/// so the verdict is only reported.
+#[test]
+fn in_plant_fleet_across_three_hosts_with_tls_records_every_message() {
+    let text = manifest_of("multihost-in-plant", "mhip", "realtime", 0.001, 3.0);
+    let Some((_d, o)) = run_tls("mh-ip", &text, &["--verdict", "report"]) else {
+        return;
+    };
+    assert_tracked(&o, 3000, false, 100, &[]);
+    let logs: Vec<String> = std::fs::read_dir(o.out.join("logs"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .collect();
+    assert!(
+        !logs.iter().any(|l| l.contains("controller")),
+        "no controller process: {logs:?}"
+    );
+    let mut n: std::collections::BTreeMap<String, u64> = Default::default();
+    for m in &o.rec.messages {
+        if let Some(kind) = m.topic.rsplit('/').next() {
+            if m.topic.contains("/robot/") {
+                *n.entry(kind.to_string()).or_default() += 1;
+            }
+        }
+    }
+    for kind in ["state", "cmd", "telemetry"] {
+        assert_eq!(
+            n.get(kind),
+            Some(&(5 * 3001)),
+            "{kind}: every tick of 5 robots: {n:?}"
         );
     }
 }
