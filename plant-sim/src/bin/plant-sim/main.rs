@@ -1,5 +1,6 @@
 //! `plant-sim`: hosts one or many simulated robots of a fleet, publishes their state and
-//! applies their commands, in lockstep or realtime.
+//! applies their commands, in lockstep or realtime; a robot with `controller = "in-plant"`
+//! has its law run here too, on the tick thread.
 
 mod events;
 mod hosting;

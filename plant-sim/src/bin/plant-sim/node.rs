@@ -1,5 +1,6 @@
-//! The plant-sim node: config from the coordinator, one publisher/subscriber pair per robot,
-//! one tick thread per run stepping every hosted robot.
+//! The plant-sim node: config from the coordinator, the robots' declarations
+//! ([`crate::hosting`]), one tick thread per run stepping every hosted robot (and running
+//! the laws of the in-plant ones), the outbox thread for their monitoring messages.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
