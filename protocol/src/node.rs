@@ -377,3 +377,37 @@ pub fn loop_congestion(mode: crate::Mode) -> zenoh::qos::CongestionControl {
         crate::Mode::Realtime => zenoh::qos::CongestionControl::Drop,
     }
 }
+
+/// Subscribes to the streamed reference `name` of the fleet: each sample that decodes goes
+/// to `offer`, which returns whether it took it (right dimension, finite values); refused
+/// and undecodable samples are counted in `rejects`.
+pub async fn subscribe_reference(
+    session: &Session,
+    keys: &FleetKeys,
+    name: &str,
+    rejects: std::sync::Arc<crate::RejectCounter>,
+    offer: impl Fn(crate::RefSampleMsg) -> bool + Send + Sync + 'static,
+) -> Result<zenoh::pubsub::Subscriber<()>, zenoh::Error> {
+    use crate::WireMessage;
+    let key = keys.reference(name);
+    let k2 = key.clone();
+    session
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            let bytes = sample.payload().to_bytes();
+            match crate::RefSampleMsg::decode(sample.encoding(), &bytes) {
+                Ok(m) => {
+                    if !offer(m) {
+                        rejects.record(
+                            &k2,
+                            &crate::DecodeError::Malformed(
+                                "wrong dimension or non-finite sample".into(),
+                            ),
+                        );
+                    }
+                }
+                Err(e) => rejects.record(&k2, &e),
+            }
+        })
+        .await
+}

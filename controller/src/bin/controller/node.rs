@@ -8,8 +8,7 @@ use controller::robot_loop::{Answer, RobotLoop};
 use protocol::node::{NodeArgs, NodeStart, Shutdown};
 use protocol::trace::{self, Stage};
 use protocol::{
-    CmdMsg, EventMsg, RefSampleMsg, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg,
-    WireMessage,
+    CmdMsg, EventMsg, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg, WireMessage,
 };
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
@@ -219,27 +218,15 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let ctl = RobotLoop::new(cfg.clone())?;
         let n = cfg.dof();
         if let Some((name, dim, slot)) = ctl.streamed() {
-            let (rj, key) = (rejects.clone(), keys.reference(name));
-            let sub = session
-                .declare_subscriber(key.clone())
-                .callback(move |sample| {
-                    let bytes = sample.payload().to_bytes();
-                    match RefSampleMsg::decode(sample.encoding(), &bytes) {
-                        Ok(m) => {
-                            if !slot.offer(m, dim) {
-                                rj.record(
-                                    &key,
-                                    &protocol::DecodeError::Malformed(
-                                        "wrong dimension or non-finite sample".into(),
-                                    ),
-                                );
-                            }
-                        }
-                        Err(e) => rj.record(&key, &e),
-                    }
-                })
-                .await
-                .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
+            let sub = protocol::node::subscribe_reference(
+                &session,
+                &keys,
+                name,
+                rejects.clone(),
+                move |m| slot.offer(m, dim),
+            )
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
             keep.push(sub);
         }
         let cmd_pub = session

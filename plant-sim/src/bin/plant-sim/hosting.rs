@@ -16,8 +16,8 @@ use std::time::Instant;
 use controller::robot_loop::StreamedSlot;
 use protocol::trace::{self, Stage};
 use protocol::{
-    CmdBatchMsg, CmdMsg, FleetKeys, RefSampleMsg, RejectCounter, RobotConfig, Role, StateBatchMsg,
-    StateMsg, TelemetryBatchMsg, TelemetryMsg, WireMessage,
+    CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig, Role, StateBatchMsg, StateMsg,
+    TelemetryBatchMsg, TelemetryMsg, WireMessage,
 };
 use zenoh::bytes::Encoding;
 use zenoh::liveliness::LivelinessToken;
@@ -200,24 +200,10 @@ impl Hosted {
             return Ok(());
         };
         let slot = Arc::new(StreamedSlot::default());
-        let (s2, rj, dim, key) = (slot.clone(), rejects.clone(), *dim, keys.reference(name));
-        let sub = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample| {
-                let bytes = sample.payload().to_bytes();
-                match RefSampleMsg::decode(sample.encoding(), &bytes) {
-                    Ok(m) => {
-                        if !s2.offer(m, dim) {
-                            rj.record(
-                                &key,
-                                &protocol::DecodeError::Malformed(
-                                    "wrong dimension or non-finite sample".into(),
-                                ),
-                            );
-                        }
-                    }
-                    Err(e) => rj.record(&key, &e),
-                }
+        let (s2, dim) = (slot.clone(), *dim);
+        let sub =
+            protocol::node::subscribe_reference(session, keys, name, rejects.clone(), move |m| {
+                s2.offer(m, dim)
             })
             .await
             .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;

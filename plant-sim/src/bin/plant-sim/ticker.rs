@@ -501,6 +501,29 @@ impl TickCtx<'_> {
     fn halted(&self) -> bool {
         self.shutdown.is_triggered() || self.stop.load(Ordering::SeqCst)
     }
+
+    /// [`publish`] with this run's inbox, outputs and events.
+    fn publish(
+        &self,
+        robots: &mut [RobotRun],
+        only: Option<&[usize]>,
+        seq: u64,
+        report: &TickReport,
+        reliable: Option<&zenoh::Session>,
+    ) {
+        let (inbox, out, events) = (self.inbox, self.out, self.events);
+        publish(
+            inbox,
+            out,
+            robots,
+            only,
+            self.run_id,
+            seq,
+            report,
+            events,
+            reliable,
+        );
+    }
 }
 
 pub fn run_ticks(cx: &TickCtx<'_>, mode: Mode, t0_unix_ns: u64, ticks: u64, robots: Vec<RobotRun>) {
@@ -515,17 +538,7 @@ fn lockstep(cx: &TickCtx<'_>, ticks: u64, mut robots: Vec<RobotRun>) {
     let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
     for k in 0..=ticks {
         let last = (k == ticks).then_some(cx.session);
-        publish(
-            cx.inbox,
-            cx.out,
-            &mut robots,
-            None,
-            cx.run_id,
-            k,
-            &report,
-            cx.events,
-            last,
-        );
+        cx.publish(&mut robots, None, k, &report, last);
         if k == ticks {
             break;
         }
@@ -560,18 +573,7 @@ fn lockstep(cx: &TickCtx<'_>, ticks: u64, mut robots: Vec<RobotRun>) {
             }
             if last_send.elapsed() > Duration::from_millis(50) {
                 drop(slots);
-                let only = Some(missing.as_slice());
-                publish(
-                    cx.inbox,
-                    cx.out,
-                    &mut robots,
-                    only,
-                    cx.run_id,
-                    k,
-                    &report,
-                    cx.events,
-                    None,
-                );
+                cx.publish(&mut robots, Some(missing.as_slice()), k, &report, None);
                 last_send = Instant::now();
                 slots = cx.inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
                 continue;
@@ -630,17 +632,7 @@ fn realtime(cx: &TickCtx<'_>, t0_unix_ns: u64, ticks: u64, mut robots: Vec<Robot
             step_all(&mut robots, cmds, &mut held, cx.events);
         }
         let last = (k == ticks).then_some(cx.session);
-        publish(
-            cx.inbox,
-            cx.out,
-            &mut robots,
-            None,
-            cx.run_id,
-            k,
-            &report,
-            cx.events,
-            last,
-        );
+        cx.publish(&mut robots, None, k, &report, last);
     }
 }
 
