@@ -135,7 +135,7 @@ fn reference_law_and_plant_steps_allocate_nothing_per_tick() {
     eprintln!("{checked} robots: 0 allocations per tick");
 }
 
-/// Not asserted: what the node's message path costs per tick, for the README.
+/// Not asserted: what the node's message path costs per tick, for docs/fleet-scale.md.
 #[test]
 fn message_path_allocations_per_tick_are_reported() {
     for (name, cfg) in shipped_robots()

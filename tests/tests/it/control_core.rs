@@ -213,7 +213,7 @@ fn saturation_recovers_after_an_infeasible_jerk() {
 ///
 /// Only `zero-gauss` is asserted here: `zero-rational` (Ψ = 2s/(1+s²), decaying as 2/s)
 /// leaves the arm spinning at ~10 rad/s after this jerk, because the spinning joints' velocity
-/// errors keep crossing the funnel band where Ψ is large (see README, "Zeroing functions").
+/// errors keep crossing the funnel band where Ψ is large (see docs/control-core.md, "Zeroing functions").
 #[test]
 fn zeroing_withdraws_the_command_after_an_infeasible_jerk() {
     for psi in [BoundedTransform::ZeroGauss] {

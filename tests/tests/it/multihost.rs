@@ -162,7 +162,7 @@ fn mixed_fleet_across_three_hosts_through_routers_lockstep() {
 }
 
 /// Realtime at 200 Hz: through two routers a debug build's round trip is 0.7–1.4 ms here, so
-/// 1 kHz would be all deadline misses (see the README's multi-machine section). The funnels
+/// 1 kHz would be all deadline misses (see docs/multi-host.md). The funnels
 /// are checked in lockstep above, and this run's deadline share depends on the machine's
 /// load, so its verdict is only reported.
 #[test]

@@ -151,7 +151,7 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
                 }
             }
             // 1 200 forged commands/s (over tls/ links this rate stalled or crashed the
-            // fleet: the README's security section)
+            // fleet: docs/reliability-security.md)
             std::thread::sleep(Duration::from_millis(5));
         }
         sent
