@@ -413,11 +413,22 @@ fn realtime_run_measures_latency_and_deadline_misses() {
         let share = r["deadline_misses"].as_f64().unwrap() / 1000.0;
         assert!((v["miss_share"].as_f64().unwrap() - share).abs() < 1e-12);
         let over = share > v["miss_budget"].as_f64().unwrap();
+        let stopped = r["events"].get("safe-stop").is_some();
+        let broken: Vec<&str> = v["broken"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| b.as_str().unwrap())
+            .collect();
+        // each broken promise is named (a loaded machine may also push a robot out of its
+        // funnels); kept means none broke
+        assert_eq!(over, broken.iter().any(|b| b.contains("deadlines")), "{v}");
         assert_eq!(
-            v["kept"].as_bool().unwrap(),
-            !over && r["events"].get("safe-stop").is_none(),
+            stopped,
+            broken.iter().any(|b| b.contains("safe stop")),
             "{v}"
         );
+        assert_eq!(v["kept"].as_bool().unwrap(), broken.is_empty(), "{v}");
     }
 }
 

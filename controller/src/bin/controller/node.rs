@@ -69,7 +69,7 @@ async fn batch_subscriber(
     session: &zenoh::Session,
     keys: &protocol::FleetKeys,
     node_id: String,
-    hosted: std::collections::HashMap<String, (usize, Arc<Mutex<RobotCtl>>)>,
+    hosted: std::collections::HashMap<String, Arc<Mutex<RobotCtl>>>,
     rejects: Arc<RejectCounter>,
     mode: protocol::Mode,
 ) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
@@ -98,14 +98,12 @@ async fn batch_subscriber(
             let mut tels = Vec::new();
             let mut answered = Vec::new();
             for s in batch.states {
-                let Some((n, ctl)) = hosted.get(&s.robot) else {
+                let Some(ctl) = hosted.get(&s.robot) else {
                     continue; // another controller's robot
                 };
-                if s.x.len() != *n
-                    || s.v.len() != *n
-                    || !s.t.is_finite()
-                    || !s.x.iter().chain(&s.v).all(|v| v.is_finite())
-                {
+                let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
+                if !g.ctl.accepts(&s) {
+                    drop(g);
                     rejects.record(
                         &key2,
                         &protocol::DecodeError::Malformed(
@@ -114,7 +112,6 @@ async fn batch_subscriber(
                     );
                     continue;
                 }
-                let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
                 if let Some(t) = rx_ns {
                     trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
                 }
@@ -195,7 +192,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     let batch = configs.first().is_some_and(|c| c.run.batch);
     let mode = configs.first().map(|c| c.run.mode).unwrap_or_default();
     let node_id = format!("controller-{}", std::process::id());
-    let mut hosted: std::collections::HashMap<String, (usize, Arc<Mutex<RobotCtl>>)> =
+    let mut hosted: std::collections::HashMap<String, Arc<Mutex<RobotCtl>>> =
         std::collections::HashMap::new();
     let (configs, in_plant): (Vec<_>, Vec<_>) = configs.into_iter().partition(|c| !c.in_plant());
     if !in_plant.is_empty() {
@@ -216,7 +213,6 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     }
     for cfg in configs {
         let ctl = RobotLoop::new(cfg.clone())?;
-        let n = cfg.dof();
         if let Some((name, dim, slot)) = ctl.streamed() {
             let sub = protocol::node::subscribe_reference(
                 &session,
@@ -255,7 +251,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             tel_pub,
             events: ev_pub,
         }));
-        hosted.insert(id.clone(), (n, ctl.clone()));
+        hosted.insert(id.clone(), ctl.clone());
         let key = keys.state(&id);
         let rj = rejects.clone();
         if batch {
