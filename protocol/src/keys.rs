@@ -82,6 +82,16 @@ impl FleetKeys {
         &self.fleet
     }
 
+    /// `ppc/<fleet>/published/<node>`: a node's end-of-run count of what it published.
+    pub fn published(&self, node: &str) -> String {
+        format!("{ROOT}/{}/published/{node}", self.fleet)
+    }
+
+    /// Every node's end-of-run counts: `ppc/<fleet>/published/*`.
+    pub fn every_published(&self) -> String {
+        format!("{ROOT}/{}/published/*", self.fleet)
+    }
+
     /// `ppc/<fleet>/**`: everything of the fleet.
     pub fn all(&self) -> String {
         format!("{ROOT}/{}/**", self.fleet)

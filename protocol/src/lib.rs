@@ -13,6 +13,8 @@
 //! * [`plant_params`]: physical parameters of the simulated plants.
 //! * [`node`]: what node processes share: shutdown, config fetch, precise sleeping.
 //! * [`orphan`]: spawned nodes exit once their coordinator has been gone for a grace period.
+//! * [`published`]: per-key put counters and the report a node sends at the end of a run,
+//!   which the coordinator checks its recording against.
 //! * [`ports`]: free local ports for listeners, picked outside the kernel's ephemeral range.
 //! * [`trace`]: hop-by-hop timestamps of the loop (`--trace`), for the latency budget.
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
@@ -30,6 +32,7 @@ pub mod node;
 pub mod orphan;
 pub mod plant_params;
 pub mod ports;
+pub mod published;
 pub mod rt_priority;
 pub mod task_path;
 pub mod trace;
@@ -50,6 +53,7 @@ pub use plant_params::{
     OmniDynamicParams, OmniParams, PandaParams, PayloadChange, PlantParams, Scara2Params,
     UrdfParams,
 };
+pub use published::{CountedPublisher, PublishedMsg, PutCounts};
 pub use task_path::TaskPath;
 
 use serde::{Deserialize, Serialize};

@@ -197,7 +197,7 @@ pub fn instant_of_unix_ns(t_ns: u64) -> Instant {
 /// Sleeps until `deadline` with sub-100 µs precision: the OS sleep takes the bulk, a short
 /// spin takes the rest (tokio's interval alone is not precise enough for 1 kHz).
 pub fn sleep_until_precise(deadline: Instant) {
-    const SPIN: Duration = Duration::from_micros(120);
+    const SPIN: Duration = Duration::from_micros(30);
     loop {
         let now = Instant::now();
         if now >= deadline {

@@ -466,6 +466,25 @@ fn main() -> anyhow::Result<()> {
             .map(|c| c.values().filter_map(|x| x[k].as_u64()).sum())
             .unwrap_or(0)
     };
+    // recorded = published: the nodes' own counts against the file, on the keys they count
+    let completeness = |v: &serde_json::Value| {
+        let c = &v["recording"]["completeness"];
+        match (c["published"].as_u64(), c["written"].as_u64()) {
+            (Some(p), Some(w)) => {
+                let unreported = c["unreported_robots"].as_array().map_or(0, Vec::len);
+                let mut s = if p == w {
+                    format!("= {p}")
+                } else {
+                    format!("{w} of {p}")
+                };
+                if unreported > 0 {
+                    s += &format!(" ({unreported} robots unreported)");
+                }
+                s
+            }
+            _ => "not checked".into(),
+        }
+    };
     let wall = |v: &serde_json::Value| v["wall_time_s"].as_f64().unwrap_or(f64::NAN);
     let lock_msgs_per_s = rec(&lock, "received") as f64 / wall(&lock);
     let rt_msgs_per_s = rec(&rt, "received") as f64 / wall(&rt);
@@ -501,7 +520,7 @@ fn main() -> anyhow::Result<()> {
         "realtime_robot_messages_per_s": rt_robot_msgs_per_s, "bare_zenoh_pairs": pairs,
         "rt_priority": a.rt_priority,
         "lockstep_mcap": {"received": rec(&lock, "received"), "written": rec(&lock, "written"), "dropped": rec(&lock, "dropped"), "messages_per_s": lock_msgs_per_s},
-        "realtime_mcap": {"received": rec(&rt, "received"), "written": rec(&rt, "written"), "dropped": rec(&rt, "dropped")},
+        "realtime_mcap": {"received": rec(&rt, "received"), "written": rec(&rt, "written"), "dropped": rec(&rt, "dropped"), "completeness": rt["recording"]["completeness"]},
         "tracker_lost": rt["tracker_lost"],
         "processes": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!({"cpu_s": u.cpu_s, "peak_rss_mib": u.peak_rss_kib as f64 / 1024.0}))).collect::<serde_json::Map<_, _>>(),
         "rss_growth_after_first_minute": growth,
@@ -525,10 +544,10 @@ fn main() -> anyhow::Result<()> {
                 })
                 .unwrap_or_else(|| "-".into())
         };
-        println!("| robots | batch | law | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B, {pairs} pair(s)) | ratio p50 / p99 | misses fleet / worst robot (late cmds) | bare Zenoh misses | tick lateness p99 / max (µs) | msg/s wire / robot | MCAP recv / written / dropped | CPU / peak RSS / threads: plant, controller, coordinator |");
-        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+        println!("| robots | batch | law | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B, {pairs} pair(s)) | ratio p50 / p99 | misses fleet / worst robot (late cmds) | bare Zenoh misses | tick lateness p99 / max (µs) | msg/s wire / robot | MCAP recv / written / dropped | recorded vs published | CPU / peak RSS / threads: plant, controller, coordinator |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
         println!(
-            "| {n} | {} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % ({late_cmds}) | {:.2} % | {late99:.0} / {late_max:.0} | {rt_msgs_per_s:.0} / {rt_robot_msgs_per_s:.0} | {} / {} / {} | {}, {}, {} |",
+            "| {n} | {} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % ({late_cmds}) | {:.2} % | {late99:.0} / {late_max:.0} | {rt_msgs_per_s:.0} / {rt_robot_msgs_per_s:.0} | {} / {} / {} | {} | {}, {}, {} |",
             if a.batch { "yes" } else { "no" },
             if a.in_plant { "in plant" } else { "separate" },
             rt50 / z50,
@@ -539,6 +558,7 @@ fn main() -> anyhow::Result<()> {
             rec(&rt, "received"),
             rec(&rt, "written"),
             rec(&rt, "dropped"),
+            completeness(&rt),
             u("plant-sim"),
             u("controller"),
             u("coordinator"),

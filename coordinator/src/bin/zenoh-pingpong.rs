@@ -35,6 +35,9 @@ struct Cli {
 enum Cmd {
     /// Echo every ping.
     Pong,
+    /// Subscribe to every ping and pong and do nothing else: a passive third party on the
+    /// loop's keys, as a recorder is (to measure what one costs the round trip).
+    Listen,
     /// Send pings and print round-trip percentiles (µs) as one JSON line.
     Ping {
         /// Payload size (bytes).
@@ -89,6 +92,18 @@ fn main() -> anyhow::Result<()> {
                         .map_err(|e| anyhow::anyhow!("{e}"))?,
                 );
             }
+            loop {
+                std::thread::sleep(Duration::from_secs(3600));
+            }
+        }
+        Cmd::Listen => {
+            let _sub = session
+                .declare_subscriber(format!("{}/**", cli.prefix))
+                .callback(|s| {
+                    std::hint::black_box(s.payload().len());
+                })
+                .wait()
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
             loop {
                 std::thread::sleep(Duration::from_secs(3600));
             }

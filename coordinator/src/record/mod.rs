@@ -5,11 +5,14 @@
 //! * [`schema`]: key → message type → JSON Schema and JSON conversion.
 //! * [`writer`]: the recorder (bounded queue + writer thread, flush ≤ 1 s, split, counts).
 //! * [`reader`]: lenient reading and `recover`.
+//! * [`published`]: recorded = published, the nodes' end-of-run counts against the file's.
 
+pub mod published;
 pub mod reader;
 pub mod schema;
 pub mod writer;
 
+pub use published::Completeness;
 pub use reader::{read_recording, recover, RecordedMessage, Recording};
 pub use writer::{
     ChannelCounts, Compression, RecordError, RecordStats, Recorder, RecorderInput, RecorderOptions,

@@ -8,7 +8,9 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{
+    sync_channel, Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError,
+};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -75,6 +77,10 @@ pub struct ChannelCounts {
     pub dropped: u64,
     /// Refused by the decoder (wrong encoding, malformed).
     pub rejected: u64,
+    /// Published on this key by the fleet's nodes, by their own end-of-run counts (`None`
+    /// for a key no node counts, or a run without counts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub published: Option<u64>,
 }
 
 /// What the recorder did.
@@ -84,6 +90,9 @@ pub struct RecordStats {
     pub files: Vec<PathBuf>,
     /// Counts per channel (key expression).
     pub channels: BTreeMap<String, ChannelCounts>,
+    /// The check against the nodes' own counts (`None` when not made).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub completeness: Option<super::Completeness>,
 }
 
 impl RecordStats {
@@ -99,23 +108,26 @@ impl RecordStats {
         t
     }
 
-    /// A per-channel table.
+    /// A per-channel table (with the nodes' published counts where they reported).
     pub fn table(&self) -> String {
+        let row = |k: &str, p: Option<u64>, c: &ChannelCounts| {
+            let p = p.map_or_else(|| "-".to_string(), |n| n.to_string());
+            format!(
+                "{k:<44} {p:>9} {:>9} {:>9} {:>8} {:>8}\n",
+                c.received, c.written, c.dropped, c.rejected
+            )
+        };
         let mut s = format!(
-            "{:<44} {:>9} {:>9} {:>8} {:>8}\n",
-            "channel", "received", "written", "dropped", "rejected"
+            "{:<44} {:>9} {:>9} {:>9} {:>8} {:>8}\n",
+            "channel", "published", "received", "written", "dropped", "rejected"
         );
         for (k, c) in &self.channels {
-            s += &format!(
-                "{k:<44} {:>9} {:>9} {:>8} {:>8}\n",
-                c.received, c.written, c.dropped, c.rejected
-            );
+            s += &row(k, c.published, c);
         }
-        let t = self.total();
-        s += &format!(
-            "{:<44} {:>9} {:>9} {:>8} {:>8}\n",
-            "total", t.received, t.written, t.dropped, t.rejected
-        );
+        // the published total counts the nodes' keys only (the coordinator's own are not)
+        let published = self.channels.values().filter_map(|c| c.published).sum();
+        let published = self.completeness.as_ref().map(|_| published);
+        s += &row("total", published, &self.total());
         s
     }
 }
@@ -268,6 +280,7 @@ impl Recorder {
         let mut stats = RecordStats {
             files: totals.files,
             channels: BTreeMap::new(),
+            completeness: None,
         };
         for (k, c) in counters.lock().unwrap_or_else(|e| e.into_inner()).iter() {
             stats.channels.insert(
@@ -277,6 +290,7 @@ impl Recorder {
                     dropped: c.dropped.load(Ordering::Relaxed),
                     written: totals.written.get(k).copied().unwrap_or(0),
                     rejected: totals.rejected.get(k).copied().unwrap_or(0),
+                    published: None,
                 },
             );
         }
@@ -371,6 +385,12 @@ fn close(mut o: Open, totals: &mut WriterTotals) -> Result<(), RecordError> {
     Ok(())
 }
 
+/// How long the writer sleeps between drains of its queue. The recorder is off the control
+/// loop's path, so it wakes at this pace and writes what queued meanwhile, rather than on
+/// every message: on a small machine each wake-up of a thread that is not the loop's costs
+/// the loop's own wake-ups latency (fleet-bench measures it: docs/realtime.md).
+pub const WRITER_PACE: Duration = Duration::from_millis(10);
+
 fn write_loop(
     base: PathBuf,
     first: Open,
@@ -379,98 +399,127 @@ fn write_loop(
     queued_bytes: &AtomicU64,
 ) -> Result<WriterTotals, RecordError> {
     let mut totals = WriterTotals::default();
-    let mut cur = first;
-    let mut file_no = 0usize;
+    let mut w = Writing {
+        base,
+        cur: first,
+        file_no: 0,
+        opts,
+    };
     let mut last_flush = Instant::now();
-    loop {
-        let item = match rx.recv_timeout(Duration::from_millis(200)) {
+    'run: loop {
+        let mut item = match rx.recv_timeout(Duration::from_millis(200)) {
             Ok(i) => Some(i),
             Err(RecvTimeoutError::Timeout) => None,
             Err(RecvTimeoutError::Disconnected) => break,
         };
-        if let Some(it) = item {
+        // write what queued, then sleep a pace: one wake-up per pace, not per message
+        while let Some(it) = item.take() {
             queued_bytes.fetch_sub(it.bytes.len() as u64, Ordering::Relaxed);
-            let split = opts.split_size.is_some_and(|s| cur.bytes >= s)
-                || opts
-                    .split_duration
-                    .is_some_and(|d| cur.opened.elapsed() >= d);
-            if split {
-                file_no += 1;
-                let next = open(&numbered(&base, file_no), &opts)?;
-                close(std::mem::replace(&mut cur, next), &mut totals)?;
-            }
-            match it.kind.to_json(&it.encoding, &it.bytes) {
-                Ok((t, json)) => {
-                    let mcap_err = |e| RecordError::Mcap {
-                        path: cur.path.clone(),
-                        source: e,
-                    };
-                    let schema = match cur.schemas.get(&it.kind) {
-                        Some(id) => *id,
-                        None => {
-                            let schema =
-                                serde_json::to_vec(&it.kind.json_schema()).unwrap_or_default();
-                            let id = cur
-                                .writer
-                                .add_schema(&it.kind.schema_name(), "jsonschema", &schema)
-                                .map_err(mcap_err)?;
-                            cur.schemas.insert(it.kind, id);
-                            id
-                        }
-                    };
-                    let channel = match cur.channels.get(&it.key) {
-                        Some(id) => *id,
-                        None => {
-                            let id = cur
-                                .writer
-                                .add_channel(schema, &it.key, "json", &BTreeMap::new())
-                                .map_err(|e| RecordError::Mcap {
-                                    path: cur.path.clone(),
-                                    source: e,
-                                })?;
-                            cur.channels.insert(it.key.clone(), id);
-                            id
-                        }
-                    };
-                    // log time = the message's run time; publish time = receipt
-                    let log_time = t
-                        .filter(|t| t.is_finite() && *t >= 0.0)
-                        .map(|t| (t * 1e9).round() as u64)
-                        .unwrap_or(0);
-                    cur.seq = cur.seq.wrapping_add(1);
-                    cur.writer
-                        .write_to_known_channel(
-                            &mcap::records::MessageHeader {
-                                channel_id: channel,
-                                sequence: cur.seq,
-                                log_time,
-                                publish_time: it.received_ns,
-                            },
-                            &json,
-                        )
-                        .map_err(|e| RecordError::Mcap {
-                            path: cur.path.clone(),
-                            source: e,
-                        })?;
-                    cur.bytes += json.len() as u64 + 40;
-                    *totals.written.entry(it.key).or_default() += 1;
-                }
-                Err(e) => {
-                    tracing::debug!(key = %it.key, "recorder refused payload: {e}");
-                    *totals.rejected.entry(it.key).or_default() += 1;
-                }
-            }
+            w.write(it, &mut totals)?;
+            item = match rx.try_recv() {
+                Ok(i) => Some(i),
+                Err(TryRecvError::Empty) => None,
+                Err(TryRecvError::Disconnected) => break 'run,
+            };
         }
         if last_flush.elapsed() >= Duration::from_millis(500) {
+            let cur = &mut w.cur;
             cur.writer.flush().map_err(|e| RecordError::Mcap {
                 path: cur.path.clone(),
                 source: e,
             })?;
             last_flush = Instant::now();
         }
+        std::thread::sleep(WRITER_PACE);
     }
-    close(cur, &mut totals)?;
+    close(w.cur, &mut totals)?;
     Ok(totals)
+}
+
+/// The file being written and what splitting needs.
+struct Writing {
+    base: PathBuf,
+    cur: Open,
+    file_no: usize,
+    opts: RecorderOptions,
+}
+
+impl Writing {
+    /// Writes one item, opening the next split file first when the current one is full.
+    fn write(&mut self, it: Item, totals: &mut WriterTotals) -> Result<(), RecordError> {
+        let opts = &self.opts;
+        let split = opts.split_size.is_some_and(|s| self.cur.bytes >= s)
+            || opts
+                .split_duration
+                .is_some_and(|d| self.cur.opened.elapsed() >= d);
+        if split {
+            self.file_no += 1;
+            let next = open(&numbered(&self.base, self.file_no), opts)?;
+            close(std::mem::replace(&mut self.cur, next), totals)?;
+        }
+        let cur = &mut self.cur;
+        match it.kind.to_json(&it.encoding, &it.bytes) {
+            Ok((t, json)) => {
+                let mcap_err = |e| RecordError::Mcap {
+                    path: cur.path.clone(),
+                    source: e,
+                };
+                let schema = match cur.schemas.get(&it.kind) {
+                    Some(id) => *id,
+                    None => {
+                        let schema = serde_json::to_vec(&it.kind.json_schema()).unwrap_or_default();
+                        let id = cur
+                            .writer
+                            .add_schema(&it.kind.schema_name(), "jsonschema", &schema)
+                            .map_err(mcap_err)?;
+                        cur.schemas.insert(it.kind, id);
+                        id
+                    }
+                };
+                let channel = match cur.channels.get(&it.key) {
+                    Some(id) => *id,
+                    None => {
+                        let id = cur
+                            .writer
+                            .add_channel(schema, &it.key, "json", &BTreeMap::new())
+                            .map_err(|e| RecordError::Mcap {
+                                path: cur.path.clone(),
+                                source: e,
+                            })?;
+                        cur.channels.insert(it.key.clone(), id);
+                        id
+                    }
+                };
+                // log time = the message's run time; publish time = receipt
+                let log_time = t
+                    .filter(|t| t.is_finite() && *t >= 0.0)
+                    .map(|t| (t * 1e9).round() as u64)
+                    .unwrap_or(0);
+                cur.seq = cur.seq.wrapping_add(1);
+                cur.writer
+                    .write_to_known_channel(
+                        &mcap::records::MessageHeader {
+                            channel_id: channel,
+                            sequence: cur.seq,
+                            log_time,
+                            publish_time: it.received_ns,
+                        },
+                        &json,
+                    )
+                    .map_err(|e| RecordError::Mcap {
+                        path: cur.path.clone(),
+                        source: e,
+                    })?;
+                cur.bytes += json.len() as u64 + 40;
+                *totals.written.entry(it.key).or_default() += 1;
+            }
+            Err(e) => {
+                tracing::debug!(key = %it.key, "recorder refused payload: {e}");
+                *totals.rejected.entry(it.key).or_default() += 1;
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -139,6 +139,24 @@ fn recording_reads_back_and_matches_its_schemas() {
         assert_eq!(c["dropped"].as_u64(), Some(0), "{topic}");
         assert_eq!(c["received"].as_u64(), Some(n), "{topic}");
     }
+    // recorded = published: the plant-sim's and the controller's own end-of-run counts,
+    // key by key, equal what the file holds (lockstep: the loop's publishers never drop)
+    let c = &summary["recording"]["completeness"];
+    assert_eq!(c["missing"], serde_json::json!([]), "{c}");
+    assert_eq!(c["unreported_robots"], serde_json::json!([]), "{c}");
+    assert_eq!(c["nodes"].as_array().map(Vec::len), Some(2), "{c}");
+    let mut checked = 0;
+    for (topic, ch) in summary["recording"]["channels"].as_object().unwrap() {
+        let is_loop = ["/state", "/cmd", "/telemetry"]
+            .iter()
+            .any(|leaf| topic.ends_with(leaf));
+        if is_loop {
+            let n = by_topic.get(topic).map(|v| v.len()).unwrap_or(0) as u64;
+            assert_eq!(ch["published"].as_u64(), Some(n), "{topic}: {ch}");
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 6, "both robots' state, cmd and telemetry keys");
     // manifest and feasibility are in the file
     let bytes = std::fs::read(&file).unwrap();
     let sum = mcap::Summary::read(&bytes)

@@ -184,6 +184,16 @@ fn in_plant_realtime_recording_holds_everything_published() {
         .map(|c| c["dropped"].as_u64().unwrap())
         .sum();
     assert_eq!(dropped, 0);
+    // and the coordinator's own check against the node's end-of-run report, key by key
+    let c = &s["recording"]["completeness"];
+    assert_eq!(c["missing"], serde_json::json!([]), "{c}");
+    assert_eq!(c["unreported_robots"], serde_json::json!([]), "{c}");
+    assert_eq!(c["published"].as_u64(), Some(3 * 5 * 2001), "{c}");
+    for ((kind, robot), recorded) in &n {
+        let key = format!("ppc/ipr1/robot/{robot}/{kind}");
+        let ch = &s["recording"]["channels"][&key];
+        assert_eq!(ch["published"].as_u64(), Some(*recorded), "{key}: {ch}");
+    }
     for r in s["robots"].as_array().unwrap() {
         // the law beside the plant: state built → command ready within the period
         let p50 = r["rtt_p50_us"].as_f64().unwrap();

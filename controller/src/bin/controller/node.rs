@@ -8,7 +8,8 @@ use controller::robot_loop::{Answer, RobotLoop};
 use protocol::node::{NodeArgs, NodeStart, Shutdown};
 use protocol::trace::{self, Stage};
 use protocol::{
-    CmdMsg, EventMsg, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg, WireMessage,
+    CmdMsg, CountedPublisher, EventMsg, PutCounts, RejectCounter, Role, RunMsg, StateMsg,
+    TelemetryMsg, WireMessage,
 };
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
@@ -30,14 +31,68 @@ struct RobotCtl {
     /// Index among this controller's robots (for the trace).
     index: usize,
     ctl: RobotLoop,
-    cmd_pub: Publisher<'static>,
-    tel_pub: Publisher<'static>,
+    cmd_pub: CountedPublisher,
+    tel_pub: CountedPublisher,
     events: Publisher<'static>,
+    end: Arc<RunEnd>,
+}
+
+/// When this controller's part of a run is over (every hosted robot answered the last
+/// tick), it publishes its count of what it published, for the coordinator's recording
+/// check (`protocol::published`).
+struct RunEnd {
+    node: String,
+    robots: Vec<String>,
+    counts: Arc<PutCounts>,
+    report: Publisher<'static>,
+    run: Mutex<RunProgress>,
+}
+
+/// The run started last and the robots done with it.
+#[derive(Default)]
+struct RunProgress {
+    /// (run id, ticks).
+    run: Option<(u64, u64)>,
+    done: std::collections::BTreeSet<String>,
+}
+
+impl RunEnd {
+    /// A run starts (`ticks` states: seq 0..=ticks).
+    fn start(&self, run_id: u64, ticks: u64) {
+        let mut g = self.run.lock().unwrap_or_else(|e| e.into_inner());
+        if g.run.map(|r| r.0) != Some(run_id) {
+            *g = RunProgress {
+                run: Some((run_id, ticks)),
+                done: Default::default(),
+            };
+        }
+    }
+
+    /// Before answering a state of run `run_id`: count that run.
+    fn counting(&self, run_id: u64) {
+        self.counts.begin_run(run_id);
+    }
+
+    /// `robot` answered tick `seq` of `run_id` (command and telemetry published).
+    fn answered(&self, robot: &str, run_id: u64, seq: u64) {
+        let mut g = self.run.lock().unwrap_or_else(|e| e.into_inner());
+        let Some((run, ticks)) = g.run else { return };
+        if run != run_id || seq < ticks || !g.done.insert(robot.to_string()) {
+            return;
+        }
+        if g.done.len() == self.robots.len() {
+            let msg = self.counts.report(&self.node, run_id, self.robots.clone());
+            if let Err(e) = self.report.put(msg.encode()).wait() {
+                tracing::warn!("publishing the count of published messages: {e}");
+            }
+        }
+    }
 }
 
 impl RobotCtl {
     /// The answer to `s`; a staleness change of a streamed reference is published here.
     fn answer(&mut self, s: &StateMsg) -> Option<Answer> {
+        self.end.counting(s.run_id);
         let mut a = self.ctl.answer(s)?;
         trace::mark(self.index, s.seq, Stage::LawDone);
         if let Some(ev) = a.event.take() {
@@ -50,15 +105,16 @@ impl RobotCtl {
     /// Per-robot mode: answer on this robot's own keys.
     fn on_state(&mut self, s: &StateMsg) {
         let Some(a) = self.answer(s) else { return };
-        if let Err(e) = self.cmd_pub.put(a.cmd.encode()).wait() {
+        if let Err(e) = self.cmd_pub.put(a.cmd.encode()) {
             tracing::warn!(robot = %self.ctl.config().id, "publishing command: {e}");
         }
         trace::mark(self.index, s.seq, Stage::CmdPut);
         if let Some(tel) = a.tel {
-            if let Err(e) = self.tel_pub.put(tel.encode()).wait() {
+            if let Err(e) = self.tel_pub.put(tel.encode()) {
                 tracing::debug!(robot = %self.ctl.config().id, "publishing telemetry: {e}");
             }
         }
+        self.end.answered(&s.robot, s.run_id, s.seq);
     }
 }
 
@@ -72,7 +128,9 @@ async fn batch_subscriber(
     hosted: std::collections::HashMap<String, Arc<Mutex<RobotCtl>>>,
     rejects: Arc<RejectCounter>,
     mode: protocol::Mode,
+    end: Arc<RunEnd>,
 ) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
+    let counts = end.counts.clone();
     let tel_pub = session
         .declare_publisher(keys.batch_telemetry(&node_id))
         .encoding(protocol::TelemetryBatchMsg::encoding())
@@ -80,10 +138,11 @@ async fn batch_subscriber(
         .priority(Priority::Data)
         .await
         .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_telemetry(&node_id)))?;
+    let tel_pub = CountedPublisher::new(tel_pub, &counts);
     let (session2, keys2, key) = (session.clone(), keys.clone(), keys.batch_states());
     let key2 = key.clone();
     // one command publisher per plant node, declared on its first batch
-    let cmd_pubs: Mutex<std::collections::HashMap<String, Publisher<'static>>> =
+    let cmd_pubs: Mutex<std::collections::HashMap<String, CountedPublisher>> =
         Mutex::new(std::collections::HashMap::new());
     let sub = session
         .declare_subscriber(key.clone())
@@ -116,7 +175,7 @@ async fn batch_subscriber(
                     trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
                 }
                 if let Some(a) = g.answer(&s) {
-                    answered.push((g.index, s.seq));
+                    answered.push((g.index, s.robot.clone(), s.run_id, s.seq));
                     cmds.push(a.cmd);
                     tels.extend(a.tel);
                 }
@@ -136,7 +195,7 @@ async fn batch_subscriber(
                     .wait()
                 {
                     Ok(p) => {
-                        pubs.insert(batch.node.clone(), p);
+                        pubs.insert(batch.node.clone(), CountedPublisher::new(p, &counts));
                     }
                     Err(e) => {
                         tracing::warn!("declaring {k}: {e}");
@@ -149,11 +208,11 @@ async fn batch_subscriber(
                     node: node_id.clone(),
                     cmds,
                 };
-                if let Err(e) = p.put(msg.encode()).wait() {
+                if let Err(e) = p.put(msg.encode()) {
                     tracing::warn!("publishing a command batch: {e}");
                 }
-                for (i, seq) in answered {
-                    trace::mark(i, seq, Stage::CmdPut);
+                for (i, _, _, seq) in &answered {
+                    trace::mark(*i, *seq, Stage::CmdPut);
                 }
             }
             drop(pubs);
@@ -162,9 +221,12 @@ async fn batch_subscriber(
                     node: node_id.clone(),
                     items: tels,
                 };
-                if let Err(e) = tel_pub.put(msg.encode()).wait() {
+                if let Err(e) = tel_pub.put(msg.encode()) {
                     tracing::debug!("publishing a telemetry batch: {e}");
                 }
+            }
+            for (_, robot, run_id, seq) in &answered {
+                end.answered(robot, *run_id, *seq);
             }
         })
         .await
@@ -204,6 +266,19 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             args.fleet
         );
     }
+    let counts = Arc::new(PutCounts::default());
+    let end = Arc::new(RunEnd {
+        node: node_id.clone(),
+        robots: configs.iter().map(|c| c.id.clone()).collect(),
+        counts: counts.clone(),
+        report: session
+            .declare_publisher(keys.published(&node_id))
+            .encoding(protocol::PublishedMsg::encoding())
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(&node_id)))?,
+        run: Mutex::default(),
+    });
     if let Some(path) = &args.trace {
         trace::init(
             path,
@@ -247,9 +322,10 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let ctl = Arc::new(Mutex::new(RobotCtl {
             index: hosted.len(),
             ctl,
-            cmd_pub,
-            tel_pub,
+            cmd_pub: CountedPublisher::new(cmd_pub, &counts),
+            tel_pub: CountedPublisher::new(tel_pub, &counts),
             events: ev_pub,
+            end: end.clone(),
         }));
         hosted.insert(id.clone(), ctl.clone());
         let key = keys.state(&id);
@@ -302,7 +378,18 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         );
     }
     if batch {
-        keep.push(batch_subscriber(&session, &keys, node_id, hosted, rejects.clone(), mode).await?);
+        keep.push(
+            batch_subscriber(
+                &session,
+                &keys,
+                node_id,
+                hosted,
+                rejects.clone(),
+                mode,
+                end.clone(),
+            )
+            .await?,
+        );
     }
     let run_sub = session
         .declare_subscriber(keys.run())
@@ -315,6 +402,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                 let Ok(sample) = s else { break };
                 let bytes = sample.payload().to_bytes();
                 match RunMsg::decode(sample.encoding(), &bytes) {
+                    Ok(RunMsg::Start { run_id, ticks, .. }) => end.start(run_id, ticks),
                     Ok(RunMsg::Stop { run_id }) if args.exit_on_stop => {
                         tracing::info!(run_id, "run stopped, exiting");
                         break;

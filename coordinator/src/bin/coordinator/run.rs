@@ -84,6 +84,9 @@ pub struct RunArgs {
 /// Spawned nodes exit once no coordinator has been alive for this long (s).
 const ORPHAN_GRACE_S: f64 = 10.0;
 
+/// How often the watch loop drains the robot traffic (see `watch`).
+const MONITOR_PACE: Duration = Duration::from_millis(5);
+
 /// `--verdict`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum VerdictMode {
@@ -264,14 +267,15 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .await
         .map_err(zerr("liveliness token"))?;
 
-    // robot traffic (per-robot keys as received, batches decoded once into their messages)
-    // → one channel for the trackers; a full channel drops and counts
-    let (traffic_tx, mut traffic) = tokio::sync::mpsc::channel::<Traffic>(1 << 16);
+    // robot traffic (per-robot keys as received, batches decoded once into their messages),
+    // one channel item per Zenoh message (a batch of 500 robots is one item, not 500),
+    // stamped with its receipt → one channel for the trackers; a full channel drops and counts
+    let (traffic_tx, mut traffic) = tokio::sync::mpsc::channel::<(u64, Vec<Traffic>)>(1 << 16);
     let traffic_lost = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let offer = {
         let (tx, lost) = (traffic_tx.clone(), traffic_lost.clone());
-        move |item: Traffic| {
-            if tx.try_send(item).is_err() {
+        move |items: Vec<Traffic>| {
+            if tx.try_send((unix_now_ns(), items)).is_err() {
                 lost.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
         }
@@ -280,11 +284,11 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     let _sub = session
         .declare_subscriber(format!("ppc/{}/robot/*/*", fleet.name()))
         .callback(move |s| {
-            offer(Traffic::Raw {
+            offer(vec![Traffic::Raw {
                 key: s.key_expr().as_str().to_string(),
                 encoding: s.encoding().clone(),
                 bytes: s.payload().to_bytes().to_vec(),
-            })
+            }])
         })
         .await
         .map_err(zerr("subscribing to robot traffic"))?;
@@ -296,7 +300,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         .callback(move |s| {
             let bytes = s.payload().to_bytes();
             match batch::decode(&batch_keys, s.key_expr().as_str(), s.encoding(), &bytes) {
-                Some(Ok(items)) => items.into_iter().for_each(&offer2),
+                Some(Ok(items)) => offer2(items),
                 Some(Err(e)) => br.record(s.key_expr().as_str(), &e),
                 None => {}
             }
@@ -376,6 +380,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         status: &status,
         shutdown: &shutdown,
         feas: &feas,
+        traffic_lost: &traffic_lost,
     };
     let result = watch(&ctx, &mut traffic, &node_events, &infeasible).await;
     if let Ok((run_id, _)) = &result {
@@ -510,6 +515,8 @@ struct Ctx<'a> {
     status: &'a Arc<Mutex<Status>>,
     shutdown: &'a Shutdown,
     feas: &'a [RobotFeasibility],
+    /// Messages the monitor's queue dropped (the recorder has a queue of its own).
+    traffic_lost: &'a std::sync::atomic::AtomicU64,
 }
 
 struct Finished {
@@ -652,7 +659,7 @@ fn start_recorder(ctx: &Ctx<'_>, run_id: u64) -> anyhow::Result<Option<Recorder>
 
 async fn watch(
     ctx: &Ctx<'_>,
-    sub: &mut tokio::sync::mpsc::Receiver<Traffic>,
+    sub: &mut tokio::sync::mpsc::Receiver<(u64, Vec<Traffic>)>,
     node_events: &zenoh::pubsub::Subscriber<
         zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>,
     >,
@@ -677,12 +684,14 @@ async fn watch(
     let probe_until = Instant::now() + Duration::from_millis(700);
     while Instant::now() < probe_until {
         match tokio::time::timeout(Duration::from_millis(100), sub.recv()).await {
-            Ok(Some(sample)) => {
-                if let Ok(Some(Traffic::State(s))) = sample.decoded(keys) {
-                    if s.seq < ticks {
-                        attach_to = Some(s.run_id);
-                        break;
-                    }
+            Ok(Some((_, items))) => {
+                let running = items.into_iter().find_map(|t| match t.decoded(keys) {
+                    Ok(Some(Traffic::State(s))) if s.seq < ticks => Some(s.run_id),
+                    _ => None,
+                });
+                if running.is_some() {
+                    attach_to = running;
+                    break;
                 }
             }
             Ok(None) => bail!("robot subscription closed"),
@@ -714,6 +723,21 @@ async fn watch(
             )
         }
         None => None,
+    };
+    // the nodes' end-of-run counts of what they published, for recorded = published
+    let reports: Arc<Mutex<Vec<protocol::PublishedMsg>>> = Arc::default();
+    let _reports_sub = {
+        let reports = reports.clone();
+        ctx.session
+            .declare_subscriber(keys.every_published())
+            .callback(move |s| {
+                let bytes = s.payload().to_bytes();
+                if let Ok(m) = protocol::PublishedMsg::decode(s.encoding(), &bytes) {
+                    reports.lock().unwrap_or_else(|e| e.into_inner()).push(m);
+                }
+            })
+            .await
+            .map_err(zerr("subscribing to the nodes' counts"))?
     };
     // feasibility flags
     let mut flags = Vec::new();
@@ -801,20 +825,24 @@ async fn watch(
             }
         }
         let mut evs = Vec::new();
-        // one wait, then drain what is queued: the per-iteration checks run once per burst
+        // a pace, then drain what queued: the coordinator is off the loop's path, so it wakes
+        // once per pace rather than once per message (each wake-up on a small machine delays
+        // the loop's own), and the per-iteration checks run once per burst
+        tokio::time::sleep(MONITOR_PACE).await;
         let mut burst = Vec::new();
-        match tokio::time::timeout(Duration::from_millis(100), sub.recv()).await {
-            Ok(Some(sample)) => burst.push(sample),
-            Ok(None) => bail!("robot subscription closed"),
-            Err(_) => {}
-        }
-        while burst.len() < 8192 {
+        while burst.len() < 1 << 16 {
             match sub.try_recv() {
-                Ok(sample) => burst.push(sample),
-                Err(_) => break,
+                Ok(item) => burst.push(item),
+                Err(tokio::sync::mpsc::error::TryRecvError::Empty) => break,
+                Err(tokio::sync::mpsc::error::TryRecvError::Disconnected) => {
+                    bail!("robot subscription closed")
+                }
             }
         }
-        for sample in burst {
+        let items = burst
+            .into_iter()
+            .flat_map(|(at, items)| items.into_iter().map(move |t| (at, t)));
+        for (received_ns, sample) in items {
             let msg = match sample.decoded(keys) {
                 Ok(Some(m)) => m,
                 Ok(None) => continue,
@@ -826,7 +854,7 @@ async fn watch(
             match msg {
                 Traffic::State(s) if s.run_id == run_id => {
                     if let Some(tr) = trackers.get_mut(&s.robot) {
-                        evs.extend(tr.on_state(&s, unix_now_ns()));
+                        evs.extend(tr.on_state(&s, received_ns));
                         last_progress = Instant::now();
                     }
                 }
@@ -894,10 +922,23 @@ async fn watch(
                     )
                 })
                 .collect();
+            let shown = behind.len().min(10);
+            let more = match behind.len() - shown {
+                0 => String::new(),
+                n => format!(" and {n} more"),
+            };
+            let lost = ctx.traffic_lost.load(std::sync::atomic::Ordering::Relaxed);
+            let lost = match lost {
+                0 => String::new(),
+                n => format!(
+                    "; the coordinator's monitor queue dropped {n} message(s), so it may have \
+                     missed the last ticks (the recorder has a queue of its own: see its counts)"
+                ),
+            };
             bail!(
-                "no progress for {:.0} s; robots not finished: {}",
+                "no progress for {:.0} s; robots not finished: {}{more}{lost}",
                 ctx.args.stall_timeout,
-                behind.join(", ")
+                behind[..shown].join(", ")
             );
         }
         if last_print.elapsed() > Duration::from_millis(if tty { 250 } else { 2000 }) {
@@ -963,10 +1004,13 @@ async fn watch(
         closing.extend(t.close_monitors());
     }
     publish_events(ctx, &closing, false).await;
+    if !interrupted && recorder.is_some() {
+        wait_for_reports(fleet, &reports, run_id).await;
+    }
     // let the last messages (and our own closing events) reach the recorder
     tokio::time::sleep(Duration::from_millis(300)).await;
     drop(_rec_sub);
-    let recording = match recorder {
+    let mut recording = match recorder {
         Some(r) => Some(
             tokio::task::spawn_blocking(move || r.finish())
                 .await
@@ -974,6 +1018,13 @@ async fn watch(
         ),
         None => None,
     };
+    if let (Some(rec), false) = (&mut recording, interrupted) {
+        let ids: Vec<String> = fleet.robots.iter().map(|r| r.id.clone()).collect();
+        let got = reports.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        let c = coordinator::record::published::check(rec, &got, run_id, &ids);
+        report_completeness(&c);
+        rec.completeness = Some(c);
+    }
     if interrupted {
         return Ok((run_id, Outcome::Interrupted));
     }
@@ -1004,4 +1055,55 @@ async fn watch(
             tracker_lost: 0,
         })),
     ))
+}
+
+/// Waits (up to 5 s) until every robot's nodes reported what they published in `run_id`:
+/// its plant-sim, and its controller process unless its law runs in the plant.
+async fn wait_for_reports(
+    fleet: &Fleet,
+    reports: &Mutex<Vec<protocol::PublishedMsg>>,
+    run_id: u64,
+) {
+    let covered = || {
+        let got = reports.lock().unwrap_or_else(|e| e.into_inner());
+        fleet.robots.iter().all(|r| {
+            let by = |prefix: &str| {
+                got.iter().any(|m| {
+                    m.run_id == run_id && m.node.starts_with(prefix) && m.robots.contains(&r.id)
+                })
+            };
+            by("plant-") && (r.in_plant() || by("controller-"))
+        })
+    };
+    let until = Instant::now() + Duration::from_secs(5);
+    while !covered() && Instant::now() < until {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// Says whether the recording holds every message the nodes published.
+fn report_completeness(c: &coordinator::record::Completeness) {
+    if c.complete() {
+        eprintln!(
+            "recording: all {} messages the nodes published were recorded ({} node reports)",
+            c.published,
+            c.nodes.len()
+        );
+        return;
+    }
+    for m in &c.missing {
+        eprintln!(
+            "WARNING recording: {} of {} messages published on {} were not recorded",
+            m.published - m.written,
+            m.published,
+            m.key
+        );
+    }
+    if !c.unreported_robots.is_empty() {
+        eprintln!(
+            "WARNING recording: no node reported what it published for {} robot(s): {} (not checked)",
+            c.unreported_robots.len(),
+            c.unreported_robots.iter().take(10).cloned().collect::<Vec<_>>().join(", ")
+        );
+    }
 }

@@ -19,6 +19,7 @@ use protocol::{
     CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig, Role, StateBatchMsg, StateMsg,
     TelemetryBatchMsg, TelemetryMsg, WireMessage,
 };
+use protocol::{CountedPublisher, PutCounts};
 use zenoh::bytes::Encoding;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -32,7 +33,7 @@ pub struct Hosted {
     pub subscribers: Vec<Subscriber<()>>,
     pub loop_out: LoopOut,
     /// The outbox's publishers (empty when no law runs here).
-    pub outbox_pubs: Vec<Publisher<'static>>,
+    pub outbox_pubs: Vec<CountedPublisher>,
     pub outbox_index: Option<OutboxPubs>,
     /// Per robot index: the slot of its streamed reference (in-plant laws only).
     pub streamed: HashMap<usize, Arc<StreamedSlot>>,
@@ -82,7 +83,9 @@ impl Hosted {
         node_id: &str,
         inbox: &Arc<Inbox>,
         rejects: &Arc<RejectCounter>,
+        counts: &PutCounts,
     ) -> anyhow::Result<Hosted> {
+        let counted = |p| CountedPublisher::new(p, counts);
         let batch = configs.first().is_some_and(|c| c.run.batch);
         let mode = configs.first().map(|c| c.run.mode).unwrap_or_default();
         let mut h = Hosted {
@@ -111,7 +114,8 @@ impl Hosted {
                         (keys.cmd(&c.id), CmdMsg::encoding()),
                         (keys.telemetry(&c.id), TelemetryMsg::encoding()),
                     ] {
-                        h.outbox_pubs.push(monitoring(session, key, enc).await?);
+                        h.outbox_pubs
+                            .push(counted(monitoring(session, key, enc).await?));
                     }
                     Some([first, first + 1, first + 2])
                 });
@@ -133,7 +137,7 @@ impl Hosted {
                 true,
             )
             .await?;
-            loop_pubs.push(Some(p));
+            loop_pubs.push(Some(counted(p)));
         }
         let any_in_plant = configs.iter().any(|c| c.in_plant());
         if !batch {
@@ -161,7 +165,7 @@ impl Hosted {
             true,
         )
         .await?;
-        h.loop_out = LoopOut::Batch(Arc::new(p));
+        h.loop_out = LoopOut::Batch(Arc::new(counted(p)));
         tracing::info!(node = %node_id, "batch mode: one state message per tick");
         if any_in_plant {
             let first = h.outbox_pubs.len();
@@ -170,7 +174,8 @@ impl Hosted {
                 (keys.batch_cmd(node_id, node_id), CmdBatchMsg::encoding()),
                 (keys.batch_telemetry(node_id), TelemetryBatchMsg::encoding()),
             ] {
-                h.outbox_pubs.push(monitoring(session, key, enc).await?);
+                h.outbox_pubs
+                    .push(counted(monitoring(session, key, enc).await?));
             }
             h.outbox_index = Some(OutboxPubs::Batch([first, first + 1, first + 2]));
         }

@@ -4,7 +4,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use protocol::node::{NodeArgs, NodeStart, Shutdown};
@@ -122,7 +122,20 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) = vec![Slot::default(); configs.len()];
     let rejects = Arc::new(RejectCounter::default());
     let node_id = format!("plant-{}", std::process::id());
-    let hosted = Hosted::declare(&session, &keys, &configs, &node_id, &inbox, &rejects).await?;
+    let counts = Arc::new(protocol::PutCounts::default());
+    let hosted = Hosted::declare(
+        &session, &keys, &configs, &node_id, &inbox, &rejects, &counts,
+    )
+    .await?;
+    // the end-of-run count of what this node published, for the coordinator's recording check
+    let report_pub = Arc::new(
+        session
+            .declare_publisher(keys.published(&node_id))
+            .encoding(protocol::PublishedMsg::encoding())
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(&node_id)))?,
+    );
     let Hosted {
         subscribers,
         loop_out,
@@ -183,14 +196,17 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
                             }
                         }
                         tracing::info!(run_id, ?mode, ticks, "run start");
+                        counts.begin_run(run_id);
                         let stop = Arc::new(AtomicBool::new(false));
                         let (inbox, out, sd, st, ev, ses) = (inbox.clone(), out.clone(), shutdown.clone(), stop.clone(), events.clone(), session.clone());
+                        let (counts, report_pub, ids) = (counts.clone(), report_pub.clone(), ids.clone());
                         let handle = std::thread::Builder::new()
                             .name("tick".into())
                             .spawn(move || {
                                 raise_tick_priority(tick_priority);
                                 let cx = TickCtx { run_id, inbox: &inbox, out: &out, events: &ev, session: &ses, shutdown: &sd, stop: &st };
-                                run_ticks(&cx, mode, t0_unix_ns, ticks, robots)
+                                run_ticks(&cx, mode, t0_unix_ns, ticks, robots);
+                                report_published(&out, &counts, &report_pub, run_id, ids);
                             })
                             .context("spawning the tick thread")?;
                         current = Some((run_id, handle, stop));
@@ -248,6 +264,26 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("closing the session: {e}"))?;
     Ok(())
+}
+
+/// After a run's last tick: waits until the outbox sent everything queued, then publishes
+/// the node's count of what it published in the run (after every message it counts).
+fn report_published(
+    out: &Out,
+    counts: &protocol::PutCounts,
+    publisher: &zenoh::pubsub::Publisher<'static>,
+    run_id: u64,
+    robots: Vec<String>,
+) {
+    if let Some((outbox, _)) = &out.outbox {
+        if !outbox.flush(Duration::from_secs(10)) {
+            tracing::warn!("the outbox did not drain within 10 s: the published count is partial");
+        }
+    }
+    let msg = counts.report(&out.node, run_id, robots);
+    if let Err(e) = publisher.put(msg.encode()).wait() {
+        tracing::warn!("publishing the count of published messages: {e}");
+    }
 }
 
 /// Puts the calling (tick) thread under SCHED_FIFO at `prio` (0: leave it); a refusal is

@@ -10,8 +10,7 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use zenoh::pubsub::Publisher;
-use zenoh::Wait;
+use protocol::CountedPublisher;
 
 /// Queue capacity (messages): 10 s of five robots' three messages at 1 kHz.
 pub const CAPACITY: usize = 1 << 17;
@@ -29,6 +28,13 @@ pub struct Item {
     pub publisher: usize,
     pub kind: Kind,
     pub bytes: Vec<u8>,
+}
+
+/// What the queue carries: messages, and markers that report when everything queued
+/// before them went out.
+enum Entry {
+    Msg(Item),
+    Flushed(SyncSender<()>),
 }
 
 /// What went out, per kind, and what the full queue dropped.
@@ -59,14 +65,14 @@ impl Counts {
 /// The tick thread's end of the queue; never blocks.
 #[derive(Clone)]
 pub struct Outbox {
-    tx: SyncSender<Item>,
+    tx: SyncSender<Entry>,
     counts: Arc<Counts>,
 }
 
 impl Outbox {
     /// Starts the publishing thread over `publishers`; it ends when every outbox is dropped.
-    pub fn start(publishers: Vec<Publisher<'static>>) -> std::io::Result<(Outbox, JoinHandle<()>)> {
-        let (tx, rx) = sync_channel::<Item>(CAPACITY);
+    pub fn start(publishers: Vec<CountedPublisher>) -> std::io::Result<(Outbox, JoinHandle<()>)> {
+        let (tx, rx) = sync_channel::<Entry>(CAPACITY);
         let counts = Arc::new(Counts::default());
         let c2 = counts.clone();
         let h = std::thread::Builder::new()
@@ -77,12 +83,33 @@ impl Outbox {
 
     /// Queues `item`; drops and counts it when the queue is full.
     pub fn send(&self, item: Item) {
-        match self.tx.try_send(item) {
+        match self.tx.try_send(Entry::Msg(item)) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
                 self.counts.dropped.fetch_add(1, Ordering::Relaxed);
             }
         }
+    }
+
+    /// Waits (at most `timeout`) until everything queued so far went out; whether it did.
+    pub fn flush(&self, timeout: std::time::Duration) -> bool {
+        let (done_tx, done_rx) = sync_channel(1);
+        let deadline = std::time::Instant::now() + timeout;
+        let mut entry = Entry::Flushed(done_tx);
+        // the queue may be full: retry until the deadline rather than block the caller
+        loop {
+            match self.tx.try_send(entry) {
+                Ok(()) => break,
+                Err(TrySendError::Full(e)) if std::time::Instant::now() < deadline => {
+                    entry = e;
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                Err(_) => return false,
+            }
+        }
+        done_rx
+            .recv_timeout(deadline.saturating_duration_since(std::time::Instant::now()))
+            .is_ok()
     }
 
     /// The counts, shared: they stay readable after the outbox is gone.
@@ -91,18 +118,25 @@ impl Outbox {
     }
 }
 
-fn drain(rx: Receiver<Item>, publishers: Vec<Publisher<'static>>, counts: &Counts) {
-    for item in rx {
+fn drain(rx: Receiver<Entry>, publishers: Vec<CountedPublisher>, counts: &Counts) {
+    for entry in rx {
+        let item = match entry {
+            Entry::Msg(item) => item,
+            Entry::Flushed(done) => {
+                let _ = done.try_send(());
+                continue;
+            }
+        };
         let Some(p) = publishers.get(item.publisher) else {
             continue;
         };
-        match p.put(item.bytes).wait() {
+        match p.put(item.bytes) {
             Ok(()) => {
                 counts.published[item.kind as usize].fetch_add(1, Ordering::Relaxed);
             }
             Err(e) => {
                 counts.failed.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!(key = %p.key_expr(), "publishing: {e}");
+                tracing::warn!(key = %p.publisher().key_expr(), "publishing: {e}");
             }
         }
     }

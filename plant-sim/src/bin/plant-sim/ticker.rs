@@ -31,11 +31,11 @@ use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
 use protocol::trace::{self, Stage};
 use std::sync::Arc;
 
+use protocol::CountedPublisher;
 use protocol::{
     CmdBatchMsg, EventMsg, Mode, RobotConfig, Severity, StateBatchMsg, StateMsg, TelemetryBatchMsg,
     WireMessage,
 };
-use zenoh::pubsub::Publisher;
 use zenoh::Wait;
 
 use crate::events::EventSink;
@@ -244,9 +244,9 @@ impl TickReport {
 pub enum LoopOut {
     /// `ppc/<fleet>/robot/<id>/state` per robot (indexed like the robots).
     /// `None` for a robot whose law runs here.
-    PerRobot(Arc<Vec<Option<Publisher<'static>>>>),
+    PerRobot(Arc<Vec<Option<CountedPublisher>>>),
     /// `ppc/<fleet>/batch/<node>/state`.
-    Batch(Arc<Publisher<'static>>),
+    Batch(Arc<CountedPublisher>),
 }
 
 /// Where a tick's messages go.
@@ -284,15 +284,19 @@ fn publish(
     events: &EventSink,
     reliable: Option<&zenoh::Session>,
 ) {
-    let send = |p: &Publisher<'static>, bytes: Vec<u8>| match reliable {
-        Some(s) => s
-            .put(p.key_expr().clone(), bytes)
-            .encoding(p.encoding().clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .priority(zenoh::qos::Priority::RealTime)
-            .express(true)
-            .wait(),
-        None => p.put(bytes).wait(),
+    let send = |p: &CountedPublisher, bytes: Vec<u8>| match reliable {
+        Some(s) => {
+            let pp = p.publisher();
+            s.put(pp.key_expr().clone(), bytes)
+                .encoding(pp.encoding().clone())
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .priority(zenoh::qos::Priority::RealTime)
+                .express(true)
+                .wait()?;
+            p.count_one();
+            Ok(())
+        }
+        None => p.put(bytes),
     };
     let live = |r: &RobotRun| !r.failed && only.is_none_or(|o| o.contains(&r.index));
     {
