@@ -94,8 +94,15 @@ fn refuse_tls_links(config: &Config) -> Result<(), ConfigError> {
 }
 
 impl CommonArgs {
-    /// Builds the session configuration. Connection retries are capped at 1 s (Zenoh's
-    /// default is 4 s) so a restarted peer is found quickly; `--cfg` can override that.
+    /// Builds the session configuration. Without a configuration file two defaults differ
+    /// from Zenoh's, and `--cfg` can override either:
+    /// * connection retries are capped at 1 s (Zenoh's default is 4 s), so a restarted peer
+    ///   is found quickly;
+    /// * the real-time priority's send queue holds 16 batches per link (Zenoh's default is
+    ///   2): the loop's express messages are one batch each, and with two the queue of a
+    ///   link whose TX thread was descheduled for a moment dropped them (fleet-bench: 10–21
+    ///   of 30 006 messages of a two-robot separate loop in 5 s lost, then none in three
+    ///   interleaved runs; docs/realtime.md).
     pub fn to_config(&self) -> Result<Config, ConfigError> {
         let mut config = match &self.config {
             Some(path) => Config::from_file(path).map_err(|e| ConfigError {
@@ -111,6 +118,7 @@ impl CommonArgs {
                 "connect/retry",
                 "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}",
             )?;
+            set(&mut config, "default", "transport/link/tx/queue/size/real_time", "16")?;
         }
         if let Some(m) = self.mode {
             let v = match m {
