@@ -9,8 +9,8 @@ busy=${3:-}
 bin=$(cd "$(dirname "$0")/../../target/release" && pwd)
 mkdir -p "$out"
 if [ "$busy" = --busy ]; then (while :; do :; done) & busy_pid=$!; trap 'kill $busy_pid' EXIT; fi
-echo "| run | worst robot misses | bare Zenoh misses (p50 / p99 µs) | worst \|e_x\|/ρ_x, \|e_v\|/ρ_v (from run.mcap) | safe stops | tick lateness p99 / max (µs) | recorded states / cmds / telemetry per robot, dropped | exit |"
-echo "|---|---|---|---|---|---|---|---|"
+echo "| run | worst robot misses | bare Zenoh misses (p50 / p99 µs) | worst \|e_x\|/ρ_x, \|e_v\|/ρ_v (from run.mcap) | safe stops | tick lateness p99 / max (µs) | recorded states / cmds / telemetry per robot, dropped | recorded vs the nodes' published counts | exit |"
+echo "|---|---|---|---|---|---|---|---|---|"
 for i in $(seq 1 "$n"); do
   port=$((23000 + RANDOM % 2000))
   "$bin/zenoh-pingpong" --no-multicast-scouting -l tcp/127.0.0.1:$port pong >/dev/null 2>&1 & pong=$!
@@ -40,6 +40,13 @@ def per(kind):
     v = sorted({c["written"] for k, c in ch.items() if k.endswith("/" + kind)})
     return "/".join(str(x) for x in v)
 dropped = sum(c["dropped"] for c in ch.values())
-print(f"| {i} | {100*worst_miss:.2f} % | {100*bare['miss_share']:.2f} % ({bare['p50_us']:.0f} / {bare['p99_us']:.0f}) | {ex:.4f}, {ev:.4f} | {stops} | {late:.0f} / {lmax:.0f} | {per('state')} / {per('cmd')} / {per('telemetry')}, {dropped} | {code} |")
+c = s["recording"].get("completeness")
+if c is None:
+    comp = "not checked"
+elif not c["missing"] and not c["unreported_robots"]:
+    comp = f"all {c['published']}"
+else:
+    comp = f"{c['written']} of {c['published']}, unreported: {len(c['unreported_robots'])}"
+print(f"| {i} | {100*worst_miss:.2f} % | {100*bare['miss_share']:.2f} % ({bare['p50_us']:.0f} / {bare['p99_us']:.0f}) | {ex:.4f}, {ev:.4f} | {stops} | {late:.0f} / {lmax:.0f} | {per('state')} / {per('cmd')} / {per('telemetry')}, {dropped} | {comp} | {code} |")
 PY
 done
