@@ -118,7 +118,12 @@ impl CommonArgs {
                 "connect/retry",
                 "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}",
             )?;
-            set(&mut config, "default", "transport/link/tx/queue/size/real_time", "16")?;
+            set(
+                &mut config,
+                "default",
+                "transport/link/tx/queue/size/real_time",
+                "16",
+            )?;
         }
         if let Some(m) = self.mode {
             let v = match m {

@@ -387,12 +387,22 @@ fn realtime_run_measures_latency_and_deadline_misses() {
         let misses = r["deadline_misses"].as_u64().unwrap();
         assert!(misses <= 1000);
         assert!(r["worst_u_ratio"].as_f64().unwrap() <= 1.0);
-        // every command's round trip is measured, late ones included
+        // every command's round trip is measured, late ones included; how long they are
+        // depends on the machine (beside a busy loop a debug build's p50 passes 1 ms), so the
+        // test checks the accounting: a round trip longer than the period is a miss (the
+        // state left at t0 + k·dt at the earliest, its command came after t0 + (k+1)·dt), so
+        // a p50 beyond the period means at least half the timed commands missed, and with
+        // the untimed (lost) ones at least a third of the 1 001 ticks
         let p50 = r["rtt_p50_us"].as_f64().expect("round trips measured");
-        assert!(
-            p50 > 0.0 && p50 < 1000.0,
-            "p50 {p50} µs within the 1 ms period"
-        );
+        let p99 = r["rtt_p99_us"].as_f64().unwrap();
+        let max = r["rtt_max_us"].as_f64().unwrap();
+        assert!(p50 > 0.0 && p50 <= p99 && p99 <= max, "{r}");
+        if p50 > 1000.0 {
+            assert!(
+                misses >= 333,
+                "p50 {p50} µs > 1 ms but only {misses} misses: {r}"
+            );
+        }
         assert!(
             r["late_cmds"].as_u64().unwrap() <= misses,
             "a late command is a miss"
