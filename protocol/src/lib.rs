@@ -11,6 +11,7 @@
 //! * [`task_path`], [`joint_sinusoid`]: the parametric references a manifest names.
 //! * [`disturbance`]: the disturbance scenarios a manifest names.
 //! * [`plant_params`]: physical parameters of the simulated plants.
+//! * [`affinity`]: `--cpus`, every thread of a node on the CPUs listed.
 //! * [`node`]: what node processes share: shutdown, config fetch, precise sleeping.
 //! * [`orphan`]: spawned nodes exit once their coordinator has been gone for a grace period.
 //! * [`published`]: per-key put counters and the report a node sends at the end of a run,
@@ -20,6 +21,7 @@
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
 //! * [`error`]: [`FieldError`], the one field-naming error of the workspace.
 
+pub mod affinity;
 pub mod baseline_params;
 pub mod codec;
 pub mod disturbance;

@@ -232,6 +232,11 @@ pub struct NodeArgs {
     /// `ulimit -r`): what a 1 kHz loop sharing its machine wants. Default: normal scheduling.
     #[arg(long)]
     pub rt_priority: Option<i32>,
+    /// Keep every thread of this node on these CPUs (comma-separated ids, e.g. `1`): what
+    /// `coordinator run --pin loop` passes in realtime so a loop's processes share one CPU
+    /// ([`crate::affinity`]). Default: wherever the OS puts them.
+    #[arg(long, value_delimiter = ',')]
+    pub cpus: Vec<usize>,
     /// Exit once no coordinator of the fleet has been alive for this long (s); what a
     /// coordinator passes to the nodes it spawns, so they never outlive it. Default: stay.
     #[arg(long)]
@@ -260,6 +265,9 @@ pub enum NodeError {
     /// `--rt-priority` could not be applied.
     #[error(transparent)]
     RtPriority(#[from] crate::rt_priority::RtPriorityError),
+    /// `--cpus` could not be applied.
+    #[error(transparent)]
+    Affinity(#[from] crate::affinity::AffinityError),
     /// The configs did not come.
     #[error(transparent)]
     Fetch(#[from] FetchError),
@@ -285,6 +293,11 @@ impl NodeArgs {
     /// Opens the session and fetches the hosted robots' configs from the coordinator.
     pub async fn start(&self, shutdown: &Shutdown) -> Result<NodeStart, NodeError> {
         let keys = FleetKeys::new(&self.fleet).map_err(NodeError::Fleet)?;
+        if !self.cpus.is_empty() {
+            // before the session opens: Zenoh's threads inherit it from their creators
+            let n = crate::affinity::pin_all_threads(&self.cpus)?;
+            tracing::info!(cpus = ?self.cpus, threads = n, "pinned");
+        }
         let session = zenoh::open(self.zenoh.to_config()?)
             .await
             .map_err(|e| NodeError::Open(e.to_string()))?;

@@ -73,6 +73,12 @@ struct Args {
     /// budget: each hop's p50 / p99 / max.
     #[arg(long)]
     hops: bool,
+    /// CPU placement of the realtime run, as `coordinator run --pin` does it: `loop` keeps
+    /// plant-sim and controller on the last CPU and the coordinator on the others (when
+    /// there are two or more); `off` (default) leaves it to the OS. Bare Zenoh is never
+    /// pinned.
+    #[arg(long, default_value = "off", value_parser = ["loop", "off"])]
+    pin: String,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -201,8 +207,21 @@ fn run_fleet(
             .with_context(|| format!("starting {bin}"))
     };
     let tracing = a.hops && mode == "realtime";
+    // `--pin loop` in realtime: (the loop's CPU, the coordinator's)
+    let placement = {
+        let mut cpus = protocol::affinity::allowed_cpus();
+        let last = cpus.pop();
+        match (a.pin.as_str(), mode, last) {
+            ("loop", "realtime", Some(last)) if !cpus.is_empty() => Some((last, cpus)),
+            _ => None,
+        }
+    };
+    let list = |c: &[usize]| c.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
     let node = |bin: &str, z: Vec<String>| {
         let mut v = [vec!["--fleet".to_string(), "bench".into()], a.rt_args(), z].concat();
+        if let Some((last, _)) = &placement {
+            v.extend(["--cpus".into(), last.to_string()]);
+        }
         if tracing {
             let t = dir.join(format!("{bin}-trace.csv"));
             v.extend([
@@ -236,6 +255,9 @@ fn run_fleet(
     ];
     if let Some(d) = a.split_duration {
         coord_args.extend(["--split-duration".to_string(), d.to_string()]);
+    }
+    if let Some((_, ours)) = &placement {
+        coord_args.extend(["--cpus".to_string(), list(ours)]);
     }
     let peers: Vec<u16> = if a.in_plant { vec![pp] } else { vec![pp, pk] };
     coord_args.extend(zargs(pc, &peers));
@@ -519,6 +541,7 @@ fn main() -> anyhow::Result<()> {
         "realtime_messages_per_s": rt_msgs_per_s,
         "realtime_robot_messages_per_s": rt_robot_msgs_per_s, "bare_zenoh_pairs": pairs,
         "rt_priority": a.rt_priority,
+        "pin": a.pin,
         "lockstep_mcap": {"received": rec(&lock, "received"), "written": rec(&lock, "written"), "dropped": rec(&lock, "dropped"), "messages_per_s": lock_msgs_per_s},
         "realtime_mcap": {"received": rec(&rt, "received"), "written": rec(&rt, "written"), "dropped": rec(&rt, "dropped"), "completeness": rt["recording"]["completeness"]},
         "tracker_lost": rt["tracker_lost"],

@@ -276,3 +276,72 @@ fn spawned_nodes_exit_when_their_coordinator_is_killed() {
     eprintln!("orphaned nodes exited {took:.1} s after the coordinator's SIGKILL");
     assert!(took >= 5.0, "they waited for the grace period: {took}");
 }
+
+/// The CPUs a process's first thread may run on (its `Cpus_allowed_list`: "0-1,3" → 0, 1, 3).
+fn cpus_allowed(pid: u32) -> Vec<usize> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let list = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .unwrap_or("")
+        .trim();
+    list.split(',')
+        .filter(|p| !p.is_empty())
+        .flat_map(|p| {
+            let (a, b) = p.split_once('-').unwrap_or((p, p));
+            a.parse::<usize>().unwrap()..=b.parse::<usize>().unwrap()
+        })
+        .collect()
+}
+
+/// `--pin loop`, realtime, separate controller: while the run goes, the spawned plant-sim
+/// and controller may run on the last CPU only and the coordinator on the others; the run
+/// completes. (On a single-CPU machine nothing is pinned and the run says nothing of it.)
+#[test]
+fn pin_loop_puts_the_loop_on_one_cpu_and_the_coordinator_on_the_others() {
+    let cpus = protocol::affinity::allowed_cpus();
+    let dir = TempDir::new("pin");
+    let manifest = mixed_manifest("pin1", 1, 1, 4.0, "realtime");
+    let (mut coord, out) = run_spawning(&dir, &manifest, &["--pin", "loop", "--verdict", "report"]);
+    let pid = coord.pid();
+    let deadline = Instant::now() + START_TIMEOUT;
+    let mut seen = Vec::new();
+    while seen.len() < 2 && Instant::now() < deadline {
+        seen = children_of(pid)
+            .into_iter()
+            .filter(|c| {
+                let comm = std::fs::read_to_string(format!("/proc/{c}/comm")).unwrap_or_default();
+                comm.trim() == "plant-sim" || comm.trim() == "controller"
+            })
+            .collect();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(
+        seen.len(),
+        2,
+        "plant-sim and controller spawned: {}",
+        coord.stderr()
+    );
+    // the nodes pin themselves as they start: wait for the coordinator's line
+    while !coord.stderr().contains("placement:") && cpus.len() >= 2 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    if cpus.len() >= 2 {
+        let (rest, last) = cpus.split_at(cpus.len() - 1);
+        for c in &seen {
+            assert_eq!(cpus_allowed(*c), last, "node {c}");
+        }
+        assert_eq!(cpus_allowed(pid), rest, "the coordinator");
+    }
+    assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    assert_eq!(
+        cpus.len() >= 2,
+        coord
+            .stderr()
+            .contains("placement: the loop's nodes on CPU")
+    );
+    let s = read_summary(&out);
+    for r in s["robots"].as_array().unwrap() {
+        assert_eq!(r["last_seq"].as_u64(), Some(4000), "{r}");
+    }
+}

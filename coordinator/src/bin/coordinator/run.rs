@@ -73,6 +73,16 @@ pub struct RunArgs {
     /// robots with a controller process, Zenoh's round trip, before the nodes start).
     #[arg(long)]
     pub no_preflight: bool,
+    /// CPU placement of a realtime run whose nodes this coordinator spawns: `loop` keeps
+    /// the loop's processes (plant-sim and controller) on one CPU and this coordinator on the
+    /// others, when there are at least two (docs/realtime.md has what it does to a separate
+    /// loop); `off` (default) leaves it to the OS.
+    #[arg(long, value_enum, default_value_t = Pin::Off)]
+    pub pin: Pin,
+    /// Keep this coordinator's threads on these CPUs (comma-separated ids), whoever started
+    /// the nodes (what `fleet-bench` passes); overrides `--pin`'s choice for the coordinator.
+    #[arg(long, value_delimiter = ',')]
+    pub cpus: Vec<usize>,
     /// Skip the plots at the end of the run.
     #[arg(long)]
     pub no_plots: bool,
@@ -322,6 +332,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         let dir = bin_dir(args.bin_dir.as_deref())?;
         preflight(&fleet, &dir).await;
     }
+    let placement = (spawning && run.mode == Mode::Realtime && args.pin == Pin::Loop)
+        .then(placement)
+        .flatten();
     if spawning {
         let dir = bin_dir(args.bin_dir.as_deref())?;
         let coord_ep = zargs
@@ -340,6 +353,10 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                 "--orphan-timeout".into(),
                 ORPHAN_GRACE_S.to_string(),
             ];
+            if let Some((loop_cpus, _)) = &placement {
+                a.push("--cpus".into());
+                a.push(cpu_list(loop_cpus));
+            }
             let mut z = CommonArgs {
                 listen: vec![listen.to_string()],
                 connect,
@@ -368,6 +385,24 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                     coord_ep.iter().cloned().chain([plant_ep.clone()]).collect(),
                 ),
             )?);
+        }
+    }
+
+    let ours = match (&placement, args.cpus.is_empty()) {
+        (_, false) => Some(args.cpus.clone()),
+        (Some((_, ours)), true) => Some(ours.clone()),
+        (None, true) => None,
+    };
+    if let Some(ours) = ours {
+        // refused before any run starts: a wrong --cpus names the CPU
+        protocol::affinity::pin_all_threads(&ours)?;
+        match &placement {
+            Some((loop_cpus, _)) => eprintln!(
+                "placement: the loop's nodes on CPU {}, the coordinator on CPU {} (--pin loop)",
+                cpu_list(loop_cpus),
+                cpu_list(&ours)
+            ),
+            None => eprintln!("placement: the coordinator on CPU {}", cpu_list(&ours)),
         }
     }
 
@@ -1106,4 +1141,27 @@ fn report_completeness(c: &coordinator::record::Completeness) {
             c.unreported_robots.iter().take(10).cloned().collect::<Vec<_>>().join(", ")
         );
     }
+}
+
+/// Where a realtime run's processes go (`--pin`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Pin {
+    /// The loop's nodes on the last allowed CPU, the coordinator on the others.
+    Loop,
+    /// Wherever the OS puts them.
+    Off,
+}
+
+/// (the loop's CPUs, the coordinator's) for `--pin loop`: none on a single CPU.
+fn placement() -> Option<(Vec<usize>, Vec<usize>)> {
+    let mut cpus = protocol::affinity::allowed_cpus();
+    let last = cpus.pop()?;
+    (!cpus.is_empty()).then(|| (vec![last], cpus))
+}
+
+fn cpu_list(cpus: &[usize]) -> String {
+    cpus.iter()
+        .map(usize::to_string)
+        .collect::<Vec<_>>()
+        .join(",")
 }
