@@ -3,9 +3,9 @@
 //! later inherit it from their creator. A separate-process loop is a strict sequence — state
 //! out, law, command back — so its two processes lose nothing by sharing a CPU, and they gain
 //! the wake-ups: each hop wakes a thread, and on a virtual machine a wake-up on another, idle
-//! vCPU costs an inter-processor interrupt and that vCPU's exit from idle. `coordinator run
-//! --pin loop` does this in realtime: the loop's nodes on one CPU, the coordinator on the
-//! others (docs/realtime.md has the figures).
+//! vCPU costs an inter-processor interrupt and that vCPU's exit from idle. `coordinator run`
+//! does this in realtime when some robot has a controller process (`--pin`): the loop's nodes
+//! on one CPU, the coordinator on the others (docs/realtime.md has the figures).
 
 /// Why an affinity could not be set.
 #[derive(Debug, thiserror::Error)]

@@ -233,7 +233,7 @@ pub struct NodeArgs {
     #[arg(long)]
     pub rt_priority: Option<i32>,
     /// Keep every thread of this node on these CPUs (comma-separated ids, e.g. `1`): what
-    /// `coordinator run --pin loop` passes in realtime so a loop's processes share one CPU
+    /// `coordinator run` passes in realtime (`--pin`) so a loop's processes share one CPU
     /// ([`crate::affinity`]). Default: wherever the OS puts them.
     #[arg(long, value_delimiter = ',')]
     pub cpus: Vec<usize>,

@@ -75,9 +75,9 @@ struct Args {
     hops: bool,
     /// CPU placement of the realtime run, as `coordinator run --pin` does it: `loop` keeps
     /// plant-sim and controller on the last CPU and the coordinator on the others (when
-    /// there are two or more); `off` (default) leaves it to the OS. Bare Zenoh is never
-    /// pinned.
-    #[arg(long, default_value = "off", value_parser = ["loop", "off"])]
+    /// there are two or more); `auto` (default) does so unless `--in-plant`; `off` leaves it
+    /// to the OS. Bare Zenoh is never pinned.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "loop", "off"])]
     pin: String,
     /// Print one JSON object instead of the table.
     #[arg(long)]
@@ -213,6 +213,9 @@ fn run_fleet(
         let last = cpus.pop();
         match (a.pin.as_str(), mode, last) {
             ("loop", "realtime", Some(last)) if !cpus.is_empty() => Some((last, cpus)),
+            ("auto", "realtime", Some(last)) if !cpus.is_empty() && !a.in_plant => {
+                Some((last, cpus))
+            }
             _ => None,
         }
     };

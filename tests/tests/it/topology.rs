@@ -142,6 +142,8 @@ fn in_plant_realtime_recording_holds_everything_published() {
     let manifest = in_plant_manifest("ipr1", 3, 2, 2.0, "realtime");
     let (mut coord, out) = run_spawning(&dir, &manifest, &["--verdict", "report"]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
+    // --pin auto leaves a fleet with every law in its plant to the OS
+    assert!(!coord.stderr().contains("placement:"), "{}", coord.stderr());
     let (n, _) = counts(&out.join("run.mcap"));
     let recorded = |kind: &str| -> u64 {
         n.iter()
@@ -294,9 +296,10 @@ fn cpus_allowed(pid: u32) -> Vec<usize> {
         .collect()
 }
 
-/// `--pin loop`, realtime, separate controller: while the run goes, the spawned plant-sim
-/// and controller may run on the last CPU only and the coordinator on the others; the run
-/// completes. (On a single-CPU machine nothing is pinned and the run says nothing of it.)
+/// `--pin loop` (what the default `auto` does for a fleet with a controller process),
+/// realtime: while the run goes, the spawned plant-sim and controller may run on the last CPU
+/// only and the coordinator on the others; the run completes. (On a single-CPU machine
+/// nothing is pinned and the run says nothing of it.)
 #[test]
 fn pin_loop_puts_the_loop_on_one_cpu_and_the_coordinator_on_the_others() {
     let cpus = protocol::affinity::allowed_cpus();

@@ -75,9 +75,10 @@ pub struct RunArgs {
     pub no_preflight: bool,
     /// CPU placement of a realtime run whose nodes this coordinator spawns: `loop` keeps
     /// the loop's processes (plant-sim and controller) on one CPU and this coordinator on the
-    /// others, when there are at least two (docs/realtime.md has what it does to a separate
-    /// loop); `off` (default) leaves it to the OS.
-    #[arg(long, value_enum, default_value_t = Pin::Off)]
+    /// others, when there are at least two; `auto` (default) does so when some robot has a
+    /// controller process (with every law in its plant it changes nothing measurable); `off`
+    /// leaves it to the OS. docs/realtime.md has the figures.
+    #[arg(long, value_enum, default_value_t = Pin::Auto)]
     pub pin: Pin,
     /// Keep this coordinator's threads on these CPUs (comma-separated ids), whoever started
     /// the nodes (what `fleet-bench` passes); overrides `--pin`'s choice for the coordinator.
@@ -332,7 +333,13 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         let dir = bin_dir(args.bin_dir.as_deref())?;
         preflight(&fleet, &dir).await;
     }
-    let placement = (spawning && run.mode == Mode::Realtime && args.pin == Pin::Loop)
+    let separate = fleet.robots.iter().any(|r| !r.in_plant());
+    let pin = match args.pin {
+        Pin::Loop => true,
+        Pin::Auto => separate,
+        Pin::Off => false,
+    };
+    let placement = (spawning && run.mode == Mode::Realtime && pin)
         .then(placement)
         .flatten();
     if spawning {
@@ -398,7 +405,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         protocol::affinity::pin_all_threads(&ours)?;
         match &placement {
             Some((loop_cpus, _)) => eprintln!(
-                "placement: the loop's nodes on CPU {}, the coordinator on CPU {} (--pin loop)",
+                "placement: the loop's nodes on CPU {}, the coordinator on CPU {} (--pin off to leave it to the OS)",
                 cpu_list(loop_cpus),
                 cpu_list(&ours)
             ),
@@ -1146,6 +1153,8 @@ fn report_completeness(c: &coordinator::record::Completeness) {
 /// Where a realtime run's processes go (`--pin`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Pin {
+    /// `loop` when some robot has a controller process, else `off`.
+    Auto,
     /// The loop's nodes on the last allowed CPU, the coordinator on the others.
     Loop,
     /// Wherever the OS puts them.
