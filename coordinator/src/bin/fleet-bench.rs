@@ -76,7 +76,7 @@ struct Args {
     /// CPU placement of the realtime run, as `coordinator run --pin` does it: `loop` keeps
     /// plant-sim and controller on the last CPU and the coordinator on the others (when
     /// there are two or more); `auto` (default) does so unless `--in-plant`; `off` leaves it
-    /// to the OS. Bare Zenoh is never pinned.
+    /// to the OS. Bare Zenoh's two processes go where the loop goes.
     #[arg(long, default_value = "auto", value_parser = ["auto", "loop", "off"])]
     pin: String,
     /// Print one JSON object instead of the table.
@@ -85,6 +85,18 @@ struct Args {
 }
 
 impl Args {
+    /// `--pin` of a realtime run: (the loop's CPU, the coordinator's CPUs), or none.
+    fn placement(&self) -> Option<(usize, Vec<usize>)> {
+        let mut cpus = protocol::affinity::allowed_cpus();
+        let last = cpus.pop()?;
+        let pin = match self.pin.as_str() {
+            "loop" => true,
+            "auto" => !self.in_plant,
+            _ => false,
+        };
+        (pin && !cpus.is_empty()).then_some((last, cpus))
+    }
+
     /// `--rt-priority P` for a node's command line, when asked for.
     fn rt_args(&self) -> Vec<String> {
         self.rt_priority
@@ -207,18 +219,7 @@ fn run_fleet(
             .with_context(|| format!("starting {bin}"))
     };
     let tracing = a.hops && mode == "realtime";
-    // `--pin loop` in realtime: (the loop's CPU, the coordinator's)
-    let placement = {
-        let mut cpus = protocol::affinity::allowed_cpus();
-        let last = cpus.pop();
-        match (a.pin.as_str(), mode, last) {
-            ("loop", "realtime", Some(last)) if !cpus.is_empty() => Some((last, cpus)),
-            ("auto", "realtime", Some(last)) if !cpus.is_empty() && !a.in_plant => {
-                Some((last, cpus))
-            }
-            _ => None,
-        }
-    };
+    let placement = a.placement().filter(|_| mode == "realtime");
     let list = |c: &[usize]| c.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
     let node = |bin: &str, z: Vec<String>| {
         let mut v = [vec!["--fleet".to_string(), "bench".into()], a.rt_args(), z].concat();
@@ -335,9 +336,15 @@ fn bare_zenoh(
     interval_us: u64,
     count: usize,
 ) -> anyhow::Result<serde_json::Value> {
+    // bare Zenoh placed as the fleet's loop is, so the ratio compares like with like
+    let cpus = a
+        .placement()
+        .map(|(last, _)| vec!["--cpus".to_string(), last.to_string()])
+        .unwrap_or_default();
     let common = [
         vec!["--pairs".to_string(), pairs.to_string()],
         a.rt_args(),
+        cpus,
         vec!["--no-multicast-scouting".to_string()],
     ]
     .concat();

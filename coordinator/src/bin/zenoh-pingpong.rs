@@ -27,6 +27,9 @@ struct Cli {
     /// Run every thread under SCHED_FIFO at this priority, as the fleet's nodes can.
     #[arg(long)]
     rt_priority: Option<i32>,
+    /// Keep every thread on these CPUs (comma-separated), as the fleet's nodes can (`--cpus`).
+    #[arg(long, value_delimiter = ',')]
+    cpus: Vec<usize>,
     #[command(flatten)]
     zenoh: CommonArgs,
 }
@@ -60,6 +63,9 @@ enum Cmd {
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
+    if !cli.cpus.is_empty() {
+        protocol::affinity::pin_all_threads(&cli.cpus)?;
+    }
     let session = zenoh::open(cli.zenoh.to_config()?)
         .wait()
         .map_err(|e| anyhow::anyhow!("open: {e}"))?;
