@@ -50,17 +50,19 @@ pub fn allowed_cpus() -> Vec<usize> {
         .collect()
 }
 
+/// The placement of a loop beside its monitor: (the last CPU this process may use, for the
+/// loop's processes; the others, for the coordinator), or none on a single CPU.
+pub fn loop_and_rest() -> Option<(usize, Vec<usize>)> {
+    let mut cpus = allowed_cpus();
+    let last = cpus.pop()?;
+    (!cpus.is_empty()).then_some((last, cpus))
+}
+
 /// Keeps every current thread of this process on `cpus`; returns how many threads.
 pub fn pin_all_threads(cpus: &[usize]) -> Result<usize, AffinityError> {
     let set = cpu_set(cpus)?;
     let mut n = 0;
-    for entry in std::fs::read_dir("/proc/self/task").map_err(AffinityError::Proc)? {
-        let Some(tid) = entry
-            .ok()
-            .and_then(|e| e.file_name().to_str().and_then(|s| s.parse::<i32>().ok()))
-        else {
-            continue;
-        };
+    for tid in crate::rt_priority::thread_ids().map_err(AffinityError::Proc)? {
         if pin(tid, &set)? {
             n += 1;
         }

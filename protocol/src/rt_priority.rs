@@ -38,18 +38,19 @@ pub fn set_all_threads_fifo(prio: i32) -> Result<usize, RtPriorityError> {
         return Err(RtPriorityError::Range(prio));
     }
     let mut n = 0;
-    for entry in std::fs::read_dir("/proc/self/task").map_err(RtPriorityError::Proc)? {
-        let Some(tid) = entry
-            .ok()
-            .and_then(|e| e.file_name().to_str().and_then(|s| s.parse::<i32>().ok()))
-        else {
-            continue;
-        };
+    for tid in thread_ids().map_err(RtPriorityError::Proc)? {
         if set_thread_fifo(tid, prio)? {
             n += 1;
         }
     }
     Ok(n)
+}
+
+/// The ids of this process's threads now (`/proc/self/task`).
+pub(crate) fn thread_ids() -> std::io::Result<Vec<i32>> {
+    Ok(std::fs::read_dir("/proc/self/task")?
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<i32>().ok())
+        .collect())
 }
 
 /// Puts thread `tid` (0 = the calling one) under `SCHED_FIFO` at `prio`; `false` when the

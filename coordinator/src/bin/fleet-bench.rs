@@ -87,14 +87,12 @@ struct Args {
 impl Args {
     /// `--pin` of a realtime run: (the loop's CPU, the coordinator's CPUs), or none.
     fn placement(&self) -> Option<(usize, Vec<usize>)> {
-        let mut cpus = protocol::affinity::allowed_cpus();
-        let last = cpus.pop()?;
         let pin = match self.pin.as_str() {
             "loop" => true,
             "auto" => !self.in_plant,
             _ => false,
         };
-        (pin && !cpus.is_empty()).then_some((last, cpus))
+        pin.then(protocol::affinity::loop_and_rest).flatten()
     }
 
     /// `--rt-priority P` for a node's command line, when asked for.

@@ -340,8 +340,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         Pin::Off => false,
     };
     let placement = (spawning && run.mode == Mode::Realtime && pin)
-        .then(placement)
-        .flatten();
+        .then(protocol::affinity::loop_and_rest)
+        .flatten()
+        .map(|(last, rest)| (vec![last], rest));
     if spawning {
         let dir = bin_dir(args.bin_dir.as_deref())?;
         let coord_ep = zargs
@@ -1159,13 +1160,6 @@ pub enum Pin {
     Loop,
     /// Wherever the OS puts them.
     Off,
-}
-
-/// (the loop's CPUs, the coordinator's) for `--pin loop`: none on a single CPU.
-fn placement() -> Option<(Vec<usize>, Vec<usize>)> {
-    let mut cpus = protocol::affinity::allowed_cpus();
-    let last = cpus.pop()?;
-    (!cpus.is_empty()).then(|| (vec![last], cpus))
 }
 
 fn cpu_list(cpus: &[usize]) -> String {
