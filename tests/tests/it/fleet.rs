@@ -325,24 +325,8 @@ fn batched_fleet_split_across_nodes_equals_the_simulation() {
 #[test]
 fn coordinator_spawns_its_nodes_and_ends_with_a_summary() {
     let dir = TempDir::new("spawn");
-    let path = dir.write(
-        "fleet.toml",
-        &mixed_manifest("spawn1", 1, 1, 0.5, "lockstep"),
-    );
-    let out = dir.path().join("out");
-    let mut coord = Proc::start(
-        dir.path(),
-        "coordinator",
-        "coordinator",
-        &[
-            "run".into(),
-            path.display().to_string(),
-            "--out".into(),
-            out.display().to_string(),
-            "--bin-dir".into(),
-            bin("plant-sim").parent().unwrap().display().to_string(),
-        ],
-    );
+    let manifest = mixed_manifest("spawn1", 1, 1, 0.5, "lockstep");
+    let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     assert_summary_in_funnels(&read_summary(&out), 500);
     assert!(

@@ -336,3 +336,38 @@ pub fn coordinator_args(manifest: &Path, out: &Path, zenoh: Vec<String>) -> Vec<
     ]
     .concat()
 }
+
+/// `coordinator run MANIFEST --out OUT` (written to `fleet.toml` in `dir`), the coordinator
+/// spawning the nodes from this build's binaries; `extra` flags after those.
+pub fn run_spawning(dir: &TempDir, manifest: &str, extra: &[&str]) -> (Proc, PathBuf) {
+    let path = dir.write("fleet.toml", manifest);
+    let out = dir.path().join("out");
+    let mut args = vec![
+        "run".to_string(),
+        path.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--bin-dir".into(),
+        bin("plant-sim").parent().unwrap().display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    (
+        Proc::start(dir.path(), "coordinator", "coordinator", &args),
+        out,
+    )
+}
+
+/// Waits until `file` holds at least `bytes` (a recording under way), failing with the
+/// coordinator's log after `START_TIMEOUT`.
+pub fn wait_for_file(file: &Path, bytes: u64, coord: &Proc) {
+    let start = Instant::now();
+    while std::fs::metadata(file).map(|m| m.len()).unwrap_or(0) < bytes {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "{} reaches {bytes} bytes: {}",
+            file.display(),
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}

@@ -101,21 +101,7 @@ fn plant_reports_joint_range_exits_as_events() {
         [[robots]]\nid = \"arm\"\nkind = \"urdf\"\nurdf = { path = \"arm.urdf\" }\nreference = \"joints\"\n\
         funnel_x = { p = 0.2, q = 0.02, mu = 0.1 }\nfunnel_v = { p = 2.0, q = 0.02, mu = 0.1 }\n\
         v_bar = 6.0\ntau_bar = 10.0\nbounds = { m_lower = 1.5, m_i = 1.6, v_m = 5.0, d_bar = 2.0, a_r = 6.0 }\n";
-    let path = dir.write("fleet.toml", manifest);
-    let out = dir.path().join("out");
-    let mut coord = Proc::start(
-        dir.path(),
-        "coordinator",
-        "coordinator",
-        &[
-            "run".into(),
-            path.display().to_string(),
-            "--out".into(),
-            out.display().to_string(),
-            "--bin-dir".into(),
-            bin("plant-sim").parent().unwrap().display().to_string(),
-        ],
-    );
+    let (mut coord, out) = run_spawning(&dir, manifest, &[]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     let bytes = std::fs::read(out.join("run.mcap")).unwrap();
     let mut range_events = Vec::new();

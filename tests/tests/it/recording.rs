@@ -347,15 +347,7 @@ fn sigkilled_recorder_leaves_a_readable_file_that_recover_makes_whole() {
     let (mut coord, out) = run_owned(&dir, "kill1", &manifest, &[]);
     let file = out.join("run.mcap");
     // wait until the run is well under way and several flushes happened
-    let start = std::time::Instant::now();
-    while std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0) < 200_000 {
-        assert!(
-            start.elapsed() < START_TIMEOUT,
-            "recording grows: {}",
-            coord.stderr()
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_file(&file, 200_000, &coord);
     // any Zenoh client can ask the coordinator for the fleet status
     let port = coord_port(&coord);
     let session = zenoh::open(

@@ -19,26 +19,6 @@ fn in_plant_manifest(name: &str, scara: usize, omni: usize, duration: f64, mode:
     )
 }
 
-/// `coordinator run MANIFEST --out OUT` with the nodes spawned by the coordinator.
-fn run_spawning(dir: &TempDir, manifest: &str, extra: &[&str]) -> (Proc, std::path::PathBuf) {
-    let path = dir.write("fleet.toml", manifest);
-    let out = dir.path().join("out");
-    let mut args = vec![
-        "run".to_string(),
-        path.display().to_string(),
-        "--out".into(),
-        out.display().to_string(),
-        "--bin-dir".into(),
-        bin("plant-sim").parent().unwrap().display().to_string(),
-        "--no-plots".into(),
-    ];
-    args.extend(extra.iter().map(|s| s.to_string()));
-    (
-        Proc::start(dir.path(), "coordinator", "coordinator", &args),
-        out,
-    )
-}
-
 /// Recorded messages per (topic kind, robot): "state", "cmd", "telemetry".
 fn counts(file: &Path) -> (BTreeMap<(String, String), u64>, States) {
     let rec = coordinator::record::read_recording(file).expect("recording");
@@ -64,7 +44,7 @@ fn counts(file: &Path) -> (BTreeMap<(String, String), u64>, States) {
 fn in_plant_lockstep_fleet_equals_the_simulation_with_every_message_recorded() {
     let dir = TempDir::new("inplant-lock");
     let manifest = in_plant_manifest("ipl1", 2, 2, 1.0, "lockstep");
-    let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
+    let (mut coord, out) = run_spawning(&dir, &manifest, &["--no-plots"]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     let (n, states) = counts(&out.join("run.mcap"));
     assert_states_equal_simulation(&manifest, &states);
@@ -110,7 +90,7 @@ fn mixed_placement_batched_equals_the_simulation() {
             "id = \"arm-1\"\ncontroller = \"in-plant\"\n",
             1,
         );
-    let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
+    let (mut coord, out) = run_spawning(&dir, &manifest, &["--no-plots"]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     let (_, states) = counts(&out.join("run.mcap"));
     assert_states_equal_simulation(&manifest, &states);
@@ -140,7 +120,7 @@ fn mixed_placement_batched_equals_the_simulation() {
 fn in_plant_realtime_recording_holds_everything_published() {
     let dir = TempDir::new("inplant-rt");
     let manifest = in_plant_manifest("ipr1", 3, 2, 2.0, "realtime");
-    let (mut coord, out) = run_spawning(&dir, &manifest, &["--verdict", "report"]);
+    let (mut coord, out) = run_spawning(&dir, &manifest, &["--no-plots", "--verdict", "report"]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     // --pin auto leaves a fleet with every law in its plant to the OS
     assert!(!coord.stderr().contains("placement:"), "{}", coord.stderr());
@@ -251,17 +231,9 @@ fn running(pid: u32) -> bool {
 fn spawned_nodes_exit_when_their_coordinator_is_killed() {
     let dir = TempDir::new("orphans");
     let manifest = mixed_manifest("orph1", 1, 1, 300.0, "realtime");
-    let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
-    let start = Instant::now();
+    let (mut coord, out) = run_spawning(&dir, &manifest, &["--no-plots"]);
     let file = out.join("run.mcap");
-    while std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0) < 50_000 {
-        assert!(
-            start.elapsed() < START_TIMEOUT,
-            "run starts: {}",
-            coord.stderr()
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_file(&file, 50_000, &coord); // the run is under way
     let kids = children_of(coord.pid());
     assert_eq!(kids.len(), 2, "plant-sim and controller spawned: {kids:?}");
     coord.kill9();
@@ -305,7 +277,11 @@ fn pin_loop_puts_the_loop_on_one_cpu_and_the_coordinator_on_the_others() {
     let cpus = protocol::affinity::allowed_cpus();
     let dir = TempDir::new("pin");
     let manifest = mixed_manifest("pin1", 1, 1, 4.0, "realtime");
-    let (mut coord, out) = run_spawning(&dir, &manifest, &["--pin", "loop", "--verdict", "report"]);
+    let (mut coord, out) = run_spawning(
+        &dir,
+        &manifest,
+        &["--no-plots", "--pin", "loop", "--verdict", "report"],
+    );
     let pid = coord.pid();
     let deadline = Instant::now() + START_TIMEOUT;
     let mut seen = Vec::new();
