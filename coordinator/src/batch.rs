@@ -45,6 +45,43 @@ pub fn decode(
     })
 }
 
+/// The robot traffic in one message received on `key`: a batch's messages, a per-robot
+/// payload as it is, or nothing for a key that carries no robot traffic; the key and error of
+/// a batch that does not decode.
+pub fn traffic_of(
+    keys: &FleetKeys,
+    key: &str,
+    encoding: &Encoding,
+    bytes: &[u8],
+) -> Result<Vec<Traffic>, (String, DecodeError)> {
+    match decode(keys, key, encoding, bytes) {
+        Some(r) => r.map_err(|e| (key.to_string(), e)),
+        None if keys.parse_robot(key).is_some() => Ok(vec![Traffic::Raw {
+            key: key.to_string(),
+            encoding: encoding.clone(),
+            bytes: bytes.to_vec(),
+        }]),
+        None => Ok(Vec::new()),
+    }
+}
+
+/// The messages a plant's tap carries (`protocol::tap`): (key, encoding, payload) of each, in
+/// the order they were published.
+pub fn tap_items(
+    encoding: &Encoding,
+    bytes: &[u8],
+) -> Result<Vec<(String, Encoding, Vec<u8>)>, DecodeError> {
+    let tap = protocol::TapMsg::decode(encoding, bytes)?;
+    Ok(tap
+        .items
+        .into_iter()
+        .map(|i| {
+            let e = i.zenoh_encoding();
+            (i.key, e, i.bytes)
+        })
+        .collect())
+}
+
 impl Traffic {
     /// This message decoded: a `Raw` payload by its key's leaf (`Ok(None)` for a leaf that
     /// is not state, cmd or telemetry; the key and error when it does not decode); decoded

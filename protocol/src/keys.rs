@@ -13,6 +13,8 @@
 //! ppc/<fleet>/batch/<plant>/state            batch mode: a plant node's states of one tick
 //! ppc/<fleet>/batch/<plant>/cmd/<controller> batch mode: a controller's answer to it
 //! ppc/<fleet>/batch/<controller>/telemetry   batch mode: a controller's telemetry
+//! ppc/<fleet>/tap/<plant>                    copies of a plant's loop messages, for the recorder
+//! ppc/<fleet>/published/<node>               a node's end-of-run count of what it published
 //! ```
 
 use crate::FieldError;
@@ -90,6 +92,29 @@ impl FleetKeys {
     /// Every node's end-of-run counts: `ppc/<fleet>/published/*`.
     pub fn every_published(&self) -> String {
         format!("{ROOT}/{}/published/*", self.fleet)
+    }
+
+    /// `ppc/<fleet>/tap/<plant>`: a plant node's copies of its loop messages (`crate::tap`).
+    pub fn tap(&self, plant: &str) -> String {
+        format!("{ROOT}/{}/tap/{plant}", self.fleet)
+    }
+
+    /// Every plant node's taps: `ppc/<fleet>/tap/*`.
+    pub fn every_tap(&self) -> String {
+        format!("{ROOT}/{}/tap/*", self.fleet)
+    }
+
+    /// What the recorder and the monitor subscribe to besides the taps: every key of the
+    /// fleet that no loop runs on (telemetry, references, events, run control). A
+    /// subscriber on a loop key would be a second destination of every put on it.
+    pub fn off_loop(&self) -> [String; 5] {
+        [
+            self.every_robot("telemetry"),
+            format!("{ROOT}/{}/batch/*/telemetry", self.fleet),
+            format!("{ROOT}/{}/ref/*", self.fleet),
+            self.events(),
+            self.run(),
+        ]
     }
 
     /// `ppc/<fleet>/**`: everything of the fleet.

@@ -14,8 +14,11 @@
 //! * [`affinity`]: `--cpus`, every thread of a node on the CPUs listed.
 //! * [`node`]: what node processes share: shutdown, config fetch, precise sleeping.
 //! * [`orphan`]: spawned nodes exit once their coordinator has been gone for a grace period.
+//! * [`paced`]: puts no loop waits for, made every few ms by a thread of their own.
 //! * [`published`]: per-key put counters and the report a node sends at the end of a run,
 //!   which the coordinator checks its recording against.
+//! * [`tap`]: the copies of the loop's messages a plant-sim sends the recorder, so that no
+//!   recorder subscribes to a loop key.
 //! * [`ports`]: free local ports for listeners, picked outside the kernel's ephemeral range.
 //! * [`trace`]: hop-by-hop timestamps of the loop (`--trace`), for the latency budget.
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
@@ -32,10 +35,12 @@ pub mod manifest;
 pub mod messages;
 pub mod node;
 pub mod orphan;
+pub mod paced;
 pub mod plant_params;
 pub mod ports;
 pub mod published;
 pub mod rt_priority;
+pub mod tap;
 pub mod task_path;
 pub mod trace;
 pub mod zenoh_args;
@@ -56,6 +61,7 @@ pub use plant_params::{
     UrdfParams,
 };
 pub use published::{CountedPublisher, PublishedMsg, PutCounts};
+pub use tap::{TapItem, TapMsg};
 pub use task_path::TaskPath;
 
 use serde::{Deserialize, Serialize};

@@ -306,6 +306,17 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
     eprintln!("{recorded} of 6002 states recorded under the flood");
     assert!(
         recorded * 100 >= 6002 * 99,
-        "{recorded} of 6002 states recorded"
+        "{recorded} of 6002 states recorded (missing ticks: {:?}): {}\n{}",
+        states
+            .iter()
+            .map(|(r, m)| (
+                r,
+                (0..=3000)
+                    .filter(|k| !m.contains_key(k))
+                    .collect::<Vec<_>>()
+            ))
+            .collect::<Vec<_>>(),
+        summary["recording"],
+        plant.stderr()
     );
 }

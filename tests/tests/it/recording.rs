@@ -509,3 +509,76 @@ fn split_size_writes_several_whole_files() {
     }
     assert_eq!(states, 2001);
 }
+
+/// The coordinator takes the loop's states and commands from the plants' taps and subscribes
+/// to no loop key (a subscriber there is a second destination of every put on it, which
+/// costs the loop), yet records every state and command: a probe publisher on a loop key
+/// of the fleet matches no subscriber of the coordinator, one on a telemetry or tap key does.
+#[test]
+fn the_coordinator_subscribes_to_no_loop_key_and_records_the_loop_from_the_taps() {
+    use zenoh::Wait;
+    let dir = TempDir::new("tap-rec");
+    let name = "tap-rec";
+    let manifest = mixed_manifest(name, 1, 0, 30.0, "lockstep");
+    let (mut coord, out) = run_owned(&dir, name, &manifest, &[]);
+    wait_for_file(&out.join("run.mcap"), 4096, &coord);
+    let args = protocol::zenoh_args::CommonArgs {
+        connect: vec![endpoint(coord_port(&coord))],
+        no_multicast_scouting: true,
+        ..Default::default()
+    };
+    let session = zenoh::open(args.to_config().unwrap()).wait().unwrap();
+    // a robot of this fleet that no node hosts: only a wildcard subscriber could match it
+    let matches = |key: String, wait: Duration| {
+        let p = session.declare_publisher(key).wait().unwrap();
+        let start = std::time::Instant::now();
+        loop {
+            let m = p.matching_status().wait().unwrap().matching();
+            if m || start.elapsed() > wait {
+                return m;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    let k = |rest: &str| format!("ppc/{name}/{rest}");
+    // positive controls first: once these match, the coordinator's declarations are here
+    for key in [
+        "robot/ghost/telemetry",
+        "tap/plant-0",
+        "batch/ghost/telemetry",
+    ] {
+        assert!(
+            matches(k(key), START_TIMEOUT),
+            "{key} reaches the coordinator"
+        );
+    }
+    for key in [
+        "robot/ghost/state",
+        "robot/ghost/cmd",
+        "batch/ghost/state",
+        "batch/ghost/cmd/ghost-ctl",
+    ] {
+        assert!(
+            !matches(k(key), Duration::from_secs(1)),
+            "{key}: the coordinator subscribes to a loop key"
+        );
+    }
+    assert!(
+        coord.wait_ok(Duration::from_secs(300)).success(),
+        "{}",
+        coord.stderr()
+    );
+    // and the loop is recorded whole, from the taps
+    let summary = read_summary(&out);
+    let c = &summary["recording"]["completeness"];
+    assert_eq!(c["missing"], serde_json::json!([]), "{c}");
+    let ticks = 30_001; // 30 s at 1 ms, seq 0..=30 000
+    let r = &summary["robots"][0];
+    assert_eq!(r["ticks_seen"].as_u64(), Some(ticks), "{r}");
+    assert_eq!(r["cmds_seen"].as_u64(), Some(ticks), "{r}");
+    for leaf in ["state", "cmd"] {
+        let ch = &summary["recording"]["channels"][k(&format!("robot/arm-0/{leaf}"))];
+        assert_eq!(ch["written"].as_u64(), Some(ticks), "{leaf}: {ch}");
+        assert_eq!(ch["published"].as_u64(), Some(ticks), "{leaf}: {ch}");
+    }
+}

@@ -68,7 +68,7 @@ fn in_plant_lockstep_fleet_equals_the_simulation_with_every_message_recorded() {
         coord.stderr()
     );
     assert!(
-        coord.stderr().contains("messages published"),
+        coord.stderr().contains("tap thread: messages sent"),
         "{}",
         coord.stderr()
     );
@@ -135,7 +135,7 @@ fn in_plant_realtime_recording_holds_everything_published() {
     let log = coord.stderr();
     let line = log
         .lines()
-        .find(|l| l.contains("in-plant robots: messages published"))
+        .find(|l| l.contains("tap thread: messages sent"))
         .unwrap_or_else(|| panic!("no count logged: {log}"));
     let field = |name: &str| -> u64 {
         let plain: String = strip_ansi(line);

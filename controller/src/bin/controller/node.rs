@@ -1,8 +1,11 @@
 //! The controller node. Each robot's law runs in the Zenoh callback of its state subscriber:
-//! decode, step the law, publish the command (express, real-time priority), then telemetry.
+//! decode, step the law, publish the command (express, real-time priority); the telemetry
+//! is queued for the node's paced thread (`protocol::paced`), off the command's path.
 //! A repeated state (a lockstep re-send) is answered with the cached command, unrecomputed.
 
 use std::sync::{Arc, Mutex};
+
+use anyhow::Context;
 
 use controller::robot_loop::{Answer, RobotLoop};
 use protocol::node::{NodeArgs, NodeStart, Shutdown};
@@ -32,7 +35,7 @@ struct RobotCtl {
     index: usize,
     ctl: RobotLoop,
     cmd_pub: CountedPublisher,
-    tel_pub: CountedPublisher,
+    tel_pub: Arc<CountedPublisher>,
     events: Publisher<'static>,
     end: Arc<RunEnd>,
 }
@@ -46,6 +49,8 @@ struct RunEnd {
     counts: Arc<PutCounts>,
     report: Publisher<'static>,
     run: Mutex<RunProgress>,
+    /// The telemetry's thread: flushed before the report, which counts its puts.
+    paced: protocol::paced::Paced,
 }
 
 /// The run started last and the robots done with it.
@@ -81,6 +86,9 @@ impl RunEnd {
             return;
         }
         if g.done.len() == self.robots.len() {
+            if !self.paced.flush(std::time::Duration::from_secs(2)) {
+                tracing::warn!("the telemetry queue did not drain: the published count is partial");
+            }
             let msg = self.counts.report(&self.node, run_id, self.robots.clone());
             if let Err(e) = self.report.put(msg.encode()).wait() {
                 tracing::warn!("publishing the count of published messages: {e}");
@@ -110,9 +118,7 @@ impl RobotCtl {
         }
         trace::mark(self.index, s.seq, Stage::CmdPut);
         if let Some(tel) = a.tel {
-            if let Err(e) = self.tel_pub.put(tel.encode()) {
-                tracing::debug!(robot = %self.ctl.config().id, "publishing telemetry: {e}");
-            }
+            self.end.paced.put(&self.tel_pub, tel.encode());
         }
         self.end.answered(&s.robot, s.run_id, s.seq);
     }
@@ -138,7 +144,7 @@ async fn batch_subscriber(
         .priority(Priority::Data)
         .await
         .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_telemetry(&node_id)))?;
-    let tel_pub = CountedPublisher::new(tel_pub, &counts);
+    let tel_pub = Arc::new(CountedPublisher::new(tel_pub, &counts));
     let (session2, keys2, key) = (session.clone(), keys.clone(), keys.batch_states());
     let key2 = key.clone();
     // one command publisher per plant node, declared on its first batch
@@ -221,9 +227,7 @@ async fn batch_subscriber(
                     node: node_id.clone(),
                     items: tels,
                 };
-                if let Err(e) = tel_pub.put(msg.encode()) {
-                    tracing::debug!("publishing a telemetry batch: {e}");
-                }
+                end.paced.put(&tel_pub, msg.encode());
             }
             for (_, robot, run_id, seq) in &answered {
                 end.answered(robot, *run_id, *seq);
@@ -278,6 +282,8 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .await
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(&node_id)))?,
         run: Mutex::default(),
+        paced: protocol::paced::Paced::start("telemetry")
+            .context("starting the telemetry thread")?,
     });
     if let Some(path) = &args.trace {
         trace::init(
@@ -323,7 +329,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             index: hosted.len(),
             ctl,
             cmd_pub: CountedPublisher::new(cmd_pub, &counts),
-            tel_pub: CountedPublisher::new(tel_pub, &counts),
+            tel_pub: Arc::new(CountedPublisher::new(tel_pub, &counts)),
             events: ev_pub,
             end: end.clone(),
         }));
@@ -415,6 +421,12 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     }
     drop(tokens);
     drop(keep);
+    if !end.paced.flush(std::time::Duration::from_secs(2)) || end.paced.dropped() > 0 {
+        tracing::warn!(
+            dropped = end.paced.dropped(),
+            "telemetry lost in the paced queue"
+        );
+    }
     rejects.report();
     match trace::finish() {
         Ok(0) => {}

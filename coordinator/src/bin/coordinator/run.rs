@@ -291,33 +291,48 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
             }
         }
     };
-    let offer2 = offer.clone();
-    let _sub = session
-        .declare_subscriber(format!("ppc/{}/robot/*/*", fleet.name()))
-        .callback(move |s| {
-            offer(vec![Traffic::Raw {
-                key: s.key_expr().as_str().to_string(),
-                encoding: s.encoding().clone(),
-                bytes: s.payload().to_bytes().to_vec(),
-            }])
-        })
-        .await
-        .map_err(zerr("subscribing to robot traffic"))?;
-    let batch_keys = keys.clone();
+    // no subscriber on a loop key (it would be a second destination of every put on it):
+    // telemetry directly, states and commands from the plants' taps (`protocol::tap`)
     let batch_rejects = Arc::new(RejectCounter::default());
-    let br = batch_rejects.clone();
-    let _batch_sub = session
-        .declare_subscriber(keys.batch_all())
+    let mut _traffic_subs = Vec::new();
+    for key in [keys.every_robot("telemetry"), keys.off_loop()[1].clone()] {
+        let (offer, keys2, br) = (offer.clone(), keys.clone(), batch_rejects.clone());
+        let sub = session
+            .declare_subscriber(key)
+            .callback(move |s| {
+                let bytes = s.payload().to_bytes();
+                match batch::traffic_of(&keys2, s.key_expr().as_str(), s.encoding(), &bytes) {
+                    Ok(items) if !items.is_empty() => offer(items),
+                    Ok(_) => {}
+                    Err((key, e)) => br.record(&key, &e),
+                }
+            })
+            .await
+            .map_err(zerr("subscribing to robot traffic"))?;
+        _traffic_subs.push(sub);
+    }
+    let (keys2, br) = (keys.clone(), batch_rejects.clone());
+    let _tap_sub = session
+        .declare_subscriber(keys.every_tap())
         .callback(move |s| {
             let bytes = s.payload().to_bytes();
-            match batch::decode(&batch_keys, s.key_expr().as_str(), s.encoding(), &bytes) {
-                Some(Ok(items)) => offer2(items),
-                Some(Err(e)) => br.record(s.key_expr().as_str(), &e),
-                None => {}
+            let items = match batch::tap_items(s.encoding(), &bytes) {
+                Ok(items) => items,
+                Err(e) => return br.record(s.key_expr().as_str(), &e),
+            };
+            let mut all = Vec::new();
+            for (key, enc, bytes) in items {
+                match batch::traffic_of(&keys2, &key, &enc, &bytes) {
+                    Ok(t) => all.extend(t),
+                    Err((key, e)) => br.record(&key, &e),
+                }
+            }
+            if !all.is_empty() {
+                offer(all);
             }
         })
         .await
-        .map_err(zerr("subscribing to batch traffic"))?;
+        .map_err(zerr("subscribing to the plants' taps"))?;
     drop(traffic_tx);
 
     // events the nodes publish (a plant's joint-range events); a ring, so our own burst of
@@ -655,6 +670,49 @@ async fn wait_alive(ctx: &Ctx<'_>) -> anyhow::Result<bool> {
     }
 }
 
+/// The recorder's subscribers: every key of the fleet off the loop, and the plants' taps,
+/// whose items it records on the channel of their own key. Batches are recorded as sent (one
+/// MCAP message each); the reader splits them into the per-robot channels. The receive path
+/// only copies bytes.
+async fn recorder_subscribers(
+    session: &zenoh::Session,
+    keys: &protocol::FleetKeys,
+    r: &Recorder,
+) -> anyhow::Result<Vec<zenoh::pubsub::Subscriber<()>>> {
+    let mut subs = Vec::new();
+    for key in keys.off_loop() {
+        let input = r.input();
+        let sub = session
+            .declare_subscriber(key)
+            .callback(move |s| {
+                input.offer(
+                    s.key_expr().as_str(),
+                    s.encoding(),
+                    s.payload().to_bytes().to_vec(),
+                )
+            })
+            .await
+            .map_err(zerr("subscribing the recorder"))?;
+        subs.push(sub);
+    }
+    let input = r.input();
+    let sub = session
+        .declare_subscriber(keys.every_tap())
+        .callback(move |s| {
+            // a tap that does not decode is counted by the monitor's subscriber
+            let Ok(items) = batch::tap_items(s.encoding(), &s.payload().to_bytes()) else {
+                return;
+            };
+            for (key, enc, bytes) in items {
+                input.offer(&key, &enc, bytes);
+            }
+        })
+        .await
+        .map_err(zerr("subscribing the recorder to the taps"))?;
+    subs.push(sub);
+    Ok(subs)
+}
+
 fn start_recorder(ctx: &Ctx<'_>, run_id: u64) -> anyhow::Result<Option<Recorder>> {
     let Some(dir) = &ctx.args.out else {
         return Ok(None);
@@ -746,26 +804,9 @@ async fn watch(
 
     // record everything of the fleet from here on (the receive path only copies bytes)
     let recorder = start_recorder(ctx, run_id)?;
-    let _rec_sub = match &recorder {
-        Some(r) => {
-            let input = r.input();
-            Some(
-                ctx.session
-                    .declare_subscriber(keys.all())
-                    // batches are recorded as sent (one MCAP message each); the reader
-                    // splits them into the per-robot channels
-                    .callback(move |s| {
-                        input.offer(
-                            s.key_expr().as_str(),
-                            s.encoding(),
-                            s.payload().to_bytes().to_vec(),
-                        )
-                    })
-                    .await
-                    .map_err(zerr("subscribing the recorder"))?,
-            )
-        }
-        None => None,
+    let _rec_subs = match &recorder {
+        Some(r) => recorder_subscribers(ctx.session, keys, r).await?,
+        None => Vec::new(),
     };
     // the nodes' end-of-run counts of what they published, for recorded = published
     let reports: Arc<Mutex<Vec<protocol::PublishedMsg>>> = Arc::default();
@@ -1052,7 +1093,7 @@ async fn watch(
     }
     // let the last messages (and our own closing events) reach the recorder
     tokio::time::sleep(Duration::from_millis(300)).await;
-    drop(_rec_sub);
+    drop(_rec_subs);
     let mut recording = match recorder {
         Some(r) => Some(
             tokio::task::spawn_blocking(move || r.finish())

@@ -3,11 +3,12 @@
 //! * every robot: its plant's liveliness token;
 //! * a robot with a separate controller: its command subscriber and its loop state
 //!   publisher (`express`, real-time priority, dropping under congestion in realtime), or in
-//!   batch mode the node's command-batch subscriber and state-batch publisher;
+//!   batch mode the node's command-batch subscriber and state-batch publisher; a copy of
+//!   every state published and every command received goes to the [`crate::outbox`] tap;
 //! * a robot whose law runs here (`controller = "in-plant"`): the controller's liveliness
-//!   token too (this process is its controller), a streamed reference's subscriber, and
-//!   reliable, data-priority publishers for its state, command and telemetry (per robot, or
-//!   the node's three batch publishers), driven by the [`crate::outbox`] thread.
+//!   token too (this process is its controller), a streamed reference's subscriber, and the
+//!   tap keys of its state, command and telemetry (per robot, or the node's three batch
+//!   keys), sent from the tap thread.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -26,15 +27,15 @@ use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 
 use crate::node::{accept, Inbox};
-use crate::ticker::{LoopOut, OutboxPubs};
+use crate::outbox::{Item, Kind, Outbox, TapKey};
+use crate::ticker::{InPlantTap, LoopOut, LoopPub};
 
 /// The declarations of a plant-sim's robots.
 pub struct Hosted {
     pub subscribers: Vec<Subscriber<()>>,
     pub loop_out: LoopOut,
-    /// The outbox's publishers (empty when no law runs here).
-    pub outbox_pubs: Vec<CountedPublisher>,
-    pub outbox_index: Option<OutboxPubs>,
+    /// The tap keys of the in-plant laws' messages (none when no law runs here).
+    pub in_plant: Option<InPlantTap>,
     /// Per robot index: the slot of its streamed reference (in-plant laws only).
     pub streamed: HashMap<usize, Arc<StreamedSlot>>,
     pub tokens: Vec<LivelinessToken>,
@@ -58,13 +59,45 @@ async fn publisher(
         .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))
 }
 
-/// A monitoring-path publisher: reliable, below the loops' priority, batched by Zenoh.
-async fn monitoring(
+/// Where what a plant-sim's robots receive and publish ends up: the tick thread's inbox,
+/// the reject counts, the put counts, and the tap.
+#[derive(Clone, Copy)]
+pub struct Ends<'a> {
+    pub inbox: &'a Arc<Inbox>,
+    pub rejects: &'a Arc<RejectCounter>,
+    pub counts: &'a PutCounts,
+    pub tap: &'a Outbox,
+}
+
+/// The tap key of an in-plant law's state or command on `key`, with its publisher there for
+/// outside subscribers: best effort, below the loop's priority (the recorder has the tap).
+async fn own(
     session: &zenoh::Session,
     key: String,
     encoding: Encoding,
-) -> anyhow::Result<Publisher<'static>> {
-    publisher(
+    counts: &PutCounts,
+) -> anyhow::Result<TapKey> {
+    let p = publisher(
+        session,
+        key,
+        encoding,
+        CongestionControl::Drop,
+        Priority::Data,
+        false,
+    )
+    .await?;
+    Ok(TapKey::own(p, counts, true))
+}
+
+/// An in-plant law's telemetry on `key`: not tapped (the recorder subscribes to telemetry
+/// keys), put reliably there, below the loop's priority.
+async fn own_telemetry(
+    session: &zenoh::Session,
+    key: String,
+    encoding: Encoding,
+    counts: &PutCounts,
+) -> anyhow::Result<TapKey> {
+    let p = publisher(
         session,
         key,
         encoding,
@@ -72,7 +105,8 @@ async fn monitoring(
         Priority::Data,
         false,
     )
-    .await
+    .await?;
+    Ok(TapKey::own(p, counts, false))
 }
 
 impl Hosted {
@@ -81,18 +115,27 @@ impl Hosted {
         keys: &FleetKeys,
         configs: &[RobotConfig],
         node_id: &str,
-        inbox: &Arc<Inbox>,
-        rejects: &Arc<RejectCounter>,
-        counts: &PutCounts,
+        ends: Ends<'_>,
     ) -> anyhow::Result<Hosted> {
-        let counted = |p| CountedPublisher::new(p, counts);
+        let Ends {
+            inbox,
+            rejects,
+            counts,
+            tap,
+        } = ends;
+        let counted = |p: Publisher<'static>| {
+            let copy = TapKey::copy(p.key_expr().as_str(), p.encoding());
+            LoopPub {
+                publisher: CountedPublisher::new(p, counts),
+                copy,
+            }
+        };
         let batch = configs.first().is_some_and(|c| c.run.batch);
         let mode = configs.first().map(|c| c.run.mode).unwrap_or_default();
         let mut h = Hosted {
             subscribers: Vec::new(),
             loop_out: LoopOut::PerRobot(Arc::new(Vec::new())),
-            outbox_pubs: Vec::new(),
-            outbox_index: None,
+            in_plant: None,
             streamed: HashMap::new(),
             tokens: Vec::new(),
         };
@@ -108,16 +151,17 @@ impl Hosted {
                 per_robot_outbox.push(if batch {
                     None
                 } else {
-                    let first = h.outbox_pubs.len();
-                    for (key, enc) in [
-                        (keys.state(&c.id), StateMsg::encoding()),
-                        (keys.cmd(&c.id), CmdMsg::encoding()),
-                        (keys.telemetry(&c.id), TelemetryMsg::encoding()),
-                    ] {
-                        h.outbox_pubs
-                            .push(counted(monitoring(session, key, enc).await?));
-                    }
-                    Some([first, first + 1, first + 2])
+                    Some([
+                        own(session, keys.state(&c.id), StateMsg::encoding(), counts).await?,
+                        own(session, keys.cmd(&c.id), CmdMsg::encoding(), counts).await?,
+                        own_telemetry(
+                            session,
+                            keys.telemetry(&c.id),
+                            TelemetryMsg::encoding(),
+                            counts,
+                        )
+                        .await?,
+                    ])
                 });
                 continue;
             }
@@ -127,7 +171,7 @@ impl Hosted {
                 continue;
             }
             h.subscribers
-                .push(cmd_subscriber(session, keys, c, i, inbox, rejects).await?);
+                .push(cmd_subscriber(session, keys, c, i, inbox, rejects, tap).await?);
             let p = publisher(
                 session,
                 keys.state(&c.id),
@@ -142,7 +186,7 @@ impl Hosted {
         let any_in_plant = configs.iter().any(|c| c.in_plant());
         if !batch {
             h.loop_out = LoopOut::PerRobot(Arc::new(loop_pubs));
-            h.outbox_index = any_in_plant.then_some(OutboxPubs::PerRobot(per_robot_outbox));
+            h.in_plant = any_in_plant.then_some(InPlantTap::PerRobot(per_robot_outbox));
             return Ok(h);
         }
         let separate: HashMap<String, usize> = configs
@@ -153,7 +197,7 @@ impl Hosted {
             .collect();
         if !separate.is_empty() {
             let sub =
-                batch_cmd_subscriber(session, keys, node_id, separate, inbox, rejects).await?;
+                batch_cmd_subscriber(session, keys, node_id, separate, inbox, rejects, tap).await?;
             h.subscribers.push(sub);
         }
         let p = publisher(
@@ -168,16 +212,13 @@ impl Hosted {
         h.loop_out = LoopOut::Batch(Arc::new(counted(p)));
         tracing::info!(node = %node_id, "batch mode: one state message per tick");
         if any_in_plant {
-            let first = h.outbox_pubs.len();
-            for (key, enc) in [
-                (keys.batch_state(node_id), StateBatchMsg::encoding()),
-                (keys.batch_cmd(node_id, node_id), CmdBatchMsg::encoding()),
-                (keys.batch_telemetry(node_id), TelemetryBatchMsg::encoding()),
-            ] {
-                h.outbox_pubs
-                    .push(counted(monitoring(session, key, enc).await?));
-            }
-            h.outbox_index = Some(OutboxPubs::Batch([first, first + 1, first + 2]));
+            let (s, e) = (keys.batch_state(node_id), StateBatchMsg::encoding());
+            let state = own(session, s, e, counts).await?;
+            let (c, e) = (keys.batch_cmd(node_id, node_id), CmdBatchMsg::encoding());
+            let cmd = own(session, c, e, counts).await?;
+            let (t, e) = (keys.batch_telemetry(node_id), TelemetryBatchMsg::encoding());
+            let tel = own_telemetry(session, t, e, counts).await?;
+            h.in_plant = Some(InPlantTap::Batch([state, cmd, tel]));
         }
         Ok(h)
     }
@@ -226,12 +267,14 @@ async fn cmd_subscriber(
     i: usize,
     inbox: &Arc<Inbox>,
     rejects: &Arc<RejectCounter>,
+    tap: &Outbox,
 ) -> anyhow::Result<Subscriber<()>> {
-    let (inbox, rejects, id, key) = (
+    let (inbox, rejects, id, key, tap) = (
         inbox.clone(),
         rejects.clone(),
         c.id.clone(),
         keys.cmd(&c.id),
+        tap.clone(),
     );
     let k2 = key.clone();
     session
@@ -250,6 +293,7 @@ async fn cmd_subscriber(
                     &protocol::DecodeError::Malformed("wrong robot or non-finite command".into()),
                 );
             }
+            copy_to_tap(&tap, &sample, &bytes);
             let seq = cmd.seq;
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             if accept(&mut slots[i], cmd, now) {
@@ -274,9 +318,10 @@ async fn batch_cmd_subscriber(
     index: HashMap<String, usize>,
     inbox: &Arc<Inbox>,
     rejects: &Arc<RejectCounter>,
+    tap: &Outbox,
 ) -> anyhow::Result<Subscriber<()>> {
     let (inbox, rejects, key) = (inbox.clone(), rejects.clone(), keys.batch_cmds_for(node_id));
-    let (k2, own) = (key.clone(), node_id.to_string());
+    let (k2, own, tap) = (key.clone(), node_id.to_string(), tap.clone());
     session
         .declare_subscriber(key.clone())
         .callback(move |sample| {
@@ -288,8 +333,9 @@ async fn batch_cmd_subscriber(
                 Err(e) => return rejects.record(&k2, &e),
             };
             if batch.node == own {
-                return;
+                return; // this node's in-plant laws' commands: tapped where they were made
             }
+            copy_to_tap(&tap, &sample, &bytes);
             let mut taken = false;
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             for cmd in batch.cmds {
@@ -315,4 +361,15 @@ async fn batch_cmd_subscriber(
         })
         .await
         .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+}
+
+/// The recorder's copy of a command message that reached this node and decoded (a payload
+/// this node refuses is counted in its rejects, and never copied: a forged oversized one must
+/// not take the real messages of its tap with it).
+fn copy_to_tap(tap: &Outbox, sample: &zenoh::sample::Sample, bytes: &[u8]) {
+    tap.send(Item {
+        to: TapKey::copy(sample.key_expr().as_str(), sample.encoding()),
+        kind: Kind::Cmd,
+        bytes: bytes.to_vec(),
+    });
 }

@@ -123,10 +123,23 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     let rejects = Arc::new(RejectCounter::default());
     let node_id = format!("plant-{}", std::process::id());
     let counts = Arc::new(protocol::PutCounts::default());
-    let hosted = Hosted::declare(
-        &session, &keys, &configs, &node_id, &inbox, &rejects, &counts,
-    )
-    .await?;
+    // the recorder's tap: copies of the loop's messages and the in-plant laws' messages
+    let tap_pub = session
+        .declare_publisher(keys.tap(&node_id))
+        .encoding(protocol::TapMsg::encoding())
+        .congestion_control(CongestionControl::Block)
+        .priority(zenoh::qos::Priority::Data)
+        .await
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.tap(&node_id)))?;
+    let (outbox, outbox_thread) =
+        Outbox::start(tap_pub, node_id.clone()).context("starting the tap thread")?;
+    let ends = crate::hosting::Ends {
+        inbox: &inbox,
+        rejects: &rejects,
+        counts: &counts,
+        tap: &outbox,
+    };
+    let hosted = Hosted::declare(&session, &keys, &configs, &node_id, ends).await?;
     // the end-of-run count of what this node published, for the coordinator's recording check
     let report_pub = Arc::new(
         session
@@ -139,21 +152,15 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     let Hosted {
         subscribers,
         loop_out,
-        outbox_pubs,
-        outbox_index,
+        in_plant,
         streamed,
         tokens,
     } = hosted;
-    let (outbox, outbox_thread) = if outbox_pubs.is_empty() {
-        (None, None)
-    } else {
-        let (o, h) = Outbox::start(outbox_pubs).context("starting the outbox thread")?;
-        (Some(o), Some(h))
-    };
     let out = Arc::new(Out {
         node: node_id.clone(),
         loop_out,
-        outbox: outbox.clone().zip(outbox_index),
+        tap: outbox.clone(),
+        in_plant,
     });
     let (events, events_thread) = crate::events::EventSink::start(
         session
@@ -234,23 +241,23 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     drop(tokens);
     drop(subscribers);
     drop(out);
-    let counts = outbox.as_ref().map(Outbox::counts);
-    drop(outbox);
-    if let Some(h) = outbox_thread {
-        let _ = tokio::task::spawn_blocking(move || h.join()).await;
+    let c = outbox.counts();
+    if outbox.close(Duration::from_secs(10)) {
+        let _ = tokio::task::spawn_blocking(move || outbox_thread.join()).await;
+    } else {
+        tracing::warn!("the tap did not drain within 10 s");
     }
-    if let Some(c) = counts {
-        // every message of the in-plant robots, now that the outbox has drained
-        let [states, cmds, telemetry] = c.published();
-        tracing::info!(
-            states,
-            cmds,
-            telemetry,
-            queue_dropped = c.dropped(),
-            failed = c.failed(),
-            "in-plant robots: messages published"
-        );
-    }
+    // every message the tap thread sent (copies of the loop's, and the in-plant laws'),
+    // now that it has drained
+    let [states, cmds, telemetry] = c.published();
+    tracing::info!(
+        states,
+        cmds,
+        telemetry,
+        queue_dropped = c.dropped(),
+        failed = c.failed(),
+        "tap thread: messages sent"
+    );
     drop(events);
     let _ = tokio::task::spawn_blocking(move || events_thread.join()).await;
     rejects.report();
@@ -275,10 +282,8 @@ fn report_published(
     run_id: u64,
     robots: Vec<String>,
 ) {
-    if let Some((outbox, _)) = &out.outbox {
-        if !outbox.flush(Duration::from_secs(10)) {
-            tracing::warn!("the outbox did not drain within 10 s: the published count is partial");
-        }
+    if !out.tap.flush(Duration::from_secs(10)) {
+        tracing::warn!("the tap did not drain within 10 s: the published count is partial");
     }
     let msg = counts.report(&out.node, run_id, robots);
     if let Err(e) = publisher.put(msg.encode()).wait() {

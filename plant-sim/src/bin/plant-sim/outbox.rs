@@ -1,16 +1,30 @@
-//! The monitoring path of robots whose law runs in this process (`controller = "in-plant"`):
-//! their states, commands and telemetry are not on any loop's critical path, so they leave
-//! through a thread of their own on reliable publishers (`CongestionControl::Block`): a slow
-//! subscriber (the coordinator's recorder) delays this thread, never the tick thread, and
-//! nothing is dropped on the wire. The tick thread hands messages over a bounded queue and
-//! never blocks; a full queue drops and counts, and the counts are logged at the end.
+//! The tap thread (`protocol::tap`): everything of this node the recorder needs and no loop
+//! waits for leaves through here, gathered into one `ppc.Tap/v1` message every
+//! [`TAP_PERIOD_MS`] ms on `ppc/<fleet>/tap/<node>` (the thread sleeps between rounds, so
+//! handing it a message wakes nothing):
+//!
+//! * copies of the loop's messages — the states this node published to a separate
+//!   controller and the commands that reached it — so the recorder needs no subscriber on a
+//!   loop key;
+//! * the states and commands of robots whose law runs in this process (also put, best
+//!   effort, on their own keys for outside subscribers); their telemetry is put on its own
+//!   key, reliably, from this thread, since the recorder subscribes to telemetry keys.
+//!
+//! The tap's publisher is reliable (`CongestionControl::Block`) and below the loop's
+//! priority: a slow recorder delays this thread, never the tick thread, and nothing is
+//! dropped on the wire. The tick thread and the command callbacks hand items over a bounded
+//! queue and never block; a full queue drops and counts, and the counts are logged at the end.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-use protocol::CountedPublisher;
+use protocol::tap::{TAP_MAX_BYTES, TAP_MAX_ITEMS, TAP_PERIOD_MS};
+use protocol::{TapItem, TapMsg, WireMessage};
+use zenoh::pubsub::Publisher;
+use zenoh::Wait;
 
 /// Queue capacity (messages): 10 s of five robots' three messages at 1 kHz.
 pub const CAPACITY: usize = 1 << 17;
@@ -23,9 +37,52 @@ pub enum Kind {
     Telemetry = 2,
 }
 
-/// One message to publish: on which publisher (an index into the outbox's publishers).
+/// Where an item goes: its key and encoding, whether it is recorded through the tap, and —
+/// for a message no loop carries (an in-plant law's) — the node's put counter of that key
+/// and a publisher on the key itself. A copy of a loop message has neither: its loop put was
+/// counted, and outside subscribers have the loop's key.
+///
+/// * An in-plant state or command: tapped, and put on its key best effort for outside
+///   subscribers (dropping rather than holding the tap up); counted when its tap went out.
+/// * An in-plant telemetry message: not tapped (the recorder subscribes to telemetry keys),
+///   put on its key reliably; counted when that put was accepted.
+#[derive(Debug, Clone)]
+pub struct TapKey {
+    pub key: Arc<str>,
+    pub encoding: Arc<str>,
+    pub tapped: bool,
+    pub counter: Option<Arc<AtomicU64>>,
+    pub also: Option<Arc<Publisher<'static>>>,
+}
+
+impl TapKey {
+    /// A copy of what is published (or received) on `key`.
+    pub fn copy(key: &str, encoding: &zenoh::bytes::Encoding) -> TapKey {
+        TapKey {
+            key: key.into(),
+            encoding: encoding.to_string().into(),
+            tapped: true,
+            counter: None,
+            also: None,
+        }
+    }
+
+    /// A message no loop carries, put on the key of `publisher` and counted in `counts`
+    /// under it; recorded through the tap when `tapped`, else by a subscriber of that key.
+    pub fn own(publisher: Publisher<'static>, counts: &protocol::PutCounts, tapped: bool) -> Self {
+        let copy = TapKey::copy(publisher.key_expr().as_str(), publisher.encoding());
+        TapKey {
+            tapped,
+            counter: Some(counts.counter(&copy.key)),
+            also: Some(Arc::new(publisher)),
+            ..copy
+        }
+    }
+}
+
+/// One message for the tap.
 pub struct Item {
-    pub publisher: usize,
+    pub to: TapKey,
     pub kind: Kind,
     pub bytes: Vec<u8>,
 }
@@ -35,6 +92,9 @@ pub struct Item {
 enum Entry {
     Msg(Item),
     Flushed(SyncSender<()>),
+    /// Send what is held and end the thread (clones of the outbox may outlive it, in the
+    /// command callbacks of a session not yet closed).
+    Close(SyncSender<()>),
 }
 
 /// What went out, per kind, and what the full queue dropped.
@@ -46,7 +106,7 @@ pub struct Counts {
 }
 
 impl Counts {
-    /// (states, commands, telemetry) handed to Zenoh.
+    /// (states, commands, telemetry) handed to Zenoh inside a tap.
     pub fn published(&self) -> [u64; 3] {
         [0, 1, 2].map(|i| self.published[i].load(Ordering::Relaxed))
     }
@@ -56,13 +116,13 @@ impl Counts {
         self.dropped.load(Ordering::Relaxed)
     }
 
-    /// Puts Zenoh refused.
+    /// Messages whose tap Zenoh refused.
     pub fn failed(&self) -> u64 {
         self.failed.load(Ordering::Relaxed)
     }
 }
 
-/// The tick thread's end of the queue; never blocks.
+/// The senders' end of the queue; never blocks.
 #[derive(Clone)]
 pub struct Outbox {
     tx: SyncSender<Entry>,
@@ -70,14 +130,18 @@ pub struct Outbox {
 }
 
 impl Outbox {
-    /// Starts the publishing thread over `publishers`; it ends when every outbox is dropped.
-    pub fn start(publishers: Vec<CountedPublisher>) -> std::io::Result<(Outbox, JoinHandle<()>)> {
+    /// Starts the tap thread publishing node `node`'s taps on `tap`; it ends when every
+    /// outbox is dropped (after sending what it holds).
+    pub fn start(
+        tap: Publisher<'static>,
+        node: String,
+    ) -> std::io::Result<(Outbox, JoinHandle<()>)> {
         let (tx, rx) = sync_channel::<Entry>(CAPACITY);
         let counts = Arc::new(Counts::default());
         let c2 = counts.clone();
         let h = std::thread::Builder::new()
-            .name("outbox".into())
-            .spawn(move || drain(rx, publishers, &c2))?;
+            .name("tap".into())
+            .spawn(move || drain(rx, Tap::new(tap, node), &c2))?;
         Ok((Outbox { tx, counts }, h))
     }
 
@@ -92,23 +156,33 @@ impl Outbox {
     }
 
     /// Waits (at most `timeout`) until everything queued so far went out; whether it did.
-    pub fn flush(&self, timeout: std::time::Duration) -> bool {
+    pub fn flush(&self, timeout: Duration) -> bool {
+        self.mark(Entry::Flushed, timeout)
+    }
+
+    /// Sends everything queued so far and ends the thread (waiting at most `timeout`);
+    /// whether it did. Later sends are dropped and counted.
+    pub fn close(&self, timeout: Duration) -> bool {
+        self.mark(Entry::Close, timeout)
+    }
+
+    fn mark(&self, marker: fn(SyncSender<()>) -> Entry, timeout: Duration) -> bool {
         let (done_tx, done_rx) = sync_channel(1);
-        let deadline = std::time::Instant::now() + timeout;
-        let mut entry = Entry::Flushed(done_tx);
+        let deadline = Instant::now() + timeout;
+        let mut entry = marker(done_tx);
         // the queue may be full: retry until the deadline rather than block the caller
         loop {
             match self.tx.try_send(entry) {
                 Ok(()) => break,
-                Err(TrySendError::Full(e)) if std::time::Instant::now() < deadline => {
+                Err(TrySendError::Full(e)) if Instant::now() < deadline => {
                     entry = e;
-                    std::thread::sleep(std::time::Duration::from_millis(1));
+                    std::thread::sleep(Duration::from_millis(1));
                 }
                 Err(_) => return false,
             }
         }
         done_rx
-            .recv_timeout(deadline.saturating_duration_since(std::time::Instant::now()))
+            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
             .is_ok()
     }
 
@@ -118,26 +192,131 @@ impl Outbox {
     }
 }
 
-fn drain(rx: Receiver<Entry>, publishers: Vec<CountedPublisher>, counts: &Counts) {
-    for entry in rx {
-        let item = match entry {
-            Entry::Msg(item) => item,
-            Entry::Flushed(done) => {
-                let _ = done.try_send(());
-                continue;
-            }
-        };
-        let Some(p) = publishers.get(item.publisher) else {
-            continue;
-        };
-        match p.put(item.bytes) {
-            Ok(()) => {
-                counts.published[item.kind as usize].fetch_add(1, Ordering::Relaxed);
-            }
-            Err(e) => {
-                counts.failed.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!(key = %p.publisher().key_expr(), "publishing: {e}");
+/// The tap being gathered.
+struct Tap {
+    publisher: Publisher<'static>,
+    node: String,
+    items: Vec<Item>,
+    bytes: usize,
+}
+
+impl Tap {
+    fn new(publisher: Publisher<'static>, node: String) -> Tap {
+        Tap {
+            publisher,
+            node,
+            items: Vec::new(),
+            bytes: 0,
+        }
+    }
+
+    fn push(&mut self, item: Item, counts: &Counts) {
+        if !item.to.tapped {
+            return put_direct(item, counts);
+        }
+        if let Some(p) = &item.to.also {
+            if let Err(e) = p.put(item.bytes.clone()).wait() {
+                tracing::debug!(key = %p.key_expr(), "publishing: {e}");
             }
         }
+        let size = item.bytes.len() + item.to.key.len() + item.to.encoding.len();
+        if size > TAP_MAX_BYTES {
+            // no message of ours is this large; one that is would make its tap undecodable
+            counts.failed.fetch_add(1, Ordering::Relaxed);
+            return tracing::warn!(key = %item.to.key, size, "not tapped: larger than a tap");
+        }
+        if self.bytes + size > TAP_MAX_BYTES {
+            self.send(counts);
+        }
+        self.bytes += size;
+        self.items.push(item);
+        if self.items.len() >= TAP_MAX_ITEMS {
+            self.send(counts);
+        }
+    }
+
+    /// Publishes the items held as one tap message, counting each.
+    fn send(&mut self, counts: &Counts) {
+        self.bytes = 0;
+        if self.items.is_empty() {
+            return;
+        }
+        let items = std::mem::take(&mut self.items);
+        let msg = TapMsg {
+            node: self.node.clone(),
+            items: items
+                .iter()
+                .map(|i| TapItem {
+                    key: i.to.key.to_string(),
+                    encoding: i.to.encoding.to_string(),
+                    bytes: i.bytes.clone(),
+                })
+                .collect(),
+        };
+        match self.publisher.put(msg.encode()).wait() {
+            Ok(()) => {
+                for i in &items {
+                    counts.published[i.kind as usize].fetch_add(1, Ordering::Relaxed);
+                    if let Some(c) = &i.to.counter {
+                        c.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            }
+            Err(e) => {
+                counts
+                    .failed
+                    .fetch_add(items.len() as u64, Ordering::Relaxed);
+                tracing::warn!(key = %self.publisher.key_expr(), "publishing the tap: {e}");
+            }
+        }
+    }
+}
+
+/// An untapped item: put on its own key, counted when accepted.
+fn put_direct(item: Item, counts: &Counts) {
+    let Some(p) = &item.to.also else { return };
+    match p.put(item.bytes).wait() {
+        Ok(()) => {
+            counts.published[item.kind as usize].fetch_add(1, Ordering::Relaxed);
+            if let Some(c) = &item.to.counter {
+                c.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        Err(e) => {
+            counts.failed.fetch_add(1, Ordering::Relaxed);
+            tracing::warn!(key = %p.key_expr(), "publishing: {e}");
+        }
+    }
+}
+
+/// The tap thread: every [`TAP_PERIOD_MS`] ms it takes what queued meanwhile and sends it.
+/// It sleeps between rounds rather than wait on the queue, so a message handed over never
+/// wakes it: on the loop's CPU every wake-up of another thread delays the loop.
+fn drain(rx: Receiver<Entry>, mut tap: Tap, counts: &Counts) {
+    let period = Duration::from_millis(TAP_PERIOD_MS);
+    let mut next = Instant::now() + period;
+    loop {
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+        next = (next + period).max(Instant::now());
+        loop {
+            match rx.try_recv() {
+                Ok(Entry::Msg(item)) => tap.push(item, counts),
+                Ok(Entry::Flushed(done)) => {
+                    tap.send(counts);
+                    let _ = done.try_send(());
+                }
+                Ok(Entry::Close(done)) => {
+                    tap.send(counts);
+                    let _ = done.try_send(());
+                    return;
+                }
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => {
+                    tap.send(counts);
+                    return;
+                }
+            }
+        }
+        tap.send(counts);
     }
 }

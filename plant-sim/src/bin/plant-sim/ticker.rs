@@ -40,7 +40,7 @@ use zenoh::Wait;
 
 use crate::events::EventSink;
 use crate::node::Inbox;
-use crate::outbox::{Item, Kind, Outbox};
+use crate::outbox::{Item, Kind, Outbox, TapKey};
 
 /// A robot's law running on the tick thread.
 pub struct InPlant {
@@ -240,13 +240,19 @@ impl TickReport {
     }
 }
 
+/// A loop publisher, and where the tap records a copy of what it published.
+pub struct LoopPub {
+    pub publisher: CountedPublisher,
+    pub copy: TapKey,
+}
+
 /// Where the loop's states go: one publisher per robot, or one batch publisher for the node.
 pub enum LoopOut {
     /// `ppc/<fleet>/robot/<id>/state` per robot (indexed like the robots).
     /// `None` for a robot whose law runs here.
-    PerRobot(Arc<Vec<Option<CountedPublisher>>>),
+    PerRobot(Arc<Vec<Option<LoopPub>>>),
     /// `ppc/<fleet>/batch/<node>/state`.
-    Batch(Arc<CountedPublisher>),
+    Batch(Arc<LoopPub>),
 }
 
 /// Where a tick's messages go.
@@ -255,17 +261,19 @@ pub struct Out {
     pub node: String,
     /// The states of robots whose controller is another process.
     pub loop_out: LoopOut,
-    /// The messages of in-plant robots, and the outbox publisher of each: per robot
-    /// (state, command, telemetry), or in batch mode the node's three batch publishers.
-    pub outbox: Option<(Outbox, OutboxPubs)>,
+    /// The tap: copies of the loop's states, and the in-plant robots' messages.
+    pub tap: Outbox,
+    /// The tap keys of the in-plant robots' messages (none when no law runs here).
+    pub in_plant: Option<InPlantTap>,
 }
 
-/// Indexes into the outbox's publishers.
-pub enum OutboxPubs {
-    /// Per robot index (absent for robots with a separate controller).
-    PerRobot(Vec<Option<[usize; 3]>>),
-    /// The node's state, command and telemetry batch publishers.
-    Batch([usize; 3]),
+/// The tap keys of the in-plant laws' messages.
+pub enum InPlantTap {
+    /// Per robot index, (state, command, telemetry); absent for robots with a separate
+    /// controller.
+    PerRobot(Vec<Option<[TapKey; 3]>>),
+    /// The node's state, command and telemetry batch keys.
+    Batch([TapKey; 3]),
 }
 
 /// Publishes the states of the live `robots` at tick `seq` (stamping their send time) and
@@ -284,19 +292,28 @@ fn publish(
     events: &EventSink,
     reliable: Option<&zenoh::Session>,
 ) {
-    let send = |p: &CountedPublisher, bytes: Vec<u8>| match reliable {
-        Some(s) => {
-            let pp = p.publisher();
-            s.put(pp.key_expr().clone(), bytes)
-                .encoding(pp.encoding().clone())
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .priority(zenoh::qos::Priority::RealTime)
-                .express(true)
-                .wait()?;
-            p.count_one();
-            Ok(())
+    let send = |lp: &LoopPub, bytes: Vec<u8>| -> zenoh::Result<()> {
+        let p = &lp.publisher;
+        let copy = bytes.clone();
+        match reliable {
+            Some(s) => {
+                let pp = p.publisher();
+                s.put(pp.key_expr().clone(), bytes)
+                    .encoding(pp.encoding().clone())
+                    .congestion_control(zenoh::qos::CongestionControl::Block)
+                    .priority(zenoh::qos::Priority::RealTime)
+                    .express(true)
+                    .wait()?;
+                p.count_one();
+            }
+            None => p.put(bytes)?,
         }
-        None => p.put(bytes),
+        out.tap.send(Item {
+            to: lp.copy.clone(),
+            kind: Kind::State,
+            bytes: copy,
+        });
+        Ok(())
     };
     let live = |r: &RobotRun| !r.failed && only.is_none_or(|o| o.contains(&r.index));
     {
@@ -348,20 +365,20 @@ fn publish(
             }
         }
     }
-    if let Some((outbox, pubs)) = &out.outbox {
+    if let Some(keys) = &out.in_plant {
         answer_in_plant(
-            outbox, pubs, &out.node, robots, &live, run_id, seq, report, events,
+            &out.tap, keys, &out.node, robots, &live, run_id, seq, report, events,
         );
     }
 }
 
 /// Builds the states of the live in-plant robots, answers each with its law on this thread
 /// (the command for tick `seq`, held as `pending`), and queues state, command and telemetry
-/// on the outbox.
+/// on the tap.
 #[allow(clippy::too_many_arguments)]
 fn answer_in_plant(
     outbox: &Outbox,
-    pubs: &OutboxPubs,
+    pubs: &InPlantTap,
     node: &str,
     robots: &mut [RobotRun],
     live: &dyn Fn(&RobotRun) -> bool,
@@ -398,12 +415,12 @@ fn answer_in_plant(
             None => (None, None),
         };
         match pubs {
-            OutboxPubs::PerRobot(per) => {
-                let Some([ps, pc, pt]) = per.get(r.index).copied().flatten() else {
+            InPlantTap::PerRobot(per) => {
+                let Some([ps, pc, pt]) = per.get(r.index).and_then(Option::as_ref) else {
                     continue;
                 };
-                let item = |publisher, kind, bytes| Item {
-                    publisher,
+                let item = |to: &TapKey, kind, bytes| Item {
+                    to: to.clone(),
                     kind,
                     bytes,
                 };
@@ -415,19 +432,19 @@ fn answer_in_plant(
                     outbox.send(item(pt, Kind::Telemetry, t.encode()));
                 }
             }
-            OutboxPubs::Batch(_) => {
+            InPlantTap::Batch(_) => {
                 batch.0.push(state);
                 batch.1.extend(a_cmd);
                 batch.2.extend(a_tel);
             }
         }
     }
-    if let OutboxPubs::Batch([ps, pc, pt]) = pubs {
+    if let InPlantTap::Batch([ps, pc, pt]) = pubs {
         let (states, cmds, items) = batch;
         let node = node.to_string();
-        let queue = |publisher, kind, bytes| {
+        let queue = |to: &TapKey, kind, bytes| {
             outbox.send(Item {
-                publisher,
+                to: to.clone(),
                 kind,
                 bytes,
             })
@@ -437,18 +454,18 @@ fn answer_in_plant(
                 node: node.clone(),
                 states,
             };
-            queue(*ps, Kind::State, m.encode());
+            queue(ps, Kind::State, m.encode());
         }
         if !cmds.is_empty() {
             let m = CmdBatchMsg {
                 node: node.clone(),
                 cmds,
             };
-            queue(*pc, Kind::Cmd, m.encode());
+            queue(pc, Kind::Cmd, m.encode());
         }
         if !items.is_empty() {
             let m = TelemetryBatchMsg { node, items };
-            queue(*pt, Kind::Telemetry, m.encode());
+            queue(pt, Kind::Telemetry, m.encode());
         }
     }
 }
