@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 
 use protocol::{CmdMsg, EventMsg, RobotConfig, StateMsg, TelemetryMsg};
 
-use crate::plot::RobotSeries;
 use crate::record::schema::Kind;
 use crate::record::Recording;
+use crate::series::RobotSeries;
 use crate::summary::{RobotStats, RobotTracker};
 
 /// Metadata record names written into every recording.

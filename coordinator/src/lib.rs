@@ -25,7 +25,9 @@
 //!   systemd unit instances.
 //! * [`verdict`]: a run's verdict per robot (funnels, input bound, deadline budget, safe
 //!   stops) and the exit status when a promise broke.
-//! * [`plot`]: PNG/SVG figures of a recorded run (funnels, bounds, task space) and comparisons.
+//! * [`plot`]: PNG/SVG figures of a recorded run (funnels, bounds, task space) and comparisons,
+//!   one file per part (style, rendering, data preparation, legends, panels, figures, laws).
+//! * [`series`]: one robot's recorded time series, collected by the summary, drawn by the plots.
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
 
@@ -45,6 +47,7 @@ pub mod preflight;
 pub mod record;
 pub mod scenario;
 pub mod seq_window;
+pub mod series;
 pub mod sim;
 pub mod summary;
 pub mod verdict;

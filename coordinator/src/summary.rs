@@ -107,7 +107,7 @@ pub struct RobotTracker {
     /// The edge-triggered monitors.
     pub monitor: EdgeMonitor,
     /// Time series kept for plots (when enabled with [`RobotTracker::keep_series`]).
-    series: Option<crate::plot::RobotSeries>,
+    series: Option<crate::series::RobotSeries>,
     cmd_u: std::collections::BTreeMap<u64, Vec<f64>>,
     seqs: Vec<u64>,
     /// The ticks whose command was already counted.
@@ -215,7 +215,7 @@ impl RobotTracker {
 
     /// Keeps the time series for plots from now on.
     pub fn keep_series(&mut self) {
-        self.series = Some(crate::plot::RobotSeries {
+        self.series = Some(crate::series::RobotSeries {
             robot: self.cfg.id.clone(),
             kind: format!("{:?}", self.cfg.kind).to_lowercase(),
             u_bar: self.u_bar.clone(),
@@ -225,7 +225,7 @@ impl RobotTracker {
 
     /// The kept time series (commands aligned to the states' ticks), with the monitor
     /// intervals closed so far.
-    pub fn series(&self) -> Option<crate::plot::RobotSeries> {
+    pub fn series(&self) -> Option<crate::series::RobotSeries> {
         let mut s = self.series.clone()?;
         let n = self.u_bar.len();
         s.u = self
