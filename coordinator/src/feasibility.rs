@@ -3,12 +3,12 @@
 use std::fmt::Write as _;
 
 use controller::FeasibilityReport;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::fleet::Fleet;
 
 /// One robot's report.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotFeasibility {
     /// Robot id.
     pub robot: String,

@@ -27,6 +27,8 @@
 //!   stops) and the exit status when a promise broke.
 //! * [`plot`]: PNG/SVG figures of a recorded run (funnels, bounds, task space) and comparisons,
 //!   one file per part (style, rendering, data preparation, legends, panels, figures, laws).
+//! * [`run_summary`]: `summary.json` as a type ([`run_summary::RunSummary`]), written by a
+//!   run and read back by fleet-bench and the tests.
 //! * [`series`]: one robot's recorded time series, collected by the summary, drawn by the plots.
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
@@ -45,6 +47,7 @@ pub mod plan;
 pub mod plot;
 pub mod preflight;
 pub mod record;
+pub mod run_summary;
 pub mod scenario;
 pub mod seq_window;
 pub mod series;

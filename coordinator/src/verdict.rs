@@ -13,7 +13,7 @@
 //!
 //! `coordinator run` exits with [`EXIT_GUARANTEE_BROKEN`] when some robot broke a promise.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::feasibility::RobotFeasibility;
 use crate::monitor::kinds;
@@ -24,7 +24,7 @@ use protocol::{LawKind, RobotConfig};
 pub const EXIT_GUARANTEE_BROKEN: u8 = 5;
 
 /// One robot's verdict.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotVerdict {
     /// Robot id.
     pub robot: String,

@@ -18,6 +18,8 @@ use std::time::Duration;
 
 use anyhow::{bail, Context};
 use clap::Parser;
+use coordinator::run_summary::RunSummary;
+use coordinator::summary::RobotStats;
 use protocol::{StateMsg, WireMessage};
 
 #[derive(Debug, Parser)]
@@ -201,7 +203,7 @@ fn run_fleet(
     a: &Args,
     mode: &str,
     duration: f64,
-) -> anyhow::Result<(serde_json::Value, std::collections::BTreeMap<String, Usage>)> {
+) -> anyhow::Result<(RunSummary, std::collections::BTreeMap<String, Usage>)> {
     let m = dir.join(format!("{mode}.toml"));
     std::fs::write(&m, manifest(a, mode, duration))?;
     let out = dir.join(mode);
@@ -316,12 +318,11 @@ fn run_fleet(
             tail.into_iter().rev().collect::<Vec<_>>().join("\n")
         );
     }
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json"))?)?;
-    if let Some(u) = summary.get("coordinator_usage") {
+    let summary = RunSummary::read(&out)?;
+    if let Some(u) = &summary.coordinator_usage {
         let e = usage.entry("coordinator".into()).or_default();
-        e.cpu_s = u["cpu_s"].as_f64().unwrap_or(e.cpu_s);
-        e.peak_rss_kib = u["peak_rss_kib"].as_u64().unwrap_or(e.peak_rss_kib);
+        e.cpu_s = u.cpu_s;
+        e.peak_rss_kib = u.peak_rss_kib;
     }
     Ok((summary, usage))
 }
@@ -446,90 +447,54 @@ fn main() -> anyhow::Result<()> {
     };
     let _ = std::fs::remove_dir_all(&dir);
 
-    let steps = lock["robot_steps_per_s"].as_f64().unwrap_or(0.0);
+    let steps = lock.robot_steps_per_s;
     let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-    let rtt = &rt["fleet_rtt"];
-    let (rt50, rt99, rt999, rtmax) = (
-        f(rtt, "p50_us"),
-        f(rtt, "p99_us"),
-        f(rtt, "p999_us"),
-        f(rtt, "max_us"),
-    );
+    let (rt50, rt99, rt999, rtmax) = rt
+        .fleet_rtt
+        .map_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN), |p| {
+            (p.p50_us, p.p99_us, p.p999_us, p.max_us)
+        });
     let (z50, z99) = (f(&bare, "p50_us"), f(&bare, "p99_us"));
     let bare_miss = f(&bare, "miss_share");
-    let robots_max = |k: &str| -> f64 {
-        rt["robots"]
-            .as_array()
-            .map(|r| {
-                r.iter()
-                    .filter_map(|x| x[k].as_f64())
-                    .fold(f64::NAN, f64::max)
-            })
-            .unwrap_or(f64::NAN)
+    let robots_max = |k: fn(&RobotStats) -> Option<f64>| -> f64 {
+        rt.robots.iter().filter_map(k).fold(f64::NAN, f64::max)
     };
     let (late99, late_max) = (
-        robots_max("tick_late_p99_us"),
-        robots_max("tick_late_max_us"),
+        robots_max(|r| r.tick_late_p99_us),
+        robots_max(|r| r.tick_late_max_us),
     );
-    let late_cmds: u64 = rt["robots"]
-        .as_array()
-        .map(|r| r.iter().filter_map(|x| x["late_cmds"].as_u64()).sum())
-        .unwrap_or(0);
-    let ticks = rt["ticks"].as_u64().unwrap_or(0).max(1);
-    let per_robot: Vec<u64> = rt["robots"]
-        .as_array()
-        .map(|r| {
-            r.iter()
-                .filter_map(|x| x["deadline_misses"].as_u64())
-                .collect()
-        })
-        .unwrap_or_default();
+    let late_cmds: u64 = rt.robots.iter().map(|r| r.late_cmds).sum();
+    let ticks = rt.ticks.max(1);
+    let per_robot: Vec<u64> = rt.robots.iter().map(|r| r.deadline_misses).collect();
     let misses: u64 = per_robot.iter().sum();
     let miss_share = misses as f64 / (ticks * n as u64) as f64;
     let worst_robot_share = per_robot.iter().copied().max().unwrap_or(0) as f64 / ticks as f64;
     let cores = std::thread::available_parallelism()
         .map(|c| c.get())
         .unwrap_or(0);
-    let rec = |v: &serde_json::Value, k: &str| -> u64 {
-        v["recording"]["channels"]
-            .as_object()
-            .map(|c| c.values().filter_map(|x| x[k].as_u64()).sum())
-            .unwrap_or(0)
-    };
+    let total = |v: &RunSummary| v.recording.as_ref().map(|r| r.total()).unwrap_or_default();
+    let (lock_rec, rt_rec) = (total(&lock), total(&rt));
     // recorded = published: the nodes' own counts against the file, on the keys they count
-    let completeness = |v: &serde_json::Value| {
-        let c = &v["recording"]["completeness"];
-        match (c["published"].as_u64(), c["written"].as_u64()) {
-            (Some(p), Some(w)) => {
-                let unreported = c["unreported_robots"].as_array().map_or(0, Vec::len);
-                let mut s = if p == w {
-                    format!("= {p}")
-                } else {
-                    format!("{w} of {p}")
-                };
-                if unreported > 0 {
-                    s += &format!(" ({unreported} robots unreported)");
-                }
-                s
+    let rt_completeness = rt.recording.as_ref().and_then(|r| r.completeness.clone());
+    let completeness = match &rt_completeness {
+        Some(c) => {
+            let mut s = if c.published == c.written {
+                format!("= {}", c.published)
+            } else {
+                format!("{} of {}", c.written, c.published)
+            };
+            if !c.unreported_robots.is_empty() {
+                s += &format!(" ({} robots unreported)", c.unreported_robots.len());
             }
-            _ => "not checked".into(),
+            s
         }
+        None => "not checked".into(),
     };
-    let wall = |v: &serde_json::Value| v["wall_time_s"].as_f64().unwrap_or(f64::NAN);
-    let lock_msgs_per_s = rec(&lock, "received") as f64 / wall(&lock);
-    let rt_msgs_per_s = rec(&rt, "received") as f64 / wall(&rt);
+    let lock_msgs_per_s = lock_rec.received as f64 / lock.wall_time_s;
+    let rt_msgs_per_s = rt_rec.received as f64 / rt.wall_time_s;
     // per-robot states and commands the coordinator saw (a batch carries many)
-    let robot_msgs: u64 = rt["robots"]
-        .as_array()
-        .map(|r| {
-            r.iter()
-                .map(|x| {
-                    x["ticks_seen"].as_u64().unwrap_or(0) + x["cmds_seen"].as_u64().unwrap_or(0)
-                })
-                .sum()
-        })
-        .unwrap_or(0);
-    let rt_robot_msgs_per_s = robot_msgs as f64 / wall(&rt);
+    let robot_msgs: u64 = rt.robots.iter().map(|r| r.ticks_seen + r.cmds_seen).sum();
+    let rt_robot_msgs_per_s = robot_msgs as f64 / rt.wall_time_s;
     let growth: serde_json::Map<String, serde_json::Value> = usage
         .iter()
         .map(|(k, u)| (k.clone(), serde_json::json!(u.growth_after_first_minute())))
@@ -550,13 +515,13 @@ fn main() -> anyhow::Result<()> {
         "realtime_robot_messages_per_s": rt_robot_msgs_per_s, "bare_zenoh_pairs": pairs,
         "rt_priority": a.rt_priority,
         "pin": a.pin,
-        "lockstep_mcap": {"received": rec(&lock, "received"), "written": rec(&lock, "written"), "dropped": rec(&lock, "dropped"), "messages_per_s": lock_msgs_per_s},
-        "realtime_mcap": {"received": rec(&rt, "received"), "written": rec(&rt, "written"), "dropped": rec(&rt, "dropped"), "completeness": rt["recording"]["completeness"]},
-        "tracker_lost": rt["tracker_lost"],
+        "lockstep_mcap": {"received": lock_rec.received, "written": lock_rec.written, "dropped": lock_rec.dropped, "messages_per_s": lock_msgs_per_s},
+        "realtime_mcap": {"received": rt_rec.received, "written": rt_rec.written, "dropped": rt_rec.dropped, "completeness": rt_completeness},
+        "tracker_lost": rt.tracker_lost,
         "processes": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!({"cpu_s": u.cpu_s, "peak_rss_mib": u.peak_rss_kib as f64 / 1024.0}))).collect::<serde_json::Map<_, _>>(),
         "rss_growth_after_first_minute": growth,
         "rss_mib_each_minute": usage.iter().map(|(k, u)| (k.clone(), serde_json::json!(u.rss_mib_each_minute()))).collect::<serde_json::Map<_, _>>(),
-        "realtime_wall_s": wall(&rt),
+        "realtime_wall_s": rt.wall_time_s,
         "hops": hops,
     });
     if a.json {
@@ -586,10 +551,10 @@ fn main() -> anyhow::Result<()> {
             100.0 * miss_share,
             100.0 * worst_robot_share,
             100.0 * bare_miss,
-            rec(&rt, "received"),
-            rec(&rt, "written"),
-            rec(&rt, "dropped"),
-            completeness(&rt),
+            rt_rec.received,
+            rt_rec.written,
+            rt_rec.dropped,
+            completeness,
             u("plant-sim"),
             u("controller"),
             u("coordinator"),

@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use coordinator::run_summary::RunSummary;
 use protocol::{StateMsg, WireMessage};
 use zenoh::Wait;
 
@@ -275,11 +276,25 @@ impl StateRecorder {
     }
 }
 
-/// Reads `dir/summary.json`.
+/// Reads `dir/summary.json` as JSON, after checking that it reads as the library's typed
+/// [`RunSummary`] and that the type holds all of it (re-serialized, it is the same JSON).
 pub fn read_summary(dir: &Path) -> serde_json::Value {
     let p = dir.join("summary.json");
     let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    serde_json::from_str(&text).expect("summary.json is JSON")
+    let value: serde_json::Value = serde_json::from_str(&text).expect("summary.json is JSON");
+    let typed = run_summary(dir);
+    assert_eq!(
+        serde_json::to_value(&typed).expect("summary serializes"),
+        value,
+        "{}: the typed summary does not hold all of the file",
+        p.display()
+    );
+    value
+}
+
+/// Reads `dir/summary.json` as the library's [`RunSummary`].
+pub fn run_summary(dir: &Path) -> RunSummary {
+    RunSummary::read(dir).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// A small mixed fleet manifest: `scara` arms on a shared circle and `omni` robots on a

@@ -9,6 +9,7 @@ use protocol::StateMsg;
 
 use crate::fleet::{assert_states_equal_simulation, States};
 use crate::harness::*;
+use protocol::manifest::ControllerPlacement;
 
 /// `mixed_manifest` with `[run] controller = "in-plant"` (and `extra` run settings).
 fn in_plant_manifest(name: &str, scara: usize, omni: usize, duration: f64, mode: &str) -> String {
@@ -57,9 +58,9 @@ fn in_plant_lockstep_fleet_equals_the_simulation_with_every_message_recorded() {
             );
         }
     }
-    let s = read_summary(&out);
-    for r in s["robots"].as_array().unwrap() {
-        assert_eq!(r["controller"], "in-plant", "{r}");
+    let s = run_summary(&out);
+    for r in &s.robots {
+        assert_eq!(r.controller, ControllerPlacement::InPlant, "{r:?}");
     }
     // the coordinator started no controller process: nobody else answered
     assert!(
@@ -94,22 +95,12 @@ fn mixed_placement_batched_equals_the_simulation() {
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     let (_, states) = counts(&out.join("run.mcap"));
     assert_states_equal_simulation(&manifest, &states);
-    let s = read_summary(&out);
-    let placement: BTreeMap<&str, &str> = s["robots"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            (
-                r["robot"].as_str().unwrap(),
-                r["controller"].as_str().unwrap(),
-            )
-        })
-        .collect();
-    assert_eq!(placement["arm-1"], "in-plant");
-    assert_eq!(placement["arm-0"], "separate");
-    for r in s["robots"].as_array().unwrap() {
-        assert!(r["cmds_seen"].as_u64().unwrap() >= 1000, "{r}");
+    let s = run_summary(&out);
+    let placement = |id: &str| s.robot(id).map(|r| r.controller);
+    assert_eq!(placement("arm-1"), Some(ControllerPlacement::InPlant));
+    assert_eq!(placement("arm-0"), Some(ControllerPlacement::Separate));
+    for r in &s.robots {
+        assert!(r.cmds_seen >= 1000, "{r:?}");
     }
 }
 
@@ -158,29 +149,24 @@ fn in_plant_realtime_recording_holds_everything_published() {
         assert_eq!(recorded(kind), field(name), "{kind}: recorded = published");
         assert_eq!(recorded(kind), 5 * 2001, "{kind}: every tick of 5 robots");
     }
-    let s = read_summary(&out);
-    let dropped: u64 = s["recording"]["channels"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|c| c["dropped"].as_u64().unwrap())
-        .sum();
-    assert_eq!(dropped, 0);
+    let s = run_summary(&out);
+    let rec = s.recording.as_ref().expect("recording");
+    assert_eq!(rec.total().dropped, 0);
     // and the coordinator's own check against the node's end-of-run report, key by key
-    let c = &s["recording"]["completeness"];
-    assert_eq!(c["missing"], serde_json::json!([]), "{c}");
-    assert_eq!(c["unreported_robots"], serde_json::json!([]), "{c}");
-    assert_eq!(c["published"].as_u64(), Some(3 * 5 * 2001), "{c}");
+    let c = rec.completeness.as_ref().expect("completeness checked");
+    assert!(c.missing.is_empty(), "{c:?}");
+    assert!(c.unreported_robots.is_empty(), "{c:?}");
+    assert_eq!(c.published, 3 * 5 * 2001, "{c:?}");
     for ((kind, robot), recorded) in &n {
         let key = format!("ppc/ipr1/robot/{robot}/{kind}");
-        let ch = &s["recording"]["channels"][&key];
-        assert_eq!(ch["published"].as_u64(), Some(*recorded), "{key}: {ch}");
+        let ch = &rec.channels[&key];
+        assert_eq!(ch.published, Some(*recorded), "{key}: {ch:?}");
     }
-    for r in s["robots"].as_array().unwrap() {
+    for r in &s.robots {
         // the law beside the plant: state built → command ready within the period
-        let p50 = r["rtt_p50_us"].as_f64().unwrap();
-        assert!(p50 > 0.0 && p50 < 1000.0, "{r}");
-        assert!(r["tick_late_max_us"].as_f64().is_some(), "{r}");
+        let p50 = r.rtt_p50_us.expect("rtt p50");
+        assert!(p50 > 0.0 && p50 < 1000.0, "{r:?}");
+        assert!(r.tick_late_max_us.is_some(), "{r:?}");
     }
 }
 
@@ -319,8 +305,8 @@ fn pin_loop_puts_the_loop_on_one_cpu_and_the_coordinator_on_the_others() {
             .stderr()
             .contains("placement: the loop's nodes on CPU")
     );
-    let s = read_summary(&out);
-    for r in s["robots"].as_array().unwrap() {
-        assert_eq!(r["last_seq"].as_u64(), Some(4000), "{r}");
+    let s = run_summary(&out);
+    for r in &s.robots {
+        assert_eq!(r.last_seq, Some(4000), "{r:?}");
     }
 }

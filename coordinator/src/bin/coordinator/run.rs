@@ -13,6 +13,7 @@ use coordinator::batch::{self, Traffic};
 use coordinator::feasibility::{fleet_feasibility, table as feasibility_table, RobotFeasibility};
 use coordinator::fleet::Fleet;
 use coordinator::record::{Compression, RecordStats, Recorder, RecorderOptions};
+use coordinator::run_summary::RunSummary;
 use coordinator::summary::{table as summary_table, Percentiles, RobotStats, RobotTracker};
 use protocol::node::{unix_now_ns, Shutdown};
 use protocol::zenoh_args::CommonArgs;
@@ -112,38 +113,6 @@ pub enum VerdictMode {
 pub enum TimeMode {
     Lockstep,
     Realtime,
-}
-
-#[derive(Debug, Serialize)]
-struct Summary<'a> {
-    fleet: &'a str,
-    run_id: u64,
-    mode: Mode,
-    ticks: u64,
-    dt: f64,
-    attached: bool,
-    robots: &'a [RobotStats],
-    feasibility: &'a [RobotFeasibility],
-    rejected_payloads: u64,
-    /// Wall time from the run start to the last robot's last tick (s).
-    wall_time_s: f64,
-    /// Robot steps per wall second (robots × ticks / wall time).
-    robot_steps_per_s: f64,
-    /// Round trips of every robot pooled.
-    fleet_rtt: Option<Percentiles>,
-    /// The recorder's counts, when recording.
-    recording: Option<&'a RecordStats>,
-    /// The monitor intervals of the run: each robot's first
-    /// [`coordinator::monitor::MAX_CLOSED_KEPT`] (all are recorded and counted per robot).
-    events: &'a [EventMsg],
-    /// Intervals beyond those listed in `events` (recorded and counted, not listed).
-    events_not_listed: u64,
-    /// This coordinator's CPU time and peak memory at the end of the run.
-    coordinator_usage: Option<protocol::node::ProcessUsage>,
-    /// Robot messages the coordinator's tracker channel lost (it was full).
-    tracker_lost: u64,
-    /// Each robot's verdict.
-    verdicts: &'a [coordinator::verdict::RobotVerdict],
 }
 
 /// What the status queryable answers.
@@ -473,29 +442,27 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                 println!("{}", rs.table());
             }
             if let Some(dir) = &args.out {
-                let s = Summary {
-                    fleet: fleet.name(),
+                let s = RunSummary {
+                    fleet: fleet.name().to_string(),
                     run_id,
                     mode: run.mode,
                     ticks: run.ticks(),
                     dt: run.dt,
                     attached: f.attached,
-                    robots: &f.stats,
-                    feasibility: &feas,
+                    robots: f.stats.clone(),
+                    feasibility: feas.clone(),
                     rejected_payloads: f.rejected,
                     wall_time_s: f.wall_time_s,
                     robot_steps_per_s: f.steps as f64 / f.wall_time_s.max(1e-9),
                     fleet_rtt: f.fleet_rtt,
-                    recording: f.recording.as_ref(),
-                    events: &f.events,
+                    recording: f.recording.clone(),
+                    events: f.events.clone(),
                     events_not_listed: f.events_not_listed,
                     coordinator_usage: protocol::node::process_usage("self"),
                     tracker_lost: f.tracker_lost,
-                    verdicts: &verdicts,
+                    verdicts: verdicts.clone(),
                 };
-                let path = dir.join("summary.json");
-                std::fs::write(&path, serde_json::to_vec_pretty(&s)?)
-                    .with_context(|| format!("writing {}", path.display()))?;
+                let path = s.write(dir)?;
                 eprintln!("wrote {}", path.display());
                 if !args.no_plots {
                     if let Some(rs) = &f.recording {
