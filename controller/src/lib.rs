@@ -13,7 +13,7 @@
 //!   velocity-input robots.
 //! * [`feasibility`]: the conditions feas1 and feas2 as a per-axis report with margins and
 //!   derived limits (largest d̄, smallest τ̄ and v̄, fastest reference).
-//! * [`reference`]: reference trajectories (circle, figure-eight, sinusoids, SCARA IK).
+//! * [`reference`](mod@reference): reference trajectories (circle, figure-eight, sinusoids, SCARA IK).
 //! * [`build`]: the law and feasibility report of a robot's resolved manifest config.
 //! * [`error`]: parameter errors that name the field, and step faults.
 //! * [`robot_loop`]: one robot's controller as a node runs it (state in, command and

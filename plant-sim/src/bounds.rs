@@ -23,7 +23,7 @@ use nalgebra::DMatrix;
 
 use crate::model::ElModel;
 
-/// The operating region: joint box and velocity box |v_i| ≤ v_max[i].
+/// The operating region: joint box and velocity box |v_i| ≤ v_max\[i\].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Region {
     /// Lower joint limits (finite).

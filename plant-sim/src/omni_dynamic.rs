@@ -14,7 +14,7 @@ pub use protocol::OmniDynamicParams;
 /// R(θ) = [[cos θ, −sin θ, 0], [sin θ, cos θ, 0], [0, 0, 1]].
 ///
 /// In the paper's terms V(q, q̇) = D q̇ (no Coriolis term: M is constant), G = 0, and the
-/// actuator limit |u_i| ≤ u_max[i] holds per *body* axis.
+/// actuator limit |u_i| ≤ u_max\[i\] holds per *body* axis.
 #[derive(Debug, Clone)]
 pub struct OmniDynamic {
     p: OmniDynamicParams,

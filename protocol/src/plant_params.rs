@@ -36,7 +36,7 @@ impl Default for Scara2Params {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OmniParams {
-    /// |u_i| ≤ u_max[i] in the body frame.
+    /// |u_i| ≤ u_max\[i\] in the body frame.
     pub u_max: [f64; 3],
 }
 
@@ -66,7 +66,7 @@ pub struct OmniDynamicParams {
     pub damping: f64,
     /// b_θ, yaw damping (N·m·s/rad).
     pub damping_theta: f64,
-    /// |u_i| ≤ u_max[i] in the body frame (N, N, N·m).
+    /// |u_i| ≤ u_max\[i\] in the body frame (N, N, N·m).
     pub u_max: [f64; 3],
 }
 

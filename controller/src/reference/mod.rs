@@ -5,7 +5,7 @@
 //!   kinematics, with θ̇_ref = J(θ)⁻¹ ṗ.
 //! * [`PlanarPose`]: a task path plus a heading, for planar mobile robots (x, y, θ).
 //! * [`JointSinusoid`] (from `protocol`): per-axis sinusoids in joint (or any) space.
-//! * [`build`]: the reference of a robot's resolved configuration.
+//! * `build`: the reference of a robot's resolved configuration.
 //!
 //! Every trajectory is evaluated without allocation into caller buffers.
 

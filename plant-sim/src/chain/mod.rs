@@ -1,6 +1,6 @@
 //! Rigid-body dynamics of serial chains (revolute and prismatic joints), on nalgebra, f64:
 //!
-//! * recursive Newton–Euler ([`SerialChain::inverse_dynamics`]) for τ = M q̈ + V + G + τ_f,
+//! * recursive Newton–Euler ([`SerialChain::rnea`]) for τ = M q̈ + V + G + τ_f,
 //!   and for V + G with q̈ = 0;
 //! * M(q) by the composite-rigid-body algorithm ([`SerialChain::crba`], O(n²)); the
 //!   Newton–Euler "unit vector" method ([`SerialChain::mass_matrix_by_rnea`], O(n³)) is kept as
