@@ -6,6 +6,7 @@ use coordinator::fleet::Fleet;
 use coordinator::sim::simulate_config;
 
 use crate::harness::*;
+use coordinator::run_summary::RunSummary;
 
 /// The fleet's recorded states must equal the in-process simulation of the same manifest,
 /// tick for tick, to 1e-9 (they are in fact bit-identical: same code, same order, lossless
@@ -49,32 +50,22 @@ pub(crate) fn assert_states_equal_simulation(manifest: &str, states: &States) {
     }
 }
 
-fn assert_summary_in_funnels(summary: &serde_json::Value, ticks: u64) {
+fn assert_summary_in_funnels(summary: &RunSummary, ticks: u64) {
     assert_summary_in_funnels_from(summary, ticks, ticks / 2)
 }
 
 /// As above, for a coordinator that saw at least `min_cmds` commands per robot.
-fn assert_summary_in_funnels_from(summary: &serde_json::Value, ticks: u64, min_cmds: u64) {
-    let robots = summary["robots"].as_array().expect("robots");
-    assert!(!robots.is_empty());
-    for r in robots {
-        let id = r["robot"].as_str().unwrap();
-        assert_eq!(r["last_seq"].as_u64(), Some(ticks), "{id} reached the end");
+fn assert_summary_in_funnels_from(summary: &RunSummary, ticks: u64, min_cmds: u64) {
+    assert!(!summary.robots.is_empty());
+    for r in &summary.robots {
+        let id = &r.robot;
+        assert_eq!(r.last_seq, Some(ticks), "{id} reached the end");
+        assert!(r.worst_ex_ratio < 1.0, "{id}: |e_x| < rho_x");
+        assert!(r.worst_ev_ratio < 1.0, "{id}: |e_v| < rho_v");
+        assert!(r.worst_u_ratio <= 1.0, "{id}: |u| <= u_bar");
+        assert_eq!(r.ticks_outside_x, 0, "{id}");
         assert!(
-            r["worst_ex_ratio"].as_f64().unwrap() < 1.0,
-            "{id}: |e_x| < rho_x"
-        );
-        assert!(
-            r["worst_ev_ratio"].as_f64().unwrap() < 1.0,
-            "{id}: |e_v| < rho_v"
-        );
-        assert!(
-            r["worst_u_ratio"].as_f64().unwrap() <= 1.0,
-            "{id}: |u| <= u_bar"
-        );
-        assert_eq!(r["ticks_outside_x"].as_u64(), Some(0), "{id}");
-        assert!(
-            r["cmds_seen"].as_u64().unwrap() >= min_cmds,
+            r.cmds_seen >= min_cmds,
             "{id}: the coordinator saw the commands"
         );
     }
@@ -137,9 +128,9 @@ fn lockstep_fleet_over_zenoh_equals_in_process_simulation() {
         "{}",
         ctl.stderr()
     );
-    let summary = read_summary(&out);
+    let summary = run_summary(&out);
     assert_summary_in_funnels(&summary, 1500);
-    assert_eq!(summary["attached"], false);
+    assert!(!summary.attached);
     assert!(rec.wait_seq("omni-1", 1500, Duration::from_secs(5)));
     assert_equals_simulation(&manifest, &rec);
     // the summary table was printed
@@ -198,8 +189,8 @@ fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
     let status = c2.wait_ok(START_TIMEOUT);
     assert!(status.success(), "second coordinator: {}", c2.stderr());
     assert!(c2.stderr().contains("attached to run"), "{}", c2.stderr());
-    let summary = read_summary(&dir.path().join("out2"));
-    assert_eq!(summary["attached"], true);
+    let summary = run_summary(&dir.path().join("out2"));
+    assert!(summary.attached);
     assert_summary_in_funnels_from(&summary, 8000, 1);
     assert!(rec.wait_seq("omni-0", 8000, Duration::from_secs(10)));
     assert_equals_simulation(&manifest, &rec);
@@ -270,7 +261,7 @@ fn split_fleet(name: &str, batch: bool) {
         "{}",
         nodes[0].stderr()
     );
-    assert_summary_in_funnels(&read_summary(&out), 1000);
+    assert_summary_in_funnels(&run_summary(&out), 1000);
     if batch {
         // no per-robot keys on the wire; the recorder keeps the batches as sent (one MCAP
         // message per batch) and the reader splits them back into the per-robot messages
@@ -328,7 +319,7 @@ fn coordinator_spawns_its_nodes_and_ends_with_a_summary() {
     let manifest = mixed_manifest("spawn1", 1, 1, 0.5, "lockstep");
     let (mut coord, out) = run_spawning(&dir, &manifest, &[]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
-    assert_summary_in_funnels(&read_summary(&out), 500);
+    assert_summary_in_funnels(&run_summary(&out), 500);
     assert!(
         coord.stderr().contains("run ") && coord.stderr().contains("started"),
         "{}",
@@ -364,65 +355,52 @@ fn realtime_run_measures_latency_and_deadline_misses() {
         started.elapsed() >= Duration::from_secs(1),
         "a 1 s realtime run takes at least 1 s of wall time"
     );
-    let s = read_summary(&out);
-    assert_eq!(s["mode"], "realtime");
-    for r in s["robots"].as_array().unwrap() {
-        assert_eq!(r["last_seq"].as_u64(), Some(1000));
-        let misses = r["deadline_misses"].as_u64().unwrap();
+    let s = run_summary(&out);
+    assert_eq!(s.mode, protocol::Mode::Realtime);
+    for r in &s.robots {
+        assert_eq!(r.last_seq, Some(1000));
+        let misses = r.deadline_misses;
         assert!(misses <= 1000);
-        assert!(r["worst_u_ratio"].as_f64().unwrap() <= 1.0);
+        assert!(r.worst_u_ratio <= 1.0);
         // every command's round trip is measured, late ones included; how long they are
         // depends on the machine (beside a busy loop a debug build's p50 passes 1 ms), so the
         // test checks the accounting: a round trip longer than the period is a miss (the
         // state left at t0 + k·dt at the earliest, its command came after t0 + (k+1)·dt), so
         // a p50 beyond the period means at least half the timed commands missed, and with
         // the untimed (lost) ones at least a third of the 1 001 ticks
-        let p50 = r["rtt_p50_us"].as_f64().expect("round trips measured");
-        let p99 = r["rtt_p99_us"].as_f64().unwrap();
-        let max = r["rtt_max_us"].as_f64().unwrap();
-        assert!(p50 > 0.0 && p50 <= p99 && p99 <= max, "{r}");
+        let p50 = r.rtt_p50_us.expect("round trips measured");
+        let (p99, max) = (r.rtt_p99_us.unwrap(), r.rtt_max_us.unwrap());
+        assert!(p50 > 0.0 && p50 <= p99 && p99 <= max, "{r:?}");
         if p50 > 1000.0 {
             assert!(
                 misses >= 333,
-                "p50 {p50} µs > 1 ms but only {misses} misses: {r}"
+                "p50 {p50} µs > 1 ms but only {misses} misses: {r:?}"
             );
         }
-        assert!(
-            r["late_cmds"].as_u64().unwrap() <= misses,
-            "a late command is a miss"
-        );
-        assert!(
-            r["tick_late_p99_us"].as_f64().is_some(),
-            "tick lateness measured"
-        );
+        assert!(r.late_cmds <= misses, "a late command is a miss");
+        assert!(r.tick_late_p99_us.is_some(), "tick lateness measured");
     }
     // the verdict agrees with the figures it judges
-    for v in s["verdicts"].as_array().unwrap() {
-        let r = s["robots"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["robot"] == v["robot"])
-            .unwrap();
-        let share = r["deadline_misses"].as_f64().unwrap() / 1000.0;
-        assert!((v["miss_share"].as_f64().unwrap() - share).abs() < 1e-12);
-        let over = share > v["miss_budget"].as_f64().unwrap();
-        let stopped = r["events"].get("safe-stop").is_some();
-        let broken: Vec<&str> = v["broken"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|b| b.as_str().unwrap())
-            .collect();
+    for v in &s.verdicts {
+        let r = s.robot(&v.robot).unwrap();
+        let share = r.deadline_misses as f64 / 1000.0;
+        assert!((v.miss_share - share).abs() < 1e-12);
+        let over = share > v.miss_budget;
+        let stopped = r.events.contains_key("safe-stop");
+        let broken = &v.broken;
         // each broken promise is named (a loaded machine may also push a robot out of its
         // funnels); kept means none broke
-        assert_eq!(over, broken.iter().any(|b| b.contains("deadlines")), "{v}");
+        assert_eq!(
+            over,
+            broken.iter().any(|b| b.contains("deadlines")),
+            "{v:?}"
+        );
         assert_eq!(
             stopped,
             broken.iter().any(|b| b.contains("safe stop")),
-            "{v}"
+            "{v:?}"
         );
-        assert_eq!(v["kept"].as_bool().unwrap(), broken.is_empty(), "{v}");
+        assert_eq!(v.kept, broken.is_empty(), "{v:?}");
     }
 }
 

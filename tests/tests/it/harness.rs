@@ -276,25 +276,30 @@ impl StateRecorder {
     }
 }
 
-/// Reads `dir/summary.json` as JSON, after checking that it reads as the library's typed
-/// [`RunSummary`] and that the type holds all of it (re-serialized, it is the same JSON).
+/// Reads `dir/summary.json` as JSON (for checks of the file's own shape), after the checks
+/// of [`run_summary`].
 pub fn read_summary(dir: &Path) -> serde_json::Value {
+    read_both(dir).1
+}
+
+/// Reads `dir/summary.json` as the library's [`RunSummary`], checking that the type holds
+/// all of the file (re-serialized, it is the same JSON).
+pub fn run_summary(dir: &Path) -> RunSummary {
+    read_both(dir).0
+}
+
+fn read_both(dir: &Path) -> (RunSummary, serde_json::Value) {
     let p = dir.join("summary.json");
     let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     let value: serde_json::Value = serde_json::from_str(&text).expect("summary.json is JSON");
-    let typed = run_summary(dir);
+    let typed = RunSummary::read(dir).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(
         serde_json::to_value(&typed).expect("summary serializes"),
         value,
         "{}: the typed summary does not hold all of the file",
         p.display()
     );
-    value
-}
-
-/// Reads `dir/summary.json` as the library's [`RunSummary`].
-pub fn run_summary(dir: &Path) -> RunSummary {
-    RunSummary::read(dir).unwrap_or_else(|e| panic!("{e}"))
+    (typed, value)
 }
 
 /// A small mixed fleet manifest: `scara` arms on a shared circle and `omni` robots on a

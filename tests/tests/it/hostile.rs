@@ -257,11 +257,8 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
             p.name
         );
     }
-    let summary = read_summary(&dir.path().join("out"));
-    assert!(
-        summary["rejected_payloads"].as_u64().unwrap_or(0) > 0,
-        "coordinator: {summary}"
-    );
+    let summary = run_summary(&dir.path().join("out"));
+    assert!(summary.rejected_payloads > 0, "coordinator: {summary:?}");
 
     // the trajectory is the simulation's: none of it reached a plant or a law (from the
     // coordinator's recording; the forged states carry seq 2^40 and are left out)
@@ -278,14 +275,11 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
         }
     }
     // every robot reached the end inside its funnels
-    for r in summary["robots"].as_array().unwrap() {
-        let id = r["robot"].as_str().unwrap();
-        assert_eq!(r["last_seq"].as_u64(), Some(3000), "{id} reached the end");
-        assert!(
-            r["worst_ex_ratio"].as_f64().unwrap() < 1.0,
-            "{id}: |e_x| < rho_x"
-        );
-        assert_eq!(r["ticks_outside_x"].as_u64(), Some(0), "{id}");
+    for r in &summary.robots {
+        let id = &r.robot;
+        assert_eq!(r.last_seq, Some(3000), "{id} reached the end");
+        assert!(r.worst_ex_ratio < 1.0, "{id}: |e_x| < rho_x");
+        assert_eq!(r.ticks_outside_x, 0, "{id}");
     }
     // and every state that was recorded is the simulation's to 1e-9
     let fleet = coordinator::fleet::Fleet::load_str("test", &manifest).unwrap();
@@ -306,7 +300,7 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
     eprintln!("{recorded} of 6002 states recorded under the flood");
     assert!(
         recorded * 100 >= 6002 * 99,
-        "{recorded} of 6002 states recorded (missing ticks: {:?}): {}\n{}",
+        "{recorded} of 6002 states recorded (missing ticks: {:?}): {:?}\n{}",
         states
             .iter()
             .map(|(r, m)| (
@@ -316,7 +310,7 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
                     .collect::<Vec<_>>()
             ))
             .collect::<Vec<_>>(),
-        summary["recording"],
+        summary.recording,
         plant.stderr()
     );
 }

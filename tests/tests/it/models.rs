@@ -162,8 +162,6 @@ fn plant_reports_joint_range_exits_as_events() {
         opened[1]
     );
     assert!(t(opened[1], "value") < -0.3);
-    let summary = read_summary(&out);
-    let counts: BTreeMap<String, u64> =
-        serde_json::from_value(summary["robots"][0]["events"].clone()).unwrap();
+    let counts: BTreeMap<String, u64> = run_summary(&out).robots[0].events.clone();
     assert_eq!(counts.get("joint-range"), Some(&2), "{counts:?}");
 }

@@ -34,7 +34,7 @@ fn manifest_of(file: &str, name: &str, mode: &str, dt: f64, duration: f64) -> St
 }
 
 struct Outcome {
-    summary: serde_json::Value,
+    summary: coordinator::run_summary::RunSummary,
     rec: coordinator::record::Recording,
     out: PathBuf,
 }
@@ -81,7 +81,7 @@ fn run(name: &str, text: &str, extra: &[&str], expect: i32) -> Option<(TempDir, 
         String::from_utf8_lossy(&status.stderr),
         logs()
     );
-    let summary = read_summary(&out);
+    let summary = run_summary(&out);
     let rec = coordinator::record::read_recording(&out.join("run.mcap")).expect("recording");
     Some((dir, Outcome { summary, rec, out }))
 }
@@ -97,16 +97,15 @@ fn run(name: &str, text: &str, extra: &[&str], expect: i32) -> Option<(TempDir, 
 ///   whole run: no gap longer than `max_gap` ticks (robots in `except`, whose link is cut,
 ///   are allowed the cut). The worst funnel ratios are printed, not asserted.
 fn assert_tracked(o: &Outcome, ticks: u64, complete: bool, max_gap: u64, except: &[&str]) {
-    let robots = o.summary["robots"].as_array().unwrap();
+    let robots = &o.summary.robots;
     assert_eq!(robots.len(), 5, "three arms and two omni robots");
     for r in robots {
-        let id = r["robot"].as_str().unwrap();
-        assert_eq!(r["last_seq"].as_u64(), Some(ticks), "{id} reached the end");
-        let cmds = r["cmds_seen"].as_u64().unwrap_or(0);
+        let id = r.robot.as_str();
+        assert_eq!(r.last_seq, Some(ticks), "{id} reached the end");
+        let cmds = r.cmds_seen;
         eprintln!(
             "{id}: worst |e_x|/rho_x {:.3}, {cmds} commands seen, {} deadline misses",
-            r["worst_ex_ratio"].as_f64().unwrap_or(f64::NAN),
-            r["deadline_misses"]
+            r.worst_ex_ratio, r.deadline_misses
         );
         let seqs: Vec<u64> = o
             .rec
@@ -122,11 +121,8 @@ fn assert_tracked(o: &Outcome, ticks: u64, complete: bool, max_gap: u64, except:
         if complete {
             assert_eq!(seqs.len() as u64, ticks + 1, "{id}: every state recorded");
             assert_eq!(cmds, ticks + 1, "{id}: every command seen");
-            assert!(
-                r["worst_ex_ratio"].as_f64().unwrap() < 1.0,
-                "{id}: |e_x| < rho_x: {r}"
-            );
-            assert_eq!(r["ticks_outside_x"].as_u64(), Some(0), "{id}");
+            assert!(r.worst_ex_ratio < 1.0, "{id}: |e_x| < rho_x: {r:?}");
+            assert_eq!(r.ticks_outside_x, 0, "{id}");
             continue;
         }
         assert!(cmds > 0, "{id}: no command seen");

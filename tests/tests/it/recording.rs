@@ -104,7 +104,8 @@ fn recording_reads_back_and_matches_its_schemas() {
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     let file = out.join("run.mcap");
     let by_topic = read_strict_and_validate(&file);
-    let summary = read_summary(&out);
+    let summary = run_summary(&out);
+    let rec = summary.recording.as_ref().expect("recording");
     for robot in ["arm-0", "omni-0"] {
         let states = &by_topic[&format!("ppc/rec1/robot/{robot}/state")];
         assert_eq!(states.len(), 1001, "{robot}: every state recorded once");
@@ -133,26 +134,26 @@ fn recording_reads_back_and_matches_its_schemas() {
         }
     }
     // counts: what the recorder says it wrote is what the file holds, and nothing was dropped
-    for (topic, c) in summary["recording"]["channels"].as_object().unwrap() {
+    for (topic, c) in &rec.channels {
         let n = by_topic.get(topic).map(|v| v.len()).unwrap_or(0) as u64;
-        assert_eq!(c["written"].as_u64(), Some(n), "{topic}");
-        assert_eq!(c["dropped"].as_u64(), Some(0), "{topic}");
-        assert_eq!(c["received"].as_u64(), Some(n), "{topic}");
+        assert_eq!(c.written, n, "{topic}");
+        assert_eq!(c.dropped, 0, "{topic}");
+        assert_eq!(c.received, n, "{topic}");
     }
     // recorded = published: the plant-sim's and the controller's own end-of-run counts,
     // key by key, equal what the file holds (lockstep: the loop's publishers never drop)
-    let c = &summary["recording"]["completeness"];
-    assert_eq!(c["missing"], serde_json::json!([]), "{c}");
-    assert_eq!(c["unreported_robots"], serde_json::json!([]), "{c}");
-    assert_eq!(c["nodes"].as_array().map(Vec::len), Some(2), "{c}");
+    let c = rec.completeness.as_ref().expect("completeness checked");
+    assert!(c.missing.is_empty(), "{c:?}");
+    assert!(c.unreported_robots.is_empty(), "{c:?}");
+    assert_eq!(c.nodes.len(), 2, "{c:?}");
     let mut checked = 0;
-    for (topic, ch) in summary["recording"]["channels"].as_object().unwrap() {
+    for (topic, ch) in &rec.channels {
         let is_loop = ["/state", "/cmd", "/telemetry"]
             .iter()
             .any(|leaf| topic.ends_with(leaf));
         if is_loop {
             let n = by_topic.get(topic).map(|v| v.len()).unwrap_or(0) as u64;
-            assert_eq!(ch["published"].as_u64(), Some(n), "{topic}: {ch}");
+            assert_eq!(ch.published, Some(n), "{topic}: {ch:?}");
             checked += 1;
         }
     }
@@ -189,7 +190,7 @@ fn disturbance_beyond_d_bar_is_reported_and_counts_match_the_events() {
     let (mut coord, out) = run_owned(&dir, "jerk1", &jerk_manifest("jerk1", 4.0), &[]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     let by_topic = read_strict_and_validate(&out.join("run.mcap"));
-    let summary = read_summary(&out);
+    let summary = run_summary(&out);
     let events = &by_topic["ppc/jerk1/events"];
     let closed: Vec<&serde_json::Value> = events.iter().filter(|e| !e["t_end"].is_null()).collect();
     let mut counted: BTreeMap<(String, String), u64> = BTreeMap::new();
@@ -201,12 +202,12 @@ fn disturbance_beyond_d_bar_is_reported_and_counts_match_the_events() {
             ))
             .or_default() += 1;
     }
-    for r in summary["robots"].as_array().unwrap() {
-        let id = r["robot"].as_str().unwrap();
-        for (kind, n) in r["events"].as_object().unwrap() {
+    for r in &summary.robots {
+        let id = r.robot.as_str();
+        for (kind, n) in &r.events {
             assert_eq!(
                 counted.get(&(id.to_string(), kind.clone())).copied(),
-                n.as_u64(),
+                Some(*n),
                 "{id} {kind}: summary vs events channel"
             );
         }
@@ -215,12 +216,7 @@ fn disturbance_beyond_d_bar_is_reported_and_counts_match_the_events() {
             .filter(|((rid, _), _)| rid == id)
             .map(|(_, n)| n)
             .sum();
-        let summed: u64 = r["events"]
-            .as_object()
-            .unwrap()
-            .values()
-            .filter_map(|v| v.as_u64())
-            .sum();
+        let summed: u64 = r.events.values().sum();
         assert_eq!(
             recorded, summed,
             "{id}: no event the summary does not count"
@@ -262,13 +258,7 @@ fn disturbance_beyond_d_bar_is_reported_and_counts_match_the_events() {
     assert!(closed
         .iter()
         .all(|e| e["robot"] != "omni-0" || (e["kind"] != "funnel-x" && e["kind"] != "funnel-v")));
-    let arm0_summary = summary["robots"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["robot"] == "arm-0")
-        .unwrap();
-    assert!(arm0_summary["time_outside_x"].as_f64().unwrap() > 0.0);
+    assert!(summary.robot("arm-0").unwrap().time_outside_x > 0.0);
 }
 
 /// `coordinator analyze` on the recorded file alone gives the live summary's numbers, and
@@ -491,12 +481,12 @@ fn split_size_writes_several_whole_files() {
         ],
     );
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
-    let summary = read_summary(&out);
-    let files: Vec<String> = summary["recording"]["files"]
-        .as_array()
-        .unwrap()
+    let files: Vec<String> = run_summary(&out)
+        .recording
+        .expect("recording")
+        .files
         .iter()
-        .map(|f| f.as_str().unwrap().to_string())
+        .map(|f| f.display().to_string())
         .collect();
     assert!(files.len() >= 3, "{files:?}");
     let mut states = 0;
@@ -569,16 +559,17 @@ fn the_coordinator_subscribes_to_no_loop_key_and_records_the_loop_from_the_taps(
         coord.stderr()
     );
     // and the loop is recorded whole, from the taps
-    let summary = read_summary(&out);
-    let c = &summary["recording"]["completeness"];
-    assert_eq!(c["missing"], serde_json::json!([]), "{c}");
+    let summary = run_summary(&out);
+    let rec = summary.recording.as_ref().expect("recording");
+    let c = rec.completeness.as_ref().expect("completeness checked");
+    assert!(c.missing.is_empty(), "{c:?}");
     let ticks = 30_001; // 30 s at 1 ms, seq 0..=30 000
-    let r = &summary["robots"][0];
-    assert_eq!(r["ticks_seen"].as_u64(), Some(ticks), "{r}");
-    assert_eq!(r["cmds_seen"].as_u64(), Some(ticks), "{r}");
+    let r = &summary.robots[0];
+    assert_eq!(r.ticks_seen, ticks, "{r:?}");
+    assert_eq!(r.cmds_seen, ticks, "{r:?}");
     for leaf in ["state", "cmd"] {
-        let ch = &summary["recording"]["channels"][k(&format!("robot/arm-0/{leaf}"))];
-        assert_eq!(ch["written"].as_u64(), Some(ticks), "{leaf}: {ch}");
-        assert_eq!(ch["published"].as_u64(), Some(ticks), "{leaf}: {ch}");
+        let ch = &rec.channels[&k(&format!("robot/arm-0/{leaf}"))];
+        assert_eq!(ch.written, ticks, "{leaf}: {ch:?}");
+        assert_eq!(ch.published, Some(ticks), "{leaf}: {ch:?}");
     }
 }

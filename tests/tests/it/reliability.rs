@@ -335,21 +335,16 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
         coord.stderr()
     );
 
-    let summary = read_summary(&dir.path().join("out"));
-    for v in summary["verdicts"].as_array().unwrap() {
-        assert_eq!(v["kept"], false, "{v}");
-        assert!(v["safe_stops"].as_u64().unwrap() > 0, "{v}");
-        let why = v["broken"].as_array().unwrap();
-        assert!(
-            why.iter()
-                .any(|b| b.as_str().unwrap().contains("safe stop")),
-            "{v}"
-        );
+    let summary = run_summary(&dir.path().join("out"));
+    for v in &summary.verdicts {
+        assert!(!v.kept, "{v:?}");
+        assert!(v.safe_stops > 0, "{v:?}");
+        assert!(v.broken.iter().any(|b| b.contains("safe stop")), "{v:?}");
     }
-    for r in summary["robots"].as_array().unwrap() {
-        let id = r["robot"].as_str().unwrap();
-        assert_eq!(r["last_seq"].as_u64(), Some(ticks), "{id} reached the end");
-        let stops = r["events"][SAFE_STOP_EVENT].as_u64().unwrap_or(0);
+    for r in &summary.robots {
+        let id = r.robot.as_str();
+        assert_eq!(r.last_seq, Some(ticks), "{id} reached the end");
+        let stops = r.events.get(SAFE_STOP_EVENT).copied().unwrap_or(0);
         let seen = tap
             .stops
             .lock()
@@ -495,7 +490,7 @@ fn partition_between_plant_and_controller_safe_stops_and_resumes() {
         .filter_map(|m| serde_json::from_slice::<EventMsg>(&m.data).ok())
         .filter(|e| e.kind == SAFE_STOP_EVENT)
         .collect();
-    let summary = read_summary(&out);
+    let summary = run_summary(&out);
     for robot in ["arm-0", "omni-0"] {
         // the stop over the cut: of this robot's closed stops, the one that overlaps the cut
         // most (a loaded machine can add short stops just before the cut, which the live
@@ -563,16 +558,7 @@ fn partition_between_plant_and_controller_safe_stops_and_resumes() {
             checked > 2000,
             "{robot}: {checked} ticks of the stop recorded"
         );
-        let r = summary["robots"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["robot"] == robot)
-            .unwrap();
-        assert_eq!(
-            r["last_seq"].as_u64(),
-            Some(ticks),
-            "{robot} reached the end"
-        );
+        let r = summary.robot(robot).unwrap();
+        assert_eq!(r.last_seq, Some(ticks), "{robot} reached the end");
     }
 }

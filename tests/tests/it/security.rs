@@ -180,14 +180,11 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
 
     // the authorised controller commanded the robots through the router to the end, and no
     // forged command was ever applied: the arm's applied input is never the forged one
-    let summary = read_summary(&out);
-    for r in summary["robots"].as_array().unwrap() {
-        let id = r["robot"].as_str().unwrap();
-        assert_eq!(r["last_seq"].as_u64(), Some(400), "{id} reached the end");
-        assert!(
-            r["cmds_seen"].as_u64().unwrap_or(0) > 200,
-            "{id}: commanded: {r}"
-        );
+    let summary = run_summary(&out);
+    for r in &summary.robots {
+        let id = &r.robot;
+        assert_eq!(r.last_seq, Some(400), "{id} reached the end");
+        assert!(r.cmds_seen > 200, "{id}: commanded: {r:?}");
     }
     let rec = coordinator::record::read_recording(&out.join("run.mcap")).unwrap();
     let applied: Vec<Vec<f64>> = rec
