@@ -1,4 +1,4 @@
-//! Every key expression of the fleet, built in one place (layout in DESIGN.md):
+//! Every key expression of the fleet, built in one place (the layout is described in docs/design.md):
 //!
 //! ```text
 //! ppc/<fleet>/robot/<id>/state       plant-sim → controller
