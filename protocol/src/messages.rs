@@ -5,7 +5,7 @@
 //! The postcard layout of each message is its fields in declaration order: `String` is a
 //! varint length then UTF-8 bytes, `u64`/`u32` are varints, `f64` is 8 bytes little-endian,
 //! `Vec<f64>` is a varint length then the values, `bool` one byte, `Option<T>` a 0/1 byte
-//! then T, an enum a varint variant index then its fields (see the table in docs/fleet.md).
+//! then T, an enum a varint variant index then its fields (see the table in docs/wire.md).
 
 use serde::{Deserialize, Serialize};
 
