@@ -69,44 +69,24 @@ pub struct Ends<'a> {
     pub tap: &'a Outbox,
 }
 
-/// The tap key of an in-plant law's state or command on `key`, with its publisher there for
-/// outside subscribers: best effort, below the loop's priority (the recorder has the tap).
+/// The tap key of an in-plant law's message on `key`, with its publisher there, below the
+/// loop's priority. A `tapped` message (state, command) reaches the recorder through the tap,
+/// so its own key is best effort, for outside subscribers; an untapped one (telemetry: the
+/// recorder subscribes to telemetry keys) is put there reliably.
 async fn own(
     session: &zenoh::Session,
     key: String,
     encoding: Encoding,
     counts: &PutCounts,
+    tapped: bool,
 ) -> anyhow::Result<TapKey> {
-    let p = publisher(
-        session,
-        key,
-        encoding,
-        CongestionControl::Drop,
-        Priority::Data,
-        false,
-    )
-    .await?;
-    Ok(TapKey::own(p, counts, true))
-}
-
-/// An in-plant law's telemetry on `key`: not tapped (the recorder subscribes to telemetry
-/// keys), put reliably there, below the loop's priority.
-async fn own_telemetry(
-    session: &zenoh::Session,
-    key: String,
-    encoding: Encoding,
-    counts: &PutCounts,
-) -> anyhow::Result<TapKey> {
-    let p = publisher(
-        session,
-        key,
-        encoding,
-        CongestionControl::Block,
-        Priority::Data,
-        false,
-    )
-    .await?;
-    Ok(TapKey::own(p, counts, false))
+    let congestion = if tapped {
+        CongestionControl::Drop
+    } else {
+        CongestionControl::Block
+    };
+    let p = publisher(session, key, encoding, congestion, Priority::Data, false).await?;
+    Ok(TapKey::own(p, counts, tapped))
 }
 
 impl Hosted {
@@ -152,13 +132,21 @@ impl Hosted {
                     None
                 } else {
                     Some([
-                        own(session, keys.state(&c.id), StateMsg::encoding(), counts).await?,
-                        own(session, keys.cmd(&c.id), CmdMsg::encoding(), counts).await?,
-                        own_telemetry(
+                        own(
+                            session,
+                            keys.state(&c.id),
+                            StateMsg::encoding(),
+                            counts,
+                            true,
+                        )
+                        .await?,
+                        own(session, keys.cmd(&c.id), CmdMsg::encoding(), counts, true).await?,
+                        own(
                             session,
                             keys.telemetry(&c.id),
                             TelemetryMsg::encoding(),
                             counts,
+                            false,
                         )
                         .await?,
                     ])
@@ -213,11 +201,11 @@ impl Hosted {
         tracing::info!(node = %node_id, "batch mode: one state message per tick");
         if any_in_plant {
             let (s, e) = (keys.batch_state(node_id), StateBatchMsg::encoding());
-            let state = own(session, s, e, counts).await?;
+            let state = own(session, s, e, counts, true).await?;
             let (c, e) = (keys.batch_cmd(node_id, node_id), CmdBatchMsg::encoding());
-            let cmd = own(session, c, e, counts).await?;
+            let cmd = own(session, c, e, counts, true).await?;
             let (t, e) = (keys.batch_telemetry(node_id), TelemetryBatchMsg::encoding());
-            let tel = own_telemetry(session, t, e, counts).await?;
+            let tel = own(session, t, e, counts, false).await?;
             h.in_plant = Some(InPlantTap::Batch([state, cmd, tel]));
         }
         Ok(h)
