@@ -30,6 +30,9 @@
 //! * [`run_summary`]: `summary.json` as a type ([`run_summary::RunSummary`]), written by a
 //!   run and read back by fleet-bench and the tests.
 //! * [`series`]: one robot's recorded time series, collected by the summary, drawn by the plots.
+//! * [`session`]: `coordinator run` as a library: a [`session::RunSession`] and its steps
+//!   (serve configs, spawn the nodes, wait for them, attach or start, pump, finish).
+//! * [`live_view`]: the run's live terminal view (progress bar, one line per robot).
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
 
@@ -41,6 +44,7 @@ pub mod fleet;
 pub mod fuzzing;
 pub mod histogram;
 pub mod hops;
+pub mod live_view;
 pub mod model_bounds;
 pub mod monitor;
 pub mod plan;
@@ -51,6 +55,7 @@ pub mod run_summary;
 pub mod scenario;
 pub mod seq_window;
 pub mod series;
+pub mod session;
 pub mod sim;
 pub mod summary;
 pub mod verdict;

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::schema::Kind;
 
 /// Chunk compression.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Compression {
     /// None.

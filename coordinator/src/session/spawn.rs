@@ -1,23 +1,24 @@
-//! Spawning the local controller and plant-sim processes of a run.
+//! Spawning the local controller and plant-sim processes of a run, and reaping them.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
+use super::RunError;
 
 /// A free port on 127.0.0.1 for a spawned node's listener, outside the ephemeral range (so
 /// the other nodes' outgoing connections cannot take it before the node binds it).
-pub fn free_port() -> anyhow::Result<u16> {
-    protocol::ports::free_local_port().context("finding a free port")
+pub fn free_port() -> Result<u16, RunError> {
+    protocol::ports::free_local_port().map_err(RunError::io("finding a free port"))
 }
 
 /// Where the sibling binaries are: `--bin-dir`, else the directory of this executable.
-pub fn bin_dir(explicit: Option<&Path>) -> anyhow::Result<PathBuf> {
+pub fn bin_dir(explicit: Option<&Path>) -> Result<PathBuf, RunError> {
     if let Some(d) = explicit {
         return Ok(d.to_path_buf());
     }
-    let exe = std::env::current_exe().context("locating the coordinator executable")?;
+    let exe =
+        std::env::current_exe().map_err(RunError::io("locating the coordinator executable"))?;
     Ok(exe.parent().map(Path::to_path_buf).unwrap_or_default())
 }
 
@@ -28,19 +29,19 @@ pub struct Node {
 }
 
 /// Starts `bin` from `dir` with `args`.
-pub fn spawn(dir: &Path, bin: &str, name: &str, args: &[String]) -> anyhow::Result<Node> {
+pub fn spawn(dir: &Path, bin: &str, name: &str, args: &[String]) -> Result<Node, RunError> {
     let path = dir.join(bin);
     if !path.exists() {
-        anyhow::bail!(
+        return Err(RunError::Failed(format!(
             "{} not found: build the workspace's binaries first (cargo build --release --bins) or pass --bin-dir",
             path.display()
-        );
+        )));
     }
     let child = Command::new(&path)
         .args(args)
         .stdin(Stdio::null())
         .spawn()
-        .with_context(|| format!("starting {}", path.display()))?;
+        .map_err(RunError::io(format!("starting {}", path.display())))?;
     tracing::info!(node = name, pid = child.id(), "spawned");
     Ok(Node {
         name: name.to_string(),

@@ -3,8 +3,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use coordinator::analyze::{analyze, Analysis};
-use coordinator::record::{read_recording, recover};
+use coordinator::analyze::Analysis;
+use coordinator::record::recover;
 use coordinator::summary::table;
 
 use crate::ExitCode;
@@ -36,25 +36,7 @@ pub struct RecoverArgs {
 }
 
 fn load(path: &Path) -> anyhow::Result<Analysis> {
-    let rec = read_recording(path)?;
-    if let Some(why) = &rec.truncated {
-        eprintln!(
-            "{}: read up to its last complete chunk ({why}); `coordinator recover` makes it whole",
-            path.display()
-        );
-    }
-    Ok(analyze(&rec)?)
-}
-
-/// Draws every robot's plots of `file` into `dir`.
-pub fn plots_of(file: &Path, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let a = load(file)?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut out = Vec::new();
-    for s in &a.series {
-        out.extend(coordinator::plot::plot_robot(s, dir)?);
-    }
-    Ok(out)
+    Ok(coordinator::session::plots::load(path)?)
 }
 
 pub fn analyze_cmd(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {

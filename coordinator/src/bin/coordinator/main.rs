@@ -4,10 +4,8 @@
 mod analyze_cmd;
 mod check;
 mod compare_cmd;
-mod nodes;
 mod plan_cmd;
 mod run;
-mod spawn;
 
 use clap::{Parser, Subcommand};
 use protocol::node::Shutdown;

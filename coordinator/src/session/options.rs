@@ -1,0 +1,71 @@
+//! What a run is asked to do: the plain options the `coordinator run` flags convert into.
+
+use std::path::PathBuf;
+
+use protocol::zenoh_args::CommonArgs;
+
+use crate::record::Compression;
+
+/// The options of one run (`coordinator run`'s flags, without the flag parser).
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The fleet manifest (none: the embedded demo fleet).
+    pub manifest: Option<PathBuf>,
+    /// Do not spawn local nodes: wait for nodes started elsewhere.
+    pub no_spawn: bool,
+    /// Write run.mcap, summary.json and plots into this folder.
+    pub out: Option<PathBuf>,
+    /// Refuse to start when a robot is infeasible.
+    pub strict: bool,
+    /// Where the controller and plant-sim binaries are (none: next to this executable).
+    pub bin_dir: Option<PathBuf>,
+    /// Override the manifest's time mode.
+    pub time_mode: Option<protocol::Mode>,
+    /// Override the manifest's duration (s).
+    pub duration: Option<f64>,
+    /// How long to wait for every node to be alive (s).
+    pub alive_timeout: f64,
+    /// Abort when no robot makes progress for this long (s).
+    pub stall_timeout: f64,
+    /// Chunk compression of the recording.
+    pub compression: Compression,
+    /// Start a new recording file after this many bytes.
+    pub split_size: Option<u64>,
+    /// Start a new recording file after this many seconds.
+    pub split_duration: Option<f64>,
+    /// Recorder queue capacity (messages).
+    pub record_queue: usize,
+    /// What the verdict does.
+    pub verdict: VerdictMode,
+    /// Skip the realtime preflight.
+    pub no_preflight: bool,
+    /// CPU placement of a realtime run whose nodes this coordinator spawns.
+    pub pin: Pin,
+    /// Keep this coordinator's threads on these CPUs (overrides `pin`'s choice for it).
+    pub cpus: Vec<usize>,
+    /// Skip the plots at the end of the run.
+    pub no_plots: bool,
+    /// Zenoh settings.
+    pub zenoh: CommonArgs,
+}
+
+/// What the verdict does at the end of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VerdictMode {
+    /// End with [`RunExit::GuaranteeBroken`](super::RunExit::GuaranteeBroken) when a robot
+    /// broke its guarantee.
+    Exit,
+    /// Print the verdict only.
+    Report,
+}
+
+/// Where a realtime run's processes go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pin {
+    /// `Loop` when some robot has a controller process, else `Off`.
+    Auto,
+    /// The loop's nodes on the last allowed CPU, the coordinator on the others.
+    Loop,
+    /// Wherever the OS puts them.
+    Off,
+}

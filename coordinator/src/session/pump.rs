@@ -1,0 +1,329 @@
+//! Step 5, pumping: the watch loop. Every [`MONITOR_PACE`] it drains the robot traffic into
+//! the trackers, takes the nodes' events, checks for stale robots and stalls, publishes the
+//! monitors' events, answers the status and redraws the live view, until every robot
+//! reached its last tick or the run is interrupted.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use protocol::node::{unix_now_ns, Shutdown};
+use protocol::{EventMsg, RejectCounter, WireMessage};
+use tokio::sync::mpsc::error::TryRecvError;
+
+use super::ending::EndCondition;
+use super::events::{is_tracked_node_event, publish_events};
+use super::serve::Served;
+use super::stall::{stall_message, Every, StallDetector};
+use super::traffic::{NodeEvents, TrafficFeed, TrafficItem};
+use super::RunError;
+use crate::batch::Traffic;
+use crate::fleet::Fleet;
+use crate::live_view::{LiveView, Progress};
+use crate::summary::RobotTracker;
+
+/// How often the watch loop drains the robot traffic: the coordinator is off the loop's
+/// path, so it wakes once per pace rather than once per message (each wake-up on a small
+/// machine delays the loop's own), and the per-iteration checks run once per burst.
+pub const MONITOR_PACE: Duration = Duration::from_millis(5);
+
+/// Most channel items taken in one burst.
+const MAX_BURST: usize = 1 << 16;
+
+/// How often the trackers look for robots gone quiet.
+const STALE_CHECK: Duration = Duration::from_millis(100);
+
+/// The watch loop's state.
+pub struct Watch<'a> {
+    fleet: &'a Fleet,
+    run_id: u64,
+    ticks: u64,
+    /// Every robot's tracker, by id.
+    pub trackers: BTreeMap<String, RobotTracker>,
+    /// Payloads that did not decode.
+    pub rejects: RejectCounter,
+    stall: StallDetector,
+    end: EndCondition,
+    stale_check: Every,
+    print: Every,
+    view: LiveView,
+}
+
+impl<'a> Watch<'a> {
+    /// The watch of run `run_id` of `fleet`, stalling after `stall_timeout_s`, its live view
+    /// on a terminal when `tty`.
+    pub fn new(fleet: &'a Fleet, run_id: u64, stall_timeout_s: f64, tty: bool) -> Watch<'a> {
+        let now = Instant::now();
+        let view = LiveView::new(tty);
+        Watch {
+            fleet,
+            run_id,
+            ticks: fleet.manifest.run.ticks(),
+            trackers: fleet
+                .robots
+                .iter()
+                .filter_map(|c| RobotTracker::new(c).map(|t| (c.id.clone(), t)))
+                .collect(),
+            rejects: RejectCounter::default(),
+            stall: StallDetector::new(stall_timeout_s, now),
+            end: EndCondition::default(),
+            stale_check: Every::new(STALE_CHECK, now),
+            print: Every::new(view.period(), now),
+            view,
+        }
+    }
+
+    /// Whether every robot's last state arrived and its command (or a second has passed).
+    pub fn done(&mut self, now: Instant) -> bool {
+        let ticks = self.ticks;
+        let states = self
+            .trackers
+            .values()
+            .all(|t| t.stats.last_seq.is_some_and(|s| s >= ticks));
+        let cmds = self
+            .trackers
+            .values()
+            .all(|t| t.stats.last_cmd_seq.is_some_and(|s| s >= ticks));
+        self.end.done(now, states, cmds)
+    }
+
+    /// Feeds one message received at `received_ns` to its robot's tracker (this run's only):
+    /// the monitors' events.
+    pub fn on_traffic(&mut self, received_ns: u64, sample: Traffic) -> Vec<EventMsg> {
+        let msg = match sample.decoded(&self.fleet.keys) {
+            Ok(Some(m)) => m,
+            Ok(None) => return Vec::new(),
+            Err((key, e)) => {
+                self.rejects.record(&key, &e);
+                return Vec::new();
+            }
+        };
+        let run_id = self.run_id;
+        match msg {
+            Traffic::State(s) if s.run_id == run_id => {
+                if let Some(tr) = self.trackers.get_mut(&s.robot) {
+                    self.stall.progressed(Instant::now());
+                    return tr.on_state(&s, received_ns);
+                }
+            }
+            Traffic::Cmd(c) if c.run_id == run_id => {
+                if let Some(tr) = self.trackers.get_mut(&c.robot) {
+                    return tr.on_cmd(&c);
+                }
+            }
+            Traffic::Telemetry(t) if t.run_id == run_id => {
+                if let Some(tr) = self.trackers.get_mut(&t.robot) {
+                    tr.on_telemetry(&t);
+                }
+            }
+            _ => {}
+        }
+        Vec::new()
+    }
+
+    /// Feeds a burst of channel items: the monitors' events.
+    pub fn on_burst(&mut self, burst: Vec<TrafficItem>) -> Vec<EventMsg> {
+        let mut evs = Vec::new();
+        for (received_ns, items) in burst {
+            for sample in items {
+                evs.extend(self.on_traffic(received_ns, sample));
+            }
+        }
+        evs
+    }
+
+    /// Takes the events the nodes published (printed above the live view).
+    fn on_node_events(&mut self, sub: &NodeEvents) {
+        while let Ok(Some(sample)) = sub.try_recv() {
+            let bytes = sample.payload().to_bytes();
+            match EventMsg::decode(sample.encoding(), &bytes) {
+                Ok(e) if is_tracked_node_event(&e) => {
+                    if let Some(tr) = e.robot.as_deref().and_then(|r| self.trackers.get_mut(r)) {
+                        tr.on_node_event(&e);
+                        self.view.node_event(&e);
+                    }
+                }
+                Ok(_) => {}
+                Err(err) => self.rejects.record(&self.fleet.keys.events(), &err),
+            }
+        }
+    }
+
+    /// Every [`STALE_CHECK`]: the events of robots gone quiet.
+    fn check_stale(&mut self, now: Instant) -> Vec<EventMsg> {
+        if !self.stale_check.due(now) {
+            return Vec::new();
+        }
+        let now_ns = unix_now_ns();
+        self.trackers
+            .values_mut()
+            .filter_map(|t| t.check_stale(now_ns))
+            .collect()
+    }
+
+    /// An error naming the robots not finished when no robot progressed for the stall
+    /// timeout (`lost`: messages the monitor's queue dropped).
+    pub fn check_stall(&self, now: Instant, lost: u64) -> Result<(), RunError> {
+        if !self.stall.stalled(now) {
+            return Ok(());
+        }
+        let ticks = self.ticks;
+        let behind: Vec<(String, Option<u64>)> = self
+            .trackers
+            .values()
+            .filter(|t| t.stats.last_seq.is_none_or(|s| s < ticks))
+            .map(|t| (t.stats.robot.clone(), t.stats.last_seq))
+            .collect();
+        Err(RunError::Failed(stall_message(
+            self.stall.timeout_s(),
+            &behind,
+            lost,
+        )))
+    }
+
+    /// The fleet's progress now.
+    pub fn progress(&self) -> Progress {
+        let seqs = self.trackers.values().map(|t| t.stats.last_seq);
+        Progress::of(seqs, self.ticks, self.fleet.manifest.run.dt)
+    }
+
+    /// When due: updates the status answer and redraws the live view.
+    fn show(&mut self, served: &Served, now: Instant) {
+        if !self.print.due(now) {
+            return;
+        }
+        let p = self.progress();
+        let robots = self.trackers.values().map(|t| t.stats.clone()).collect();
+        served.status.progress(p.pct, p.t, robots);
+        self.view.draw(p, &self.fleet.manifest.run, &self.trackers);
+    }
+
+    /// One turn of the loop after the pace: traffic, node events, stale robots, the events
+    /// published, stalls, the status and the view.
+    async fn turn(&mut self, served: &Served, feed: &mut TrafficFeed) -> Result<(), RunError> {
+        let burst = drain(feed)?;
+        let mut evs = self.on_burst(burst);
+        self.on_node_events(&feed.node_events);
+        evs.extend(self.check_stale(Instant::now()));
+        if !evs.is_empty() {
+            self.view.printed_over();
+            publish_events(&served.events, &evs, self.view.tty()).await;
+        }
+        self.check_stall(Instant::now(), feed.lost())?;
+        self.show(served, Instant::now());
+        Ok(())
+    }
+
+    /// Watches until every robot reached its last tick: `Ok(true)` when interrupted.
+    pub async fn pump(
+        &mut self,
+        served: &Served,
+        feed: &mut TrafficFeed,
+        shutdown: &Shutdown,
+    ) -> Result<bool, RunError> {
+        loop {
+            if shutdown.is_triggered() {
+                return Ok(true);
+            }
+            if self.done(Instant::now()) {
+                return Ok(false);
+            }
+            tokio::time::sleep(MONITOR_PACE).await;
+            self.turn(served, feed).await?;
+        }
+    }
+}
+
+/// What queued in the traffic channel (at most [`MAX_BURST`] items).
+fn drain(feed: &mut TrafficFeed) -> Result<Vec<TrafficItem>, RunError> {
+    let mut burst = Vec::new();
+    while burst.len() < MAX_BURST {
+        match feed.rx.try_recv() {
+            Ok(item) => burst.push(item),
+            Err(TryRecvError::Empty) => break,
+            Err(TryRecvError::Disconnected) => {
+                return Err(RunError::Failed("robot subscription closed".into()))
+            }
+        }
+    }
+    Ok(burst)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::StateMsg;
+
+    fn state(fleet: &Fleet, robot: usize, run_id: u64, seq: u64) -> Traffic {
+        let c = &fleet.robots[robot];
+        let n = c.dof();
+        Traffic::State(StateMsg {
+            robot: c.id.clone(),
+            run_id,
+            seq,
+            t: seq as f64 * c.run.dt,
+            x: vec![0.0; n],
+            v: vec![0.0; n],
+            d: vec![0.0; n],
+            u_applied: vec![0.0; n],
+            deadline_misses: 0,
+            clamps: 0,
+            rtt_ns: 100_000,
+            late_rtt_ns: 0,
+            tick_late_ns: 0,
+        })
+    }
+
+    fn demo() -> Fleet {
+        Fleet::default_fleet().expect("demo fleet")
+    }
+
+    #[test]
+    fn only_this_runs_states_reach_the_trackers() {
+        let fleet = demo();
+        let mut w = Watch::new(&fleet, 7, 30.0, false);
+        let id = fleet.robots[0].id.clone();
+        w.on_traffic(1, state(&fleet, 0, 8, 10));
+        assert_eq!(w.trackers[&id].stats.last_seq, None, "another run's state");
+        w.on_traffic(1, state(&fleet, 0, 7, 10));
+        assert_eq!(w.trackers[&id].stats.last_seq, Some(10));
+        assert_eq!(w.progress().pct, 0, "the other robots are at tick 0");
+    }
+
+    #[test]
+    fn a_stall_names_the_robots_not_finished() {
+        let fleet = demo();
+        let mut w = Watch::new(&fleet, 7, 1.0, false);
+        let ticks = fleet.manifest.run.ticks();
+        w.on_traffic(1, state(&fleet, 0, 7, ticks));
+        let now = Instant::now();
+        assert!(w.check_stall(now, 0).is_ok());
+        let err = w
+            .check_stall(now + Duration::from_secs(2), 0)
+            .expect_err("stalled")
+            .to_string();
+        assert!(err.starts_with("no progress for 1 s"), "{err}");
+        assert!(
+            !err.contains(&fleet.robots[0].id),
+            "a finished robot is not named: {err}"
+        );
+        assert!(
+            err.contains(&format!("{} (at tick none)", fleet.robots[1].id)),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_watch_is_done_a_second_after_the_last_states_without_commands() {
+        let fleet = demo();
+        let mut w = Watch::new(&fleet, 7, 30.0, false);
+        let ticks = fleet.manifest.run.ticks();
+        let now = Instant::now();
+        assert!(!w.done(now));
+        for i in 0..fleet.robots.len() {
+            w.on_traffic(1, state(&fleet, i, 7, ticks));
+        }
+        assert_eq!(w.progress().pct, 100);
+        assert!(!w.done(now), "waits for the last commands");
+        assert!(w.done(now + Duration::from_millis(1100)));
+    }
+}
