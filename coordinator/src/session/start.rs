@@ -17,10 +17,10 @@ use crate::batch::Traffic;
 use crate::record::Recorder;
 
 /// How long to listen for a run in progress before starting one.
-const ATTACH_PROBE: Duration = Duration::from_millis(700);
+pub const ATTACH_PROBE: Duration = Duration::from_millis(700);
 
 /// How far ahead a realtime run's first tick is put, so every node hears `Start` in time.
-const REALTIME_LEAD_NS: u64 = 300_000_000;
+pub const REALTIME_LEAD_NS: u64 = 300_000_000;
 
 /// A run under way: what it is and what records it.
 pub struct Started {
@@ -85,52 +85,24 @@ impl RunSession {
         feed: &mut TrafficFeed,
     ) -> Result<Option<Started>, RunError> {
         let (fleet, keys) = (&self.fleet, &self.fleet.keys);
-        let run = &fleet.manifest.run;
-        let ticks = run.ticks();
-        if !wait_alive(
-            &served.session,
-            fleet,
-            &self.shutdown,
-            self.opts.alive_timeout,
-        )
-        .await?
-        {
+        let timeout = self.opts.alive_timeout;
+        if !wait_alive(&served.session, fleet, &self.shutdown, timeout).await? {
             return Ok(None);
         }
         // a run in progress? (a restarted coordinator attaches instead of restarting it)
+        let ticks = fleet.manifest.run.ticks();
         let attach_to = probe_running(feed, keys, ticks).await?;
         let attached = attach_to.is_some();
         let run_id = attach_to.unwrap_or_else(unix_now_ns);
 
         // record everything of the fleet from here on (the receive path only copies bytes)
-        let recorder = match &self.opts.out {
-            Some(dir) => {
-                let opts = recorder_options(&self.opts, fleet, &self.feas, run_id)?;
-                Some(start_recorder(dir, fleet, opts)?)
-            }
-            None => None,
-        };
-        let rec_subs = match &recorder {
-            Some(r) => recorder_subscribers(&served.session, keys, r).await?,
-            None => Vec::new(),
-        };
+        let (recorder, rec_subs) = self.start_recording(served, run_id).await?;
         let reports = NodeReports::subscribe(&served.session, keys).await?;
         publish_events(&served.events, &infeasible_flags(&self.feas), self.tty).await;
         if attached {
             eprintln!("attached to run {run_id} already in progress");
         } else {
-            served
-                .run_pub
-                .put(start_msg(run_id, run.mode, ticks, unix_now_ns()).encode())
-                .await
-                .map_err(|e| RunError::Zenoh {
-                    what: "publishing the run start",
-                    message: e.to_string(),
-                })?;
-            eprintln!(
-                "run {run_id} started: {} ticks of {} s, {:?}",
-                ticks, run.dt, run.mode
-            );
+            self.start(served, run_id).await?;
         }
         served.status.running(run_id);
         Ok(Some(Started {
@@ -140,6 +112,40 @@ impl RunSession {
             rec_subs,
             reports,
         }))
+    }
+
+    /// The recorder and its subscribers, with `out`.
+    async fn start_recording(
+        &self,
+        served: &Served,
+        run_id: u64,
+    ) -> Result<(Option<Recorder>, Vec<Subscriber<()>>), RunError> {
+        let Some(dir) = &self.opts.out else {
+            return Ok((None, Vec::new()));
+        };
+        let opts = recorder_options(&self.opts, &self.fleet, &self.feas, run_id)?;
+        let recorder = start_recorder(dir, &self.fleet, opts)?;
+        let subs = recorder_subscribers(&served.session, &self.fleet.keys, &recorder).await?;
+        Ok((Some(recorder), subs))
+    }
+
+    /// Starts run `run_id` on the nodes.
+    async fn start(&self, served: &Served, run_id: u64) -> Result<(), RunError> {
+        let run = &self.fleet.manifest.run;
+        let ticks = run.ticks();
+        served
+            .run_pub
+            .put(start_msg(run_id, run.mode, ticks, unix_now_ns()).encode())
+            .await
+            .map_err(|e| RunError::Zenoh {
+                what: "publishing the run start",
+                message: e.to_string(),
+            })?;
+        eprintln!(
+            "run {run_id} started: {} ticks of {} s, {:?}",
+            ticks, run.dt, run.mode
+        );
+        Ok(())
     }
 }
 

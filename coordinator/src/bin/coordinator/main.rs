@@ -6,6 +6,7 @@ mod check;
 mod compare_cmd;
 mod plan_cmd;
 mod run;
+mod run_values;
 
 use clap::{Parser, Subcommand};
 use protocol::node::Shutdown;

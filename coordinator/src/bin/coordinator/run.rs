@@ -4,12 +4,12 @@
 
 use std::path::PathBuf;
 
-use coordinator::record::Compression;
 use coordinator::session::{self, RunExit, RunOptions};
 use protocol::node::Shutdown;
 use protocol::zenoh_args::CommonArgs;
 use protocol::Mode;
 
+use crate::run_values::{CompressionArg, Pin, TimeMode, VerdictMode};
 use crate::ExitCode;
 
 /// `coordinator run` arguments.
@@ -80,44 +80,6 @@ pub struct RunArgs {
     pub zenoh: CommonArgs,
 }
 
-/// `--verdict`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum VerdictMode {
-    /// Exit with status 5 when a robot broke its guarantee.
-    Exit,
-    /// Print the verdict only.
-    Report,
-}
-
-/// The manifest's `mode`, on the command line.
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum TimeMode {
-    Lockstep,
-    Realtime,
-}
-
-/// Where a realtime run's processes go (`--pin`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Pin {
-    /// `loop` when some robot has a controller process, else `off`.
-    Auto,
-    /// The loop's nodes on the last allowed CPU, the coordinator on the others.
-    Loop,
-    /// Wherever the OS puts them.
-    Off,
-}
-
-/// `--compression`: the recording's chunk compression.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum CompressionArg {
-    /// None.
-    None,
-    /// LZ4.
-    Lz4,
-    /// Zstandard.
-    Zstd,
-}
-
 impl From<RunArgs> for RunOptions {
     fn from(a: RunArgs) -> RunOptions {
         RunOptions {
@@ -126,31 +88,17 @@ impl From<RunArgs> for RunOptions {
             out: a.out,
             strict: a.strict,
             bin_dir: a.bin_dir,
-            time_mode: a.time_mode.map(|m| match m {
-                TimeMode::Lockstep => Mode::Lockstep,
-                TimeMode::Realtime => Mode::Realtime,
-            }),
+            time_mode: a.time_mode.map(Mode::from),
             duration: a.duration,
             alive_timeout: a.alive_timeout,
             stall_timeout: a.stall_timeout,
-            compression: match a.compression {
-                CompressionArg::None => Compression::None,
-                CompressionArg::Lz4 => Compression::Lz4,
-                CompressionArg::Zstd => Compression::Zstd,
-            },
+            compression: a.compression.into(),
             split_size: a.split_size,
             split_duration: a.split_duration,
             record_queue: a.record_queue,
-            verdict: match a.verdict {
-                VerdictMode::Exit => session::VerdictMode::Exit,
-                VerdictMode::Report => session::VerdictMode::Report,
-            },
+            verdict: a.verdict.into(),
             no_preflight: a.no_preflight,
-            pin: match a.pin {
-                Pin::Auto => session::Pin::Auto,
-                Pin::Loop => session::Pin::Loop,
-                Pin::Off => session::Pin::Off,
-            },
+            pin: a.pin.into(),
             cpus: a.cpus,
             no_plots: a.no_plots,
             zenoh: a.zenoh,
