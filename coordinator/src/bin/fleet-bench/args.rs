@@ -1,0 +1,127 @@
+//! `fleet-bench`'s flags, and the manifest of the fleet they describe.
+
+use std::path::PathBuf;
+
+use clap::Parser;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "fleet-bench",
+    about = "Fleet latency and throughput against bare Zenoh"
+)]
+pub struct Args {
+    /// SCARA arms in the fleet.
+    #[arg(long, default_value_t = 1)]
+    pub scara: usize,
+    /// Omni robots in the fleet.
+    #[arg(long, default_value_t = 0)]
+    pub omni: usize,
+    /// Panda arms in the fleet (7 joints each).
+    #[arg(long, default_value_t = 0)]
+    pub panda: usize,
+    /// Batch the robot traffic (`[run] batch = true`): one state and one command message per
+    /// tick and node pair instead of one per robot.
+    #[arg(long)]
+    pub batch: bool,
+    /// Telemetry every K ticks (`[run] telemetry_every`).
+    #[arg(long, default_value_t = 1)]
+    pub telemetry_every: u64,
+    /// Recorder compression (none, lz4, zstd).
+    #[arg(long, default_value = "zstd")]
+    pub compression: String,
+    /// Start a new recording file every this many seconds (the coordinator's
+    /// `--split-duration`; a file's chunk index stays in memory until the file is finished).
+    #[arg(long)]
+    pub split_duration: Option<f64>,
+    /// Lockstep run length (simulated s).
+    #[arg(long, default_value_t = 5.0)]
+    pub lockstep_duration: f64,
+    /// Realtime run length (s).
+    #[arg(long, default_value_t = 5.0)]
+    pub realtime_duration: f64,
+    /// Control period (s).
+    #[arg(long, default_value_t = 0.001)]
+    pub dt: f64,
+    /// Where the binaries are (default: next to this one).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// Run plant-sim, controller and the bare-Zenoh processes under SCHED_FIFO at this
+    /// priority (their `--rt-priority`; the coordinator stays at normal priority).
+    #[arg(long)]
+    pub rt_priority: Option<i32>,
+    /// Run every robot's law in its plant-sim process (`[run] controller = "in-plant"`): no
+    /// controller process, the loop crosses no process boundary.
+    #[arg(long)]
+    pub in_plant: bool,
+    /// Trace the realtime run hop by hop (the nodes' `--trace`) and print the latency
+    /// budget: each hop's p50 / p99 / max.
+    #[arg(long)]
+    pub hops: bool,
+    /// CPU placement of the realtime run, as `coordinator run --pin` does it: `loop` keeps
+    /// plant-sim and controller on the last CPU and the coordinator on the others (when
+    /// there are two or more); `auto` (default) does so unless `--in-plant`; `off` leaves it
+    /// to the OS. Bare Zenoh's two processes go where the loop goes.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "loop", "off"])]
+    pub pin: String,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl Args {
+    /// `--pin` of a realtime run: (the loop's CPU, the coordinator's CPUs), or none.
+    pub fn placement(&self) -> Option<(usize, Vec<usize>)> {
+        let pin = match self.pin.as_str() {
+            "loop" => true,
+            "auto" => !self.in_plant,
+            _ => false,
+        };
+        pin.then(protocol::affinity::loop_and_rest).flatten()
+    }
+
+    /// `--rt-priority P` for a node's command line, when asked for.
+    pub fn rt_args(&self) -> Vec<String> {
+        self.rt_priority
+            .map(|p| vec!["--rt-priority".to_string(), p.to_string()])
+            .unwrap_or_default()
+    }
+}
+
+pub fn manifest(a: &Args, mode: &str, duration: f64) -> String {
+    let mut s = format!(
+        "[run]\nname = \"bench\"\nduration = {duration}\ndt = {}\nmode = \"{mode}\"\nbatch = {}\ntelemetry_every = {}\ncontroller = \"{}\"\n\n\
+         [references.circle]\ntype = \"circle\"\ncenter = [1.2, 0.0]\nradius = 0.3\nomega = 0.5\n\n\
+         [references.ring]\ntype = \"circle\"\ncenter = [0.0, 0.0]\nradius = 0.5\nomega = 0.1\n\n\
+         [references.ready]\ntype = \"joint-sinusoid\"\noffset = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]\n\
+         amplitude = [0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2]\nomega = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5]\n",
+        a.dt,
+        a.batch,
+        a.telemetry_every,
+        if a.in_plant { "in-plant" } else { "separate" }
+    );
+    for i in 0..a.scara {
+        s += &format!(
+            "\n[[robots]]\nid = \"arm-{i}\"\nkind = \"scara2\"\nreference = \"circle\"\nphase = {}\n\
+             funnel_x = {{ p = 0.2, q = 0.02, mu = 0.1 }}\nfunnel_v = {{ p = 2.0, q = 0.02, mu = 0.1 }}\nv_bar = 6.0\ntau_bar = 10.0\n\
+             bounds = {{ m_lower = 1.5, m_i = 1.6, v_m = 5.0, d_bar = 2.0, a_r = 6.0 }}\n\
+             disturbance = {{ type = \"sinusoid\", amplitude = [2.0], omega = [1.0] }}\n",
+            0.01 * i as f64
+        );
+    }
+    for i in 0..a.omni {
+        s += &format!(
+            "\n[[robots]]\nid = \"omni-{i}\"\nkind = \"omni\"\nreference = \"ring\"\nphase = {}\n\
+             funnel_x = {{ p = 0.1, q = 0.01, mu = 0.1 }}\nv_bar = [0.07, 0.07, 0.1]\nbounds = {{ d_bar = 0.005 }}\n",
+            0.01 * i as f64
+        );
+    }
+    for i in 0..a.panda {
+        s += &format!(
+            "\n[[robots]]\nid = \"panda-{i}\"\nkind = \"panda\"\nreference = \"ready\"\nphase = {}\n\
+             funnel_x = {{ p = 1.0, q = 0.1, mu = 0.5 }}\nfunnel_v = {{ p = 2.0, q = 0.1, mu = 0.5 }}\nv_bar = 6.0\ntau_bar = 8.0\n\
+             bounds = {{ m_lower = 1.0, m_i = 1.0, v_m = 2.0, d_bar = 0.5, a_r = 6.0 }}\n",
+            0.01 * i as f64
+        );
+    }
+    s
+}

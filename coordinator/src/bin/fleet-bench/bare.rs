@@ -1,0 +1,67 @@
+//! Bare Zenoh's ping-pong, placed as the fleet's loop is.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+
+use crate::args::Args;
+use crate::fleet_run::free_port;
+
+pub fn bare_zenoh(
+    bins: &Path,
+    a: &Args,
+    size: usize,
+    pairs: usize,
+    interval_us: u64,
+    count: usize,
+) -> anyhow::Result<serde_json::Value> {
+    // bare Zenoh placed as the fleet's loop is, so the ratio compares like with like
+    let cpus = a
+        .placement()
+        .map(|(last, _)| vec!["--cpus".to_string(), last.to_string()])
+        .unwrap_or_default();
+    let common = [
+        vec!["--pairs".to_string(), pairs.to_string()],
+        a.rt_args(),
+        cpus,
+        vec!["--no-multicast-scouting".to_string()],
+    ]
+    .concat();
+    let port = free_port()?;
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let mut pong = Command::new(bins.join("zenoh-pingpong"))
+        .args(&common)
+        .args(["-l", &ep, "pong"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .context("starting zenoh-pingpong pong")?;
+    std::thread::sleep(Duration::from_millis(300));
+    let out = Command::new(bins.join("zenoh-pingpong"))
+        .args(&common)
+        .args([
+            "-e",
+            &ep,
+            "ping",
+            "--size",
+            &size.to_string(),
+            "--count",
+            &count.to_string(),
+            "--interval-us",
+            &interval_us.to_string(),
+        ])
+        .output()
+        .context("running zenoh-pingpong ping");
+    let _ = pong.kill();
+    let _ = pong.wait();
+    let out = out?;
+    if !out.status.success() {
+        bail!(
+            "zenoh-pingpong ping failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(serde_json::from_slice(&out.stdout)?)
+}
