@@ -3,7 +3,7 @@
 //! ## Layout
 //!
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
-//! * [`bench`]: `fleet-bench`'s per-process figures (CPU, memory, threads, growth).
+//! * [`bench`](mod@bench): `fleet-bench`'s per-process figures (CPU, memory, threads, growth).
 //! * [`batch`]: robot traffic for the trackers: per-robot payloads, batches decoded once.
 //! * [`fuzzing`]: fuzz targets of every decoder (wire, recorder, manifest) and a bounded
 //!   mutation driver for the test suite (`fuzz/` runs them under libFuzzer).
