@@ -3,6 +3,7 @@
 //! ## Layout
 //!
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
+//! * [`bench`](mod@bench): `fleet-bench`'s per-process figures (CPU, memory, threads, growth).
 //! * [`batch`]: robot traffic for the trackers: per-robot payloads, batches decoded once.
 //! * [`fuzzing`]: fuzz targets of every decoder (wire, recorder, manifest) and a bounded
 //!   mutation driver for the test suite (`fuzz/` runs them under libFuzzer).
@@ -30,17 +31,22 @@
 //! * [`run_summary`]: `summary.json` as a type ([`run_summary::RunSummary`]), written by a
 //!   run and read back by fleet-bench and the tests.
 //! * [`series`]: one robot's recorded time series, collected by the summary, drawn by the plots.
+//! * [`session`]: `coordinator run` as a library: a [`session::RunSession`] and its steps
+//!   (serve configs, spawn the nodes, wait for them, attach or start, pump, finish).
+//! * [`live_view`]: the run's live terminal view (progress bar, one line per robot).
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
 
 pub mod analyze;
 pub mod batch;
+pub mod bench;
 pub mod compare;
 pub mod feasibility;
 pub mod fleet;
 pub mod fuzzing;
 pub mod histogram;
 pub mod hops;
+pub mod live_view;
 pub mod model_bounds;
 pub mod monitor;
 pub mod plan;
@@ -51,6 +57,7 @@ pub mod run_summary;
 pub mod scenario;
 pub mod seq_window;
 pub mod series;
+pub mod session;
 pub mod sim;
 pub mod summary;
 pub mod verdict;

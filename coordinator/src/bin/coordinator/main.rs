@@ -4,10 +4,9 @@
 mod analyze_cmd;
 mod check;
 mod compare_cmd;
-mod nodes;
 mod plan_cmd;
 mod run;
-mod spawn;
+mod run_values;
 
 use clap::{Parser, Subcommand};
 use protocol::node::Shutdown;
