@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use coordinator::record::{Compression, Recorder, RecorderOptions};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use node_runtime::ZenohCodec;
 use protocol::{StateMsg, WireMessage};
 
 const N: u64 = 20_000;

@@ -1,9 +1,10 @@
 //! The robot traffic the coordinator's trackers consume: per-robot payloads as received, or
 //! the messages of a batch (batch mode), decoded once on receipt.
 
+use node_runtime::{TapItemEncoding, ZenohCodec};
 use protocol::{
     CmdBatchMsg, CmdMsg, DecodeError, FleetKeys, StateBatchMsg, StateMsg, TelemetryBatchMsg,
-    TelemetryMsg, WireMessage,
+    TelemetryMsg,
 };
 use zenoh::bytes::Encoding;
 
@@ -135,6 +136,7 @@ pub fn state_is_finite(s: &StateMsg) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use protocol::WireMessage;
 
     fn cmd(robot: &str, seq: u64) -> CmdMsg {
         CmdMsg {

@@ -7,6 +7,7 @@
 //! runs them for a fixed number of mutated inputs with [`Mutator`], seeded from valid
 //! messages and the shipped manifests (bounded, not coverage-guided).
 
+use node_runtime::ZenohCodec;
 use protocol::{
     CmdBatchMsg, CmdMsg, EventMsg, FleetKeys, RefSampleMsg, RobotConfig, RunMsg, Severity,
     StateBatchMsg, StateMsg, TelemetryBatchMsg, TelemetryMsg, WireMessage,

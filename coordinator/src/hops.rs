@@ -1,5 +1,5 @@
 //! The loop's latency budget hop by hop, from the trace files of plant-sim and controller
-//! (`--trace`, [`protocol::trace`]): marks joined by (robot, tick), each hop's duration
+//! (`--trace`, [`node_runtime::trace`]): marks joined by (robot, tick), each hop's duration
 //! pooled over robots and ticks.
 //!
 //! Hops of a loop through a controller process: state build + encode + put, state transport
@@ -12,7 +12,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use protocol::trace::Stage;
+use node_runtime::trace::Stage;
 
 use crate::summary::Percentiles;
 

@@ -91,13 +91,13 @@ pub fn probe_ticks(dt: f64, duration: f64, work_us: f64) -> Vec<f64> {
     let h = std::thread::Builder::new()
         .name("preflight".into())
         .spawn(move || {
-            let _ = protocol::rt_priority::set_thread_fifo(0, 80);
+            let _ = node_runtime::rt_priority::set_thread_fifo(0, 80);
             let n = (duration / dt).ceil() as u64;
             let t0 = Instant::now() + Duration::from_millis(5);
             let mut late = Vec::with_capacity(n as usize);
             for k in 0..n {
                 let due = t0 + Duration::from_secs_f64(k as f64 * dt);
-                protocol::node::sleep_until_precise(due);
+                node_runtime::node::sleep_until_precise(due);
                 late.push(
                     Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6 + work_us,
                 );
@@ -114,7 +114,7 @@ pub fn probe_ticks(dt: f64, duration: f64, work_us: f64) -> Vec<f64> {
 /// empty when the binary is missing or fails.
 pub fn probe_zenoh(bin_dir: &std::path::Path, dt: f64, duration: f64) -> Vec<f64> {
     let bin = bin_dir.join("zenoh-pingpong");
-    let Ok(port) = protocol::ports::free_local_port() else {
+    let Ok(port) = node_runtime::ports::free_local_port() else {
         return Vec::new();
     };
     let ep = format!("tcp/127.0.0.1:{port}");

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use protocol::node::ProcessUsage;
+use node_runtime::node::ProcessUsage;
 use protocol::{EventMsg, Mode};
 use serde::{Deserialize, Serialize};
 

@@ -7,9 +7,9 @@ use std::time::{Duration, Instant};
 
 use zenoh::Session;
 
-use crate::codec::WireMessage;
-use crate::keys::FleetKeys;
-use crate::manifest::RobotConfig;
+use crate::codec::ZenohCodec;
+use protocol::keys::FleetKeys;
+use protocol::manifest::RobotConfig;
 
 /// A shutdown flag that threads poll and async tasks await.
 #[derive(Debug, Clone)]
@@ -113,7 +113,7 @@ pub async fn fetch_configs(
     shutdown: &Shutdown,
 ) -> Result<Vec<RobotConfig>, FetchError> {
     let start = Instant::now();
-    let rejects = crate::codec::RejectCounter::default();
+    let rejects = protocol::codec::RejectCounter::default();
     loop {
         if shutdown.is_triggered() {
             return Err(FetchError::Shutdown);
@@ -255,7 +255,7 @@ pub struct NodeArgs {
 pub enum NodeError {
     /// `--fleet` is not a valid key chunk.
     #[error("--fleet: {0}")]
-    Fleet(crate::FieldError),
+    Fleet(protocol::FieldError),
     /// A Zenoh flag could not be applied.
     #[error(transparent)]
     Config(#[from] crate::zenoh_args::ConfigError),
@@ -384,10 +384,10 @@ pub fn process_usage(pid: &str) -> Option<ProcessUsage> {
 /// (`Drop`: a message that cannot leave now is superseded by the next tick's, and the
 /// plant's watchdog covers a silence) — with `Block`, a cut link froze the plant's tick
 /// thread, and with it the simulated robot, until the link came back.
-pub fn loop_congestion(mode: crate::Mode) -> zenoh::qos::CongestionControl {
+pub fn loop_congestion(mode: protocol::Mode) -> zenoh::qos::CongestionControl {
     match mode {
-        crate::Mode::Lockstep => zenoh::qos::CongestionControl::Block,
-        crate::Mode::Realtime => zenoh::qos::CongestionControl::Drop,
+        protocol::Mode::Lockstep => zenoh::qos::CongestionControl::Block,
+        protocol::Mode::Realtime => zenoh::qos::CongestionControl::Drop,
     }
 }
 
@@ -398,22 +398,22 @@ pub async fn subscribe_reference(
     session: &Session,
     keys: &FleetKeys,
     name: &str,
-    rejects: std::sync::Arc<crate::RejectCounter>,
-    offer: impl Fn(crate::RefSampleMsg) -> bool + Send + Sync + 'static,
+    rejects: std::sync::Arc<protocol::RejectCounter>,
+    offer: impl Fn(protocol::RefSampleMsg) -> bool + Send + Sync + 'static,
 ) -> Result<zenoh::pubsub::Subscriber<()>, zenoh::Error> {
-    use crate::WireMessage;
     let key = keys.reference(name);
     let k2 = key.clone();
+    let decoder = crate::codec::Decoder::<protocol::RefSampleMsg>::new();
     session
         .declare_subscriber(key)
         .callback(move |sample| {
             let bytes = sample.payload().to_bytes();
-            match crate::RefSampleMsg::decode(sample.encoding(), &bytes) {
+            match decoder.decode(sample.encoding(), &bytes) {
                 Ok(m) => {
                     if !offer(m) {
                         rejects.record(
                             &k2,
-                            &crate::DecodeError::Malformed(
+                            &protocol::DecodeError::Malformed(
                                 "wrong dimension or non-finite sample".into(),
                             ),
                         );

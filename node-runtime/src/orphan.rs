@@ -6,7 +6,7 @@
 use std::time::{Duration, Instant};
 
 use crate::node::Shutdown;
-use crate::{FleetKeys, Role};
+use protocol::{FleetKeys, Role};
 
 /// How often the coordinator's token is looked for.
 const PROBE_EVERY: Duration = Duration::from_millis(1000);

@@ -39,7 +39,7 @@ fn bad_fleet_name_is_refused_by_name() {
 
 #[test]
 fn without_a_coordinator_it_gives_up_naming_the_fleet() {
-    let port = protocol::ports::free_local_port().unwrap();
+    let port = node_runtime::ports::free_local_port().unwrap();
     let out = plant_sim()
         .args([
             "--fleet",

@@ -1,13 +1,14 @@
-//! Encoding and decoding of wire messages, with the Zenoh `Encoding` that names the type and
+//! Encoding and decoding of wire messages, with the [`WireEncoding`] that names the type and
 //! schema version: `application/octet-stream;ppc.<Type>/v<N>` for postcard messages and
 //! `application/json;ppc.<Type>/v<N>` for JSON ones. A receiver refuses any payload whose
-//! encoding is not exactly the one it expects, and counts it.
+//! encoding is not exactly the one it expects, and counts it. (The node runtime maps a
+//! [`WireEncoding`] to Zenoh's `Encoding`, which carries it on every put.)
 
+use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
-use zenoh::bytes::Encoding;
 
 /// The byte format of a message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -16,6 +17,32 @@ pub enum Format {
     Postcard,
     /// JSON (UTF-8).
     Json,
+}
+
+impl Format {
+    /// The MIME type of the format, the part of the encoding before the schema.
+    pub const fn mime(self) -> &'static str {
+        match self {
+            Format::Postcard => "application/octet-stream",
+            Format::Json => "application/json",
+        }
+    }
+}
+
+/// The encoding of a message type: its byte format and schema (`ppc.<Type>/v<N>`), printed
+/// `<mime>;<schema>` as Zenoh prints its `Encoding`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WireEncoding {
+    /// The byte format.
+    pub format: Format,
+    /// The schema, `ppc.<Type>/v<N>`.
+    pub schema: String,
+}
+
+impl fmt::Display for WireEncoding {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{};{}", self.format.mime(), self.schema)
+    }
 }
 
 /// The largest payload any decoder accepts (1 MiB).
@@ -35,11 +62,11 @@ pub trait WireMessage: Serialize + DeserializeOwned {
         format!("ppc.{}/v{}", Self::TYPE, Self::VERSION)
     }
 
-    /// The Zenoh encoding of this type.
-    fn encoding() -> Encoding {
-        match Self::FORMAT {
-            Format::Postcard => Encoding::APPLICATION_OCTET_STREAM.with_schema(Self::schema()),
-            Format::Json => Encoding::APPLICATION_JSON.with_schema(Self::schema()),
+    /// The encoding of this type.
+    fn wire_encoding() -> WireEncoding {
+        WireEncoding {
+            format: Self::FORMAT,
+            schema: Self::schema(),
         }
     }
 
@@ -54,14 +81,17 @@ pub trait WireMessage: Serialize + DeserializeOwned {
 
     /// Decodes `bytes` received with `encoding`, refusing a wrong type or version, an
     /// oversized payload, malformed bytes and trailing garbage.
-    fn decode(encoding: &Encoding, bytes: &[u8]) -> Result<Self, DecodeError> {
-        let expected = Self::encoding();
+    fn decode_wire(encoding: &WireEncoding, bytes: &[u8]) -> Result<Self, DecodeError> {
+        let expected = Self::wire_encoding();
         if *encoding != expected {
-            return Err(DecodeError::WrongEncoding {
-                expected: expected.to_string(),
-                got: encoding.to_string(),
-            });
+            return Err(DecodeError::wrong_encoding(&expected, encoding));
         }
+        Self::decode_payload(bytes)
+    }
+
+    /// Decodes `bytes` whose encoding the caller has already checked is this type's,
+    /// refusing an oversized payload, malformed bytes and trailing garbage.
+    fn decode_payload(bytes: &[u8]) -> Result<Self, DecodeError> {
         if bytes.len() > MAX_PAYLOAD {
             return Err(DecodeError::TooLarge { len: bytes.len() });
         }
@@ -104,6 +134,16 @@ pub enum DecodeError {
     /// Not a valid message of the type.
     #[error("malformed payload: {0}")]
     Malformed(String),
+}
+
+impl DecodeError {
+    /// A payload of encoding `got` where `expected` was expected, both as Zenoh prints them.
+    pub fn wrong_encoding(expected: &impl fmt::Display, got: &impl fmt::Display) -> Self {
+        DecodeError::WrongEncoding {
+            expected: expected.to_string(),
+            got: got.to_string(),
+        }
+    }
 }
 
 /// Counts refused payloads per receiver and logs the first of each kind (then every 10 000th),
@@ -180,7 +220,7 @@ mod tests {
     #[test]
     fn round_trip_is_bit_exact() {
         let s = state();
-        let back = StateMsg::decode(&StateMsg::encoding(), &s.encode()).unwrap();
+        let back = StateMsg::decode_wire(&StateMsg::wire_encoding(), &s.encode()).unwrap();
         assert_eq!(back, s);
         assert_eq!(back.v[1].to_bits(), f64::MIN_POSITIVE.to_bits());
     }
@@ -206,26 +246,29 @@ mod tests {
     #[test]
     fn refuses_wrong_type_version_truncation_and_garbage() {
         let bytes = state().encode();
-        let e = StateMsg::decode(&CmdMsg::encoding(), &bytes).unwrap_err();
+        let e = StateMsg::decode_wire(&CmdMsg::wire_encoding(), &bytes).unwrap_err();
         assert!(matches!(e, DecodeError::WrongEncoding { .. }));
-        let v1 = Encoding::APPLICATION_OCTET_STREAM.with_schema("ppc.State/v1");
+        let v1 = WireEncoding {
+            format: Format::Postcard,
+            schema: "ppc.State/v1".into(),
+        };
         assert!(matches!(
-            StateMsg::decode(&v1, &bytes),
+            StateMsg::decode_wire(&v1, &bytes),
             Err(DecodeError::WrongEncoding { .. })
         ));
         assert!(matches!(
-            StateMsg::decode(&StateMsg::encoding(), &bytes[..bytes.len() - 3]),
+            StateMsg::decode_wire(&StateMsg::wire_encoding(), &bytes[..bytes.len() - 3]),
             Err(DecodeError::Malformed(_))
         ));
         let mut extra = bytes.clone();
         extra.push(0);
         assert!(matches!(
-            StateMsg::decode(&StateMsg::encoding(), &extra),
+            StateMsg::decode_wire(&StateMsg::wire_encoding(), &extra),
             Err(DecodeError::Malformed(_))
         ));
         let huge = vec![0u8; MAX_PAYLOAD + 1];
         assert!(matches!(
-            StateMsg::decode(&StateMsg::encoding(), &huge),
+            StateMsg::decode_wire(&StateMsg::wire_encoding(), &huge),
             Err(DecodeError::TooLarge { .. })
         ));
         let ev = EventMsg {
@@ -238,9 +281,9 @@ mod tests {
             value: None,
             message: String::new(),
         };
-        assert!(EventMsg::decode(&EventMsg::encoding(), &ev.encode()).is_ok());
+        assert!(EventMsg::decode_wire(&EventMsg::wire_encoding(), &ev.encode()).is_ok());
         assert_eq!(
-            StateMsg::encoding().to_string(),
+            StateMsg::wire_encoding().to_string(),
             "application/octet-stream;ppc.State/v2"
         );
     }

@@ -5,26 +5,22 @@
 //! * [`keys`]: every key expression, built in one place.
 //! * [`messages`]: the wire messages (state, cmd, telemetry, reference samples, run control,
 //!   events) with their documented layout.
-//! * [`codec`]: postcard/JSON encoding with a Zenoh `Encoding` naming type and version;
+//! * [`codec`]: postcard/JSON encoding with a [`codec::WireEncoding`] naming type and version;
 //!   decoders that refuse a wrong type, version, size or malformed bytes.
 //! * [`manifest`]: the fleet manifest (TOML), its validation, and the resolved per-robot config.
 //! * [`task_path`], [`joint_sinusoid`]: the parametric references a manifest names.
 //! * [`disturbance`]: the disturbance scenarios a manifest names.
 //! * [`plant_params`]: physical parameters of the simulated plants.
-//! * [`affinity`]: `--cpus`, every thread of a node on the CPUs listed.
-//! * [`node`]: what node processes share: shutdown, config fetch, precise sleeping.
-//! * [`orphan`]: spawned nodes exit once their coordinator has been gone for a grace period.
-//! * [`paced`]: puts no loop waits for, made every few ms by a thread of their own.
+//! * [`baseline_params`]: the parameters of the baseline laws (PID, classic, MPC).
 //! * [`published`]: per-key put counters and the report a node sends at the end of a run,
 //!   which the coordinator checks its recording against.
 //! * [`tap`]: the copies of the loop's messages a plant-sim sends the recorder, so that no
 //!   recorder subscribes to a loop key.
-//! * [`ports`]: free local ports for listeners, picked outside the kernel's ephemeral range.
-//! * [`trace`]: hop-by-hop timestamps of the loop (`--trace`), for the latency budget.
-//! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
 //! * [`error`]: [`FieldError`], the one field-naming error of the workspace.
+//!
+//! No Zenoh, async runtime or CLI here: what node processes share (sessions, shutdown,
+//! config fetch, pacing, tracing, CPU placement) is the `ppc-node-runtime` crate.
 
-pub mod affinity;
 pub mod baseline_params;
 pub mod codec;
 pub mod disturbance;
@@ -33,20 +29,13 @@ pub mod joint_sinusoid;
 pub mod keys;
 pub mod manifest;
 pub mod messages;
-pub mod node;
-pub mod orphan;
-pub mod paced;
 pub mod plant_params;
-pub mod ports;
 pub mod published;
-pub mod rt_priority;
 pub mod tap;
 pub mod task_path;
-pub mod trace;
-pub mod zenoh_args;
 
 pub use baseline_params::{ClassicParams, MpcParams, PidParams};
-pub use codec::{DecodeError, RejectCounter, WireMessage};
+pub use codec::{DecodeError, Format, RejectCounter, WireEncoding, WireMessage};
 pub use disturbance::Disturbance;
 pub use error::FieldError;
 pub use joint_sinusoid::JointSinusoid;
@@ -60,7 +49,7 @@ pub use plant_params::{
     OmniDynamicParams, OmniParams, PandaParams, PayloadChange, PlantParams, Scara2Params,
     UrdfParams,
 };
-pub use published::{CountedPublisher, PublishedMsg, PutCounts};
+pub use published::{PublishedMsg, PutCounts};
 pub use tap::{TapItem, TapMsg};
 pub use task_path::TaskPath;
 

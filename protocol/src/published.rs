@@ -1,7 +1,7 @@
 //! What a node handed to Zenoh in a run, per key: the count the coordinator checks its
 //! recording against ("recorded = published"). Each loop and monitoring publisher of a
-//! node is a [`CountedPublisher`]; when the node's part of a run is over (a plant-sim's
-//! last tick, sent after everything its outbox queued; a controller's answer to the last
+//! node counts its puts in [`PutCounts`] (the node runtime's `CountedPublisher`); when the
+//! node's part of a run is over (a plant-sim's last tick, sent after everything its outbox queued; a controller's answer to the last
 //! tick), it publishes one [`PublishedMsg`] on `ppc/<fleet>/published/<node>`.
 
 use std::collections::BTreeMap;
@@ -9,8 +9,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use serde::{Deserialize, Serialize};
-use zenoh::pubsub::Publisher;
-use zenoh::Wait;
 
 use crate::codec::{Format, WireMessage};
 
@@ -78,38 +76,6 @@ impl PutCounts {
     }
 }
 
-/// A publisher that counts the puts Zenoh accepted.
-#[derive(Debug)]
-pub struct CountedPublisher {
-    publisher: Publisher<'static>,
-    puts: Arc<AtomicU64>,
-}
-
-impl CountedPublisher {
-    /// Counts `publisher`'s puts in `counts` under its key.
-    pub fn new(publisher: Publisher<'static>, counts: &PutCounts) -> Self {
-        let puts = counts.counter(publisher.key_expr().as_str());
-        Self { publisher, puts }
-    }
-
-    /// Puts `bytes`, counting it when Zenoh accepted it.
-    pub fn put(&self, bytes: Vec<u8>) -> zenoh::Result<()> {
-        self.publisher.put(bytes).wait()?;
-        self.puts.fetch_add(1, Ordering::Relaxed);
-        Ok(())
-    }
-
-    /// Counts a put on this publisher's key made another way (a one-off reliable put).
-    pub fn count_one(&self) {
-        self.puts.fetch_add(1, Ordering::Relaxed);
-    }
-
-    /// The publisher.
-    pub fn publisher(&self) -> &Publisher<'static> {
-        &self.publisher
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -127,7 +93,7 @@ mod tests {
         assert_eq!(r.keys["ppc/f/robot/a/state"], 3);
         assert_eq!(r.keys["ppc/f/robot/b/state"], 5);
         assert_eq!(r.run_id, 7);
-        let back = PublishedMsg::decode(&PublishedMsg::encoding(), &r.encode()).unwrap();
+        let back = PublishedMsg::decode_wire(&PublishedMsg::wire_encoding(), &r.encode()).unwrap();
         assert_eq!(back, r);
         c.reset();
         assert!(c

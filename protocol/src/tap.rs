@@ -12,7 +12,6 @@
 //! channel of its original key, bytes unchanged, as if it had subscribed there.
 
 use serde::{Deserialize, Serialize};
-use zenoh::bytes::Encoding;
 
 use crate::codec::{Format, WireMessage};
 
@@ -38,13 +37,6 @@ pub struct TapItem {
     pub bytes: Vec<u8>,
 }
 
-impl TapItem {
-    /// The item's encoding as Zenoh's type.
-    pub fn zenoh_encoding(&self) -> Encoding {
-        Encoding::from(self.encoding.as_str())
-    }
-}
-
 /// A plant-sim → recorder batch of copied messages, in the order they were published.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TapMsg {
@@ -68,9 +60,9 @@ mod tests {
     #[test]
     fn items_keep_key_encoding_and_bytes() {
         let encs = [
-            StateMsg::encoding(),
-            CmdMsg::encoding(),
-            StateBatchMsg::encoding(),
+            StateMsg::wire_encoding(),
+            CmdMsg::wire_encoding(),
+            StateBatchMsg::wire_encoding(),
         ];
         let m = TapMsg {
             node: "plant-1".into(),
@@ -84,11 +76,11 @@ mod tests {
                 })
                 .collect(),
         };
-        let back = TapMsg::decode(&TapMsg::encoding(), &m.encode()).unwrap();
+        let back = TapMsg::decode_wire(&TapMsg::wire_encoding(), &m.encode()).unwrap();
         assert_eq!(back, m);
         for (item, e) in back.items.iter().zip(&encs) {
-            assert_eq!(&item.zenoh_encoding(), e, "{}", item.encoding);
+            assert_eq!(item.encoding, e.to_string());
         }
-        assert!(TapMsg::decode(&StateMsg::encoding(), &m.encode()).is_err());
+        assert!(TapMsg::decode_wire(&StateMsg::wire_encoding(), &m.encode()).is_err());
     }
 }

@@ -11,6 +11,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use controller::{Law, Measurement};
+use node_runtime::ZenohCodec;
 use protocol::{CmdMsg, LawKind, StateMsg, WireMessage};
 
 /// The system allocator, counting this thread's allocations.

@@ -94,7 +94,7 @@ impl Args {
             "auto" => !self.in_plant,
             _ => false,
         };
-        pin.then(protocol::affinity::loop_and_rest).flatten()
+        pin.then(node_runtime::affinity::loop_and_rest).flatten()
     }
 
     /// `--rt-priority P` for a node's command line, when asked for.
@@ -145,7 +145,7 @@ fn manifest(a: &Args, mode: &str, duration: f64) -> String {
 }
 
 fn free_port() -> anyhow::Result<u16> {
-    Ok(protocol::ports::free_local_port()?)
+    Ok(node_runtime::ports::free_local_port()?)
 }
 
 /// One process's usage: final CPU time and peak memory, and its resident set sampled once a
@@ -279,7 +279,7 @@ fn run_fleet(
             break st;
         }
         for (name, pid) in &pids {
-            if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
+            if let Some(u) = node_runtime::node::process_usage(&pid.to_string()) {
                 let e = usage.entry(name.to_string()).or_default();
                 e.rss_samples_kib.push(u.rss_kib);
                 e.cpu_s = u.cpu_s;
@@ -294,7 +294,7 @@ fn run_fleet(
         std::thread::sleep(Duration::from_secs(1));
     };
     for (name, pid) in pids.iter().filter(|(n, _)| *n != "coordinator") {
-        if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
+        if let Some(u) = node_runtime::node::process_usage(&pid.to_string()) {
             let e = usage.entry(name.to_string()).or_default();
             e.cpu_s = u.cpu_s;
             e.peak_rss_kib = u.peak_rss_kib;

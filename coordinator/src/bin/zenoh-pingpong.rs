@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
-use protocol::zenoh_args::CommonArgs;
+use node_runtime::zenoh_args::CommonArgs;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::Wait;
 
@@ -64,13 +64,13 @@ enum Cmd {
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     if !cli.cpus.is_empty() {
-        protocol::affinity::pin_all_threads(&cli.cpus)?;
+        node_runtime::affinity::pin_all_threads(&cli.cpus)?;
     }
     let session = zenoh::open(cli.zenoh.to_config()?)
         .wait()
         .map_err(|e| anyhow::anyhow!("open: {e}"))?;
     if let Some(p) = cli.rt_priority {
-        protocol::rt_priority::set_all_threads_fifo(p)?;
+        node_runtime::rt_priority::set_all_threads_fifo(p)?;
     }
     let pairs = cli.pairs.max(1);
     let key = |i: usize, leaf: &str| format!("{}/{i}/{leaf}", cli.prefix);
@@ -166,7 +166,7 @@ fn main() -> anyhow::Result<()> {
             for round in 0..warmup + count {
                 if interval_us > 0 {
                     let due = t0 + Duration::from_micros(interval_us * round as u64);
-                    protocol::node::sleep_until_precise(due);
+                    node_runtime::node::sleep_until_precise(due);
                 }
                 got.lock()
                     .unwrap_or_else(|e| e.into_inner())

@@ -4,8 +4,8 @@
 //! (the shipped `deploy/security/router.json5` works with either).
 
 use clap::Parser;
-use protocol::node::Shutdown;
-use protocol::zenoh_args::{CommonArgs, SessionMode};
+use node_runtime::node::Shutdown;
+use node_runtime::zenoh_args::{CommonArgs, SessionMode};
 
 #[derive(Debug, Parser)]
 #[command(name = "zenoh-router", about = "A Zenoh router for the PPC fleet")]
@@ -16,7 +16,7 @@ struct Args {
 
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
-    protocol::node::init_tracing("info,zenoh=warn");
+    node_runtime::node::init_tracing("info,zenoh=warn");
     let mut args = Args::parse();
     args.zenoh.mode.get_or_insert(SessionMode::Router);
     let shutdown = Shutdown::new();

@@ -1,6 +1,7 @@
 //! Which message type a key carries, and its JSON Schema (derived from the Rust type with
 //! schemars), so MCAP readers of any language can decode the JSON messages with no plugin.
 
+use node_runtime::ZenohCodec;
 use protocol::{
     CmdBatchMsg, CmdMsg, EventMsg, RefSampleMsg, RunMsg, StateBatchMsg, StateMsg,
     TelemetryBatchMsg, TelemetryMsg, WireMessage,

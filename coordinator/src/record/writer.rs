@@ -203,7 +203,7 @@ impl RecorderInput {
             key: key.to_string(),
             encoding: encoding.clone(),
             bytes,
-            received_ns: protocol::node::unix_now_ns(),
+            received_ns: node_runtime::node::unix_now_ns(),
         };
         match self.tx.try_send(item) {
             Ok(()) => {}
@@ -525,6 +525,7 @@ impl Writing {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use node_runtime::ZenohCodec;
     use protocol::{StateMsg, WireMessage};
 
     fn state(n: usize) -> Vec<u8> {

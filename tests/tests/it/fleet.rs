@@ -473,6 +473,7 @@ fn invalid_manifest_is_refused_with_field_names() {
 /// when they stop, the controller holds the last sample and reports `reference-stale`.
 #[test]
 fn streamed_reference_is_held_and_reported_when_silent() {
+    use node_runtime::ZenohCodec;
     use protocol::{EventMsg, RefSampleMsg, TelemetryMsg, WireMessage};
     use std::sync::{Arc, Mutex};
     use zenoh::Wait;
@@ -485,7 +486,7 @@ fn streamed_reference_is_held_and_reported_when_silent() {
     let path = dir.write("fleet.toml", manifest);
     let pc = free_port();
     let session = zenoh::open(
-        protocol::zenoh_args::CommonArgs {
+        node_runtime::zenoh_args::CommonArgs {
             connect: vec![endpoint(pc)],
             no_multicast_scouting: true,
             ..Default::default()

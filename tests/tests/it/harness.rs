@@ -10,7 +10,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use coordinator::run_summary::RunSummary;
-use protocol::{StateMsg, WireMessage};
+use node_runtime::ZenohCodec;
+use protocol::StateMsg;
 use zenoh::Wait;
 
 /// Generous: process start on a loaded 2-core machine can take seconds.
@@ -67,7 +68,7 @@ impl Drop for TempDir {
 /// A free port on 127.0.0.1, outside the ephemeral range (so no node's outgoing connection
 /// takes it before its listener binds it); each test asks for its own.
 pub fn free_port() -> u16 {
-    protocol::ports::free_local_port().expect("a free local port")
+    node_runtime::ports::free_local_port().expect("a free local port")
 }
 
 pub fn endpoint(port: u16) -> String {
@@ -224,7 +225,7 @@ pub struct StateRecorder {
 
 impl StateRecorder {
     pub fn connect(fleet: &str, peers: &[u16]) -> StateRecorder {
-        let args = protocol::zenoh_args::CommonArgs {
+        let args = node_runtime::zenoh_args::CommonArgs {
             connect: peers.iter().map(|p| endpoint(*p)).collect(),
             no_multicast_scouting: true,
             ..Default::default()

@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+use node_runtime::ZenohCodec;
 use protocol::{
     CmdMsg, EventMsg, RefSampleMsg, RunMsg, Severity, StateMsg, TelemetryMsg, WireMessage,
 };
@@ -85,7 +86,7 @@ fn garbage_on_every_key_is_refused_and_counted_and_tracking_is_untouched() {
     let run_id = rec.states.lock().unwrap()["arm-0"][&0].run_id;
 
     // the attacker: its own session, connected to every node
-    let args = protocol::zenoh_args::CommonArgs {
+    let args = node_runtime::zenoh_args::CommonArgs {
         connect: [pc, pp, pk].iter().map(|p| endpoint(*p)).collect(),
         no_multicast_scouting: true,
         ..Default::default()

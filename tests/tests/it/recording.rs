@@ -341,7 +341,7 @@ fn sigkilled_recorder_leaves_a_readable_file_that_recover_makes_whole() {
     // any Zenoh client can ask the coordinator for the fleet status
     let port = coord_port(&coord);
     let session = zenoh::open(
-        protocol::zenoh_args::CommonArgs {
+        node_runtime::zenoh_args::CommonArgs {
             connect: vec![endpoint(port)],
             no_multicast_scouting: true,
             ..Default::default()
@@ -512,7 +512,7 @@ fn the_coordinator_subscribes_to_no_loop_key_and_records_the_loop_from_the_taps(
     let manifest = mixed_manifest(name, 1, 0, 30.0, "lockstep");
     let (mut coord, out) = run_owned(&dir, name, &manifest, &[]);
     wait_for_file(&out.join("run.mcap"), 4096, &coord);
-    let args = protocol::zenoh_args::CommonArgs {
+    let args = node_runtime::zenoh_args::CommonArgs {
         connect: vec![endpoint(coord_port(&coord))],
         no_multicast_scouting: true,
         ..Default::default()

@@ -5,7 +5,8 @@ use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use protocol::{EventMsg, TelemetryMsg, WireMessage, SAFE_STOP_EVENT};
+use node_runtime::ZenohCodec;
+use protocol::{EventMsg, TelemetryMsg, SAFE_STOP_EVENT};
 use zenoh::Wait;
 
 use crate::harness::*;
@@ -22,7 +23,7 @@ struct Tap {
 
 impl Tap {
     fn connect(fleet: &str, peers: &[u16]) -> Tap {
-        let args = protocol::zenoh_args::CommonArgs {
+        let args = node_runtime::zenoh_args::CommonArgs {
             connect: peers.iter().map(|p| endpoint(*p)).collect(),
             no_multicast_scouting: true,
             ..Default::default()
@@ -453,10 +454,10 @@ fn partition_between_plant_and_controller_safe_stops_and_resumes() {
         std::thread::sleep(Duration::from_millis(50));
     }
     std::thread::sleep(Duration::from_secs(3));
-    let cut_ns = protocol::node::unix_now_ns();
+    let cut_ns = node_runtime::node::unix_now_ns();
     ns.set_link(0, false).expect("cut");
     std::thread::sleep(Duration::from_secs(3));
-    let restore_ns = protocol::node::unix_now_ns();
+    let restore_ns = node_runtime::node::unix_now_ns();
     ns.set_link(0, true).expect("restore");
     let status = coord.wait_ok(START_TIMEOUT);
     // a safe stop broke the run's promise: the coordinator says so in its exit status

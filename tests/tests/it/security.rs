@@ -3,13 +3,14 @@
 //! clients: the authorised controller commands its robot; a session without a certificate
 //! cannot connect; a session with a monitor certificate may watch but its commands never
 //! reach the plant, even at 1 200 forged commands/s. Lockstep, over QUIC links (mutual TLS
-//! 1.3 inside QUIC: zenoh's `tls/` link is unsound, see `protocol::zenoh_args`).
+//! 1.3 inside QUIC: zenoh's `tls/` link is unsound, see `node_runtime::zenoh_args`).
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+use node_runtime::ZenohCodec;
 use protocol::{CmdMsg, StateMsg, WireMessage};
 use zenoh::Wait;
 

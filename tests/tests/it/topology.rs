@@ -260,7 +260,7 @@ fn cpus_allowed(pid: u32) -> Vec<usize> {
 /// nothing is pinned and the run says nothing of it.)
 #[test]
 fn pin_loop_puts_the_loop_on_one_cpu_and_the_coordinator_on_the_others() {
-    let cpus = protocol::affinity::allowed_cpus();
+    let cpus = node_runtime::affinity::allowed_cpus();
     let dir = TempDir::new("pin");
     let manifest = mixed_manifest("pin1", 1, 1, 4.0, "realtime");
     let (mut coord, out) = run_spawning(

@@ -4,11 +4,11 @@
 mod node;
 
 use clap::Parser;
-use protocol::node::Shutdown;
+use node_runtime::node::Shutdown;
 
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
-    protocol::node::init_tracing("info,zenoh=warn");
+    node_runtime::node::init_tracing("info,zenoh=warn");
     let args = node::Args::parse();
     let shutdown = Shutdown::new();
     shutdown.on_signals();

@@ -1,6 +1,6 @@
 //! The controller node. Each robot's law runs in the Zenoh callback of its state subscriber:
 //! decode, step the law, publish the command (express, real-time priority); the telemetry
-//! is queued for the node's paced thread (`protocol::paced`), off the command's path.
+//! is queued for the node's paced thread (`node_runtime::paced`), off the command's path.
 //! A repeated state (a lockstep re-send) is answered with the cached command, unrecomputed.
 
 use std::sync::{Arc, Mutex};
@@ -8,11 +8,11 @@ use std::sync::{Arc, Mutex};
 use anyhow::Context;
 
 use controller::robot_loop::{Answer, RobotLoop};
-use protocol::node::{NodeArgs, NodeStart, Shutdown};
-use protocol::trace::{self, Stage};
+use node_runtime::node::{NodeArgs, NodeStart, Shutdown};
+use node_runtime::trace::{self, Stage};
+use node_runtime::{CountedPublisher, Decoder, ZenohCodec};
 use protocol::{
-    CmdMsg, CountedPublisher, EventMsg, PutCounts, RejectCounter, Role, RunMsg, StateMsg,
-    TelemetryMsg, WireMessage,
+    CmdMsg, EventMsg, PutCounts, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg, WireMessage,
 };
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
@@ -50,7 +50,7 @@ struct RunEnd {
     report: Publisher<'static>,
     run: Mutex<RunProgress>,
     /// The telemetry's thread: flushed before the report, which counts its puts.
-    paced: protocol::paced::Paced,
+    paced: node_runtime::paced::Paced,
 }
 
 /// The run started last and the robots done with it.
@@ -146,7 +146,7 @@ async fn batch_subscriber(
         .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_telemetry(&node_id)))?;
     let tel_pub = Arc::new(CountedPublisher::new(tel_pub, &counts));
     let (session2, keys2, key) = (session.clone(), keys.clone(), keys.batch_states());
-    let key2 = key.clone();
+    let (key2, decoder) = (key.clone(), Decoder::<protocol::StateBatchMsg>::new());
     // one command publisher per plant node, declared on its first batch
     let cmd_pubs: Mutex<std::collections::HashMap<String, CountedPublisher>> =
         Mutex::new(std::collections::HashMap::new());
@@ -155,7 +155,7 @@ async fn batch_subscriber(
         .callback(move |sample| {
             let rx_ns = trace::enabled().then(trace::mono_ns);
             let bytes = sample.payload().to_bytes();
-            let batch = match protocol::StateBatchMsg::decode(sample.encoding(), &bytes) {
+            let batch = match decoder.decode(sample.encoding(), &bytes) {
                 Ok(b) => b,
                 Err(e) => return rejects.record(&key2, &e),
             };
@@ -195,7 +195,7 @@ async fn batch_subscriber(
                 match session2
                     .declare_publisher(k.clone())
                     .encoding(protocol::CmdBatchMsg::encoding())
-                    .congestion_control(protocol::node::loop_congestion(mode))
+                    .congestion_control(node_runtime::node::loop_congestion(mode))
                     .priority(Priority::RealTime)
                     .express(true)
                     .wait()
@@ -282,7 +282,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .await
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(&node_id)))?,
         run: Mutex::default(),
-        paced: protocol::paced::Paced::start("telemetry")
+        paced: node_runtime::paced::Paced::start("telemetry")
             .context("starting the telemetry thread")?,
     });
     if let Some(path) = &args.trace {
@@ -295,7 +295,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     for cfg in configs {
         let ctl = RobotLoop::new(cfg.clone())?;
         if let Some((name, dim, slot)) = ctl.streamed() {
-            let sub = protocol::node::subscribe_reference(
+            let sub = node_runtime::node::subscribe_reference(
                 &session,
                 &keys,
                 name,
@@ -309,7 +309,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let cmd_pub = session
             .declare_publisher(keys.cmd(&cfg.id))
             .encoding(CmdMsg::encoding())
-            .congestion_control(protocol::node::loop_congestion(cfg.run.mode))
+            .congestion_control(node_runtime::node::loop_congestion(cfg.run.mode))
             .priority(Priority::RealTime)
             .express(true)
             .await
@@ -335,7 +335,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         }));
         hosted.insert(id.clone(), ctl.clone());
         let key = keys.state(&id);
-        let rj = rejects.clone();
+        let (rj, decoder) = (rejects.clone(), Decoder::<StateMsg>::new());
         if batch {
             tokens.push(
                 session
@@ -351,7 +351,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .callback(move |sample| {
                 let rx_ns = trace::enabled().then(trace::mono_ns);
                 let bytes = sample.payload().to_bytes();
-                match StateMsg::decode(sample.encoding(), &bytes) {
+                match decoder.decode(sample.encoding(), &bytes) {
                     Ok(s) => {
                         let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
                         if let Some(t) = rx_ns {

@@ -10,7 +10,7 @@ mod run;
 mod spawn;
 
 use clap::{Parser, Subcommand};
-use protocol::node::Shutdown;
+use node_runtime::node::Shutdown;
 
 /// Process exit codes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,7 +64,7 @@ enum Cmd {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    protocol::node::init_tracing("warn");
+    node_runtime::node::init_tracing("warn");
     let cli = Cli::parse();
     let shutdown = Shutdown::new();
     shutdown.on_signals();

@@ -15,8 +15,9 @@ use coordinator::fleet::Fleet;
 use coordinator::record::{Compression, RecordStats, Recorder, RecorderOptions};
 use coordinator::run_summary::RunSummary;
 use coordinator::summary::{table as summary_table, Percentiles, RobotStats, RobotTracker};
-use protocol::node::{unix_now_ns, Shutdown};
-use protocol::zenoh_args::CommonArgs;
+use node_runtime::node::{unix_now_ns, Shutdown};
+use node_runtime::zenoh_args::CommonArgs;
+use node_runtime::ZenohCodec;
 use protocol::{EventMsg, Mode, RejectCounter, RobotConfig, Role, RunMsg, Severity, WireMessage};
 use serde::Serialize;
 use zenoh::qos::CongestionControl;
@@ -324,7 +325,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         Pin::Off => false,
     };
     let placement = (spawning && run.mode == Mode::Realtime && pin)
-        .then(protocol::affinity::loop_and_rest)
+        .then(node_runtime::affinity::loop_and_rest)
         .flatten()
         .map(|(last, rest)| (vec![last], rest));
     if spawning {
@@ -387,7 +388,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
     };
     if let Some(ours) = ours {
         // refused before any run starts: a wrong --cpus names the CPU
-        protocol::affinity::pin_all_threads(&ours)?;
+        node_runtime::affinity::pin_all_threads(&ours)?;
         match &placement {
             Some((loop_cpus, _)) => eprintln!(
                 "placement: the loop's nodes on CPU {}, the coordinator on CPU {} (--pin off to leave it to the OS)",
@@ -458,7 +459,7 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
                     recording: f.recording.clone(),
                     events: f.events.clone(),
                     events_not_listed: f.events_not_listed,
-                    coordinator_usage: protocol::node::process_usage("self"),
+                    coordinator_usage: node_runtime::node::process_usage("self"),
                     tracker_lost: f.tracker_lost,
                     verdicts: verdicts.clone(),
                 };

@@ -9,7 +9,7 @@ use anyhow::Context;
 /// A free port on 127.0.0.1 for a spawned node's listener, outside the ephemeral range (so
 /// the other nodes' outgoing connections cannot take it before the node binds it).
 pub fn free_port() -> anyhow::Result<u16> {
-    protocol::ports::free_local_port().context("finding a free port")
+    node_runtime::ports::free_local_port().context("finding a free port")
 }
 
 /// Where the sibling binaries are: `--bin-dir`, else the directory of this executable.

@@ -15,12 +15,12 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use controller::robot_loop::StreamedSlot;
-use protocol::trace::{self, Stage};
+use node_runtime::trace::{self, Stage};
+use node_runtime::{CountedPublisher, Decoder, ZenohCodec};
 use protocol::{
-    CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig, Role, StateBatchMsg, StateMsg,
-    TelemetryBatchMsg, TelemetryMsg, WireMessage,
+    CmdBatchMsg, CmdMsg, FleetKeys, PutCounts, RejectCounter, RobotConfig, Role, StateBatchMsg,
+    StateMsg, TelemetryBatchMsg, TelemetryMsg,
 };
-use protocol::{CountedPublisher, PutCounts};
 use zenoh::bytes::Encoding;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -164,7 +164,7 @@ impl Hosted {
                 session,
                 keys.state(&c.id),
                 StateMsg::encoding(),
-                protocol::node::loop_congestion(mode),
+                node_runtime::node::loop_congestion(mode),
                 Priority::RealTime,
                 true,
             )
@@ -192,7 +192,7 @@ impl Hosted {
             session,
             keys.batch_state(node_id),
             StateBatchMsg::encoding(),
-            protocol::node::loop_congestion(mode),
+            node_runtime::node::loop_congestion(mode),
             Priority::RealTime,
             true,
         )
@@ -235,12 +235,15 @@ impl Hosted {
         };
         let slot = Arc::new(StreamedSlot::default());
         let (s2, dim) = (slot.clone(), *dim);
-        let sub =
-            protocol::node::subscribe_reference(session, keys, name, rejects.clone(), move |m| {
-                s2.offer(m, dim)
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
+        let sub = node_runtime::node::subscribe_reference(
+            session,
+            keys,
+            name,
+            rejects.clone(),
+            move |m| s2.offer(m, dim),
+        )
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.reference(name)))?;
         self.subscribers.push(sub);
         self.streamed.insert(i, slot);
         Ok(())
@@ -264,14 +267,14 @@ async fn cmd_subscriber(
         keys.cmd(&c.id),
         tap.clone(),
     );
-    let k2 = key.clone();
+    let (k2, decoder) = (key.clone(), Decoder::<CmdMsg>::new());
     session
         .declare_subscriber(key.clone())
         .callback(move |sample| {
             let now = Instant::now();
             let rx_ns = trace::enabled().then(trace::mono_ns);
             let bytes = sample.payload().to_bytes();
-            let cmd = match CmdMsg::decode(sample.encoding(), &bytes) {
+            let cmd = match decoder.decode(sample.encoding(), &bytes) {
                 Ok(c) => c,
                 Err(e) => return rejects.record(&k2, &e),
             };
@@ -310,13 +313,14 @@ async fn batch_cmd_subscriber(
 ) -> anyhow::Result<Subscriber<()>> {
     let (inbox, rejects, key) = (inbox.clone(), rejects.clone(), keys.batch_cmds_for(node_id));
     let (k2, own, tap) = (key.clone(), node_id.to_string(), tap.clone());
+    let decoder = Decoder::<CmdBatchMsg>::new();
     session
         .declare_subscriber(key.clone())
         .callback(move |sample| {
             let now = Instant::now();
             let rx_ns = trace::enabled().then(trace::mono_ns);
             let bytes = sample.payload().to_bytes();
-            let batch = match CmdBatchMsg::decode(sample.encoding(), &bytes) {
+            let batch = match decoder.decode(sample.encoding(), &bytes) {
                 Ok(b) => b,
                 Err(e) => return rejects.record(&k2, &e),
             };

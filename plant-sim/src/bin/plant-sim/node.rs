@@ -7,7 +7,8 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use protocol::node::{NodeArgs, NodeStart, Shutdown};
+use node_runtime::node::{NodeArgs, NodeStart, Shutdown};
+use node_runtime::ZenohCodec;
 use protocol::{CmdMsg, RejectCounter, RunMsg, WireMessage};
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
@@ -116,7 +117,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     tracing::info!(fleet = %args.fleet, robots = ?ids, laws_in_process = ?in_plant, "plant-sim hosting");
 
     if let Some(path) = &args.trace {
-        protocol::trace::init(path, ids.clone(), TRACE_ROWS);
+        node_runtime::trace::init(path, ids.clone(), TRACE_ROWS);
     }
     let inbox = Arc::new(Inbox::default());
     *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) = vec![Slot::default(); configs.len()];
@@ -261,7 +262,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     drop(events);
     let _ = tokio::task::spawn_blocking(move || events_thread.join()).await;
     rejects.report();
-    match protocol::trace::finish() {
+    match node_runtime::trace::finish() {
         Ok(0) => {}
         Ok(n) => tracing::info!(rows = n, "trace written"),
         Err(e) => tracing::warn!("writing the trace: {e}"),
@@ -297,7 +298,7 @@ fn raise_tick_priority(prio: i32) {
     if prio == 0 {
         return;
     }
-    match protocol::rt_priority::set_thread_fifo(0, prio) {
+    match node_runtime::rt_priority::set_thread_fifo(0, prio) {
         Ok(_) => tracing::info!(prio, "tick thread under SCHED_FIFO"),
         Err(e) => tracing::warn!("tick thread at normal priority: {e}"),
     }

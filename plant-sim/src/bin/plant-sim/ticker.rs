@@ -25,13 +25,13 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use node_runtime::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
+use node_runtime::trace::{self, Stage};
 use plant_sim::watchdog::{SafeStop, Transition, Watchdog};
 use plant_sim::Plant;
-use protocol::node::{instant_of_unix_ns, sleep_until_precise, Shutdown};
-use protocol::trace::{self, Stage};
 use std::sync::Arc;
 
-use protocol::CountedPublisher;
+use node_runtime::CountedPublisher;
 use protocol::{
     CmdBatchMsg, EventMsg, Mode, RobotConfig, Severity, StateBatchMsg, StateMsg, TelemetryBatchMsg,
     WireMessage,

@@ -1,0 +1,41 @@
+//! A publisher that counts its puts in the node's [`PutCounts`] (`protocol::published`:
+//! what the coordinator checks its recording against).
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use protocol::PutCounts;
+use zenoh::pubsub::Publisher;
+use zenoh::Wait;
+
+/// A publisher that counts the puts Zenoh accepted.
+#[derive(Debug)]
+pub struct CountedPublisher {
+    publisher: Publisher<'static>,
+    puts: Arc<AtomicU64>,
+}
+
+impl CountedPublisher {
+    /// Counts `publisher`'s puts in `counts` under its key.
+    pub fn new(publisher: Publisher<'static>, counts: &PutCounts) -> Self {
+        let puts = counts.counter(publisher.key_expr().as_str());
+        Self { publisher, puts }
+    }
+
+    /// Puts `bytes`, counting it when Zenoh accepted it.
+    pub fn put(&self, bytes: Vec<u8>) -> zenoh::Result<()> {
+        self.publisher.put(bytes).wait()?;
+        self.puts.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// Counts a put on this publisher's key made another way (a one-off reliable put).
+    pub fn count_one(&self) {
+        self.puts.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The publisher.
+    pub fn publisher(&self) -> &Publisher<'static> {
+        &self.publisher
+    }
+}
