@@ -3,6 +3,7 @@
 use nalgebra::DMatrix;
 
 use crate::cholesky::{cholesky_solve_in_place, NotPositiveDefinite};
+use crate::disturbance::DisturbanceEval;
 use crate::model::PlantModel;
 use protocol::Disturbance;
 

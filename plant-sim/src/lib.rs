@@ -14,7 +14,8 @@
 //!   from a model over its operating region.
 //! * [`cholesky`]: allocation-free Cholesky solve for forward dynamics.
 //! * [`integrator`]: fixed-step RK4 with zero-order hold on the input.
-//! * `Disturbance` (from `protocol`): disturbance scenarios (sinusoid, step, impulse, noise, sums).
+//! * [`disturbance`]: evaluating the disturbance scenarios a manifest declares (sinusoid, step,
+//!   impulse, noise, sums; the `Disturbance` type is `protocol`'s).
 //! * [`build`]: the plant of a robot's resolved manifest config.
 //! * [`actuator`]: the hardware input clamp with counters.
 //! * [`plant`]: [`Plant`], one simulated robot stepped one control period at a time.
@@ -25,6 +26,7 @@ pub mod bounds;
 pub mod build;
 pub mod chain;
 pub mod cholesky;
+pub mod disturbance;
 pub mod integrator;
 pub mod model;
 pub mod omni;
@@ -33,6 +35,7 @@ pub mod plant;
 pub mod scara;
 pub mod watchdog;
 
+pub use disturbance::DisturbanceEval;
 pub use model::{ElModel, PlantModel, VelocityModel};
 pub use omni::{OmniKinematic, OmniParams};
 pub use omni_dynamic::{OmniDynamic, OmniDynamicParams};

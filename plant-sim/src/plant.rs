@@ -3,6 +3,7 @@
 use nalgebra::DVector;
 
 use crate::actuator::Actuator;
+use crate::disturbance::DisturbanceEval;
 use crate::integrator::Rk4;
 use crate::model::PlantModel;
 use crate::{ModelError, PlantError};
