@@ -1,6 +1,6 @@
 //! The controller node. Each robot's law runs in the Zenoh callback of its state subscriber:
 //! decode, step the law, publish the command (express, real-time priority); the telemetry
-//! is queued for the node's paced thread (`node_runtime::paced`), off the command's path.
+//! is queued for the node's paced thread (`node_runtime::paced::PacedPuts`), off the command's path.
 //! A repeated state (a lockstep re-send) is answered with the cached command, unrecomputed.
 
 use std::sync::{Arc, Mutex};
@@ -50,7 +50,7 @@ struct RunEnd {
     report: Publisher<'static>,
     run: Mutex<RunProgress>,
     /// The telemetry's thread: flushed before the report, which counts its puts.
-    paced: node_runtime::paced::Paced,
+    paced: node_runtime::paced::PacedPuts,
 }
 
 /// The run started last and the robots done with it.
@@ -282,7 +282,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .await
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(&node_id)))?,
         run: Mutex::default(),
-        paced: node_runtime::paced::Paced::start("telemetry")
+        paced: node_runtime::paced::PacedPuts::start_puts("telemetry")
             .context("starting the telemetry thread")?,
     });
     if let Some(path) = &args.trace {

@@ -1,4 +1,4 @@
-//! The tap thread (`protocol::tap`): everything of this node the recorder needs and no loop
+//! The tap thread (`protocol::tap`, a [`Paced`] queue): everything of this node the recorder needs and no loop
 //! waits for leaves through here, gathered into one `ppc.Tap/v1` message every
 //! [`TAP_PERIOD_MS`] ms on `ppc/<fleet>/tap/<node>` (the thread sleeps between rounds, so
 //! handing it a message wakes nothing):
@@ -16,10 +16,11 @@
 //! queue and never block; a full queue drops and counts, and the counts are logged at the end.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use node_runtime::paced::{Drain, Paced};
 
 use protocol::tap::{TAP_MAX_BYTES, TAP_MAX_ITEMS, TAP_PERIOD_MS};
 use protocol::{TapItem, TapMsg, WireMessage};
@@ -87,16 +88,6 @@ pub struct Item {
     pub bytes: Vec<u8>,
 }
 
-/// What the queue carries: messages, and markers that report when everything queued
-/// before them went out.
-enum Entry {
-    Msg(Item),
-    Flushed(SyncSender<()>),
-    /// Send what is held and end the thread (clones of the outbox may outlive it, in the
-    /// command callbacks of a session not yet closed).
-    Close(SyncSender<()>),
-}
-
 /// What went out, per kind, and what the full queue dropped.
 #[derive(Debug, Default)]
 pub struct Counts {
@@ -125,7 +116,7 @@ impl Counts {
 /// The senders' end of the queue; never blocks.
 #[derive(Clone)]
 pub struct Outbox {
-    tx: SyncSender<Entry>,
+    paced: Paced<Item>,
     counts: Arc<Counts>,
 }
 
@@ -136,54 +127,29 @@ impl Outbox {
         tap: Publisher<'static>,
         node: String,
     ) -> std::io::Result<(Outbox, JoinHandle<()>)> {
-        let (tx, rx) = sync_channel::<Entry>(CAPACITY);
         let counts = Arc::new(Counts::default());
-        let c2 = counts.clone();
-        let h = std::thread::Builder::new()
-            .name("tap".into())
-            .spawn(move || drain(rx, Tap::new(tap, node), &c2))?;
-        Ok((Outbox { tx, counts }, h))
+        let period = Duration::from_millis(TAP_PERIOD_MS);
+        let tap = Tap::new(tap, node, counts.clone());
+        let (paced, h) = Paced::start("tap", period, CAPACITY, tap)?;
+        Ok((Outbox { paced, counts }, h))
     }
 
     /// Queues `item`; drops and counts it when the queue is full.
     pub fn send(&self, item: Item) {
-        match self.tx.try_send(Entry::Msg(item)) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
-                self.counts.dropped.fetch_add(1, Ordering::Relaxed);
-            }
+        if !self.paced.send(item) {
+            self.counts.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
 
     /// Waits (at most `timeout`) until everything queued so far went out; whether it did.
     pub fn flush(&self, timeout: Duration) -> bool {
-        self.mark(Entry::Flushed, timeout)
+        self.paced.flush(timeout)
     }
 
     /// Sends everything queued so far and ends the thread (waiting at most `timeout`);
     /// whether it did. Later sends are dropped and counted.
     pub fn close(&self, timeout: Duration) -> bool {
-        self.mark(Entry::Close, timeout)
-    }
-
-    fn mark(&self, marker: fn(SyncSender<()>) -> Entry, timeout: Duration) -> bool {
-        let (done_tx, done_rx) = sync_channel(1);
-        let deadline = Instant::now() + timeout;
-        let mut entry = marker(done_tx);
-        // the queue may be full: retry until the deadline rather than block the caller
-        loop {
-            match self.tx.try_send(entry) {
-                Ok(()) => break,
-                Err(TrySendError::Full(e)) if Instant::now() < deadline => {
-                    entry = e;
-                    std::thread::sleep(Duration::from_millis(1));
-                }
-                Err(_) => return false,
-            }
-        }
-        done_rx
-            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            .is_ok()
+        self.paced.close(timeout)
     }
 
     /// The counts, shared: they stay readable after the outbox is gone.
@@ -198,21 +164,36 @@ struct Tap {
     node: String,
     items: Vec<Item>,
     bytes: usize,
+    counts: Arc<Counts>,
+}
+
+/// Every [`TAP_PERIOD_MS`] ms the tap thread takes what queued meanwhile and sends it.
+impl Drain for Tap {
+    type Item = Item;
+
+    fn take(&mut self, item: Item) {
+        self.push(item);
+    }
+
+    fn end_round(&mut self) {
+        self.send();
+    }
 }
 
 impl Tap {
-    fn new(publisher: Publisher<'static>, node: String) -> Tap {
+    fn new(publisher: Publisher<'static>, node: String, counts: Arc<Counts>) -> Tap {
         Tap {
             publisher,
             node,
             items: Vec::new(),
             bytes: 0,
+            counts,
         }
     }
 
-    fn push(&mut self, item: Item, counts: &Counts) {
+    fn push(&mut self, item: Item) {
         if !item.to.tapped {
-            return put_direct(item, counts);
+            return put_direct(item, &self.counts);
         }
         if let Some(p) = &item.to.also {
             if let Err(e) = p.put(item.bytes.clone()).wait() {
@@ -222,21 +203,21 @@ impl Tap {
         let size = item.bytes.len() + item.to.key.len() + item.to.encoding.len();
         if size > TAP_MAX_BYTES {
             // no message of ours is this large; one that is would make its tap undecodable
-            counts.failed.fetch_add(1, Ordering::Relaxed);
+            self.counts.failed.fetch_add(1, Ordering::Relaxed);
             return tracing::warn!(key = %item.to.key, size, "not tapped: larger than a tap");
         }
         if self.bytes + size > TAP_MAX_BYTES {
-            self.send(counts);
+            self.send();
         }
         self.bytes += size;
         self.items.push(item);
         if self.items.len() >= TAP_MAX_ITEMS {
-            self.send(counts);
+            self.send();
         }
     }
 
     /// Publishes the items held as one tap message, counting each.
-    fn send(&mut self, counts: &Counts) {
+    fn send(&mut self) {
         self.bytes = 0;
         if self.items.is_empty() {
             return;
@@ -256,14 +237,14 @@ impl Tap {
         match self.publisher.put(msg.encode()).wait() {
             Ok(()) => {
                 for i in &items {
-                    counts.published[i.kind as usize].fetch_add(1, Ordering::Relaxed);
+                    self.counts.published[i.kind as usize].fetch_add(1, Ordering::Relaxed);
                     if let Some(c) = &i.to.counter {
                         c.fetch_add(1, Ordering::Relaxed);
                     }
                 }
             }
             Err(e) => {
-                counts
+                self.counts
                     .failed
                     .fetch_add(items.len() as u64, Ordering::Relaxed);
                 tracing::warn!(key = %self.publisher.key_expr(), "publishing the tap: {e}");
@@ -286,37 +267,5 @@ fn put_direct(item: Item, counts: &Counts) {
             counts.failed.fetch_add(1, Ordering::Relaxed);
             tracing::warn!(key = %p.key_expr(), "publishing: {e}");
         }
-    }
-}
-
-/// The tap thread: every [`TAP_PERIOD_MS`] ms it takes what queued meanwhile and sends it.
-/// It sleeps between rounds rather than wait on the queue, so a message handed over never
-/// wakes it: on the loop's CPU every wake-up of another thread delays the loop.
-fn drain(rx: Receiver<Entry>, mut tap: Tap, counts: &Counts) {
-    let period = Duration::from_millis(TAP_PERIOD_MS);
-    let mut next = Instant::now() + period;
-    loop {
-        std::thread::sleep(next.saturating_duration_since(Instant::now()));
-        next = (next + period).max(Instant::now());
-        loop {
-            match rx.try_recv() {
-                Ok(Entry::Msg(item)) => tap.push(item, counts),
-                Ok(Entry::Flushed(done)) => {
-                    tap.send(counts);
-                    let _ = done.try_send(());
-                }
-                Ok(Entry::Close(done)) => {
-                    tap.send(counts);
-                    let _ = done.try_send(());
-                    return;
-                }
-                Err(TryRecvError::Empty) => break,
-                Err(TryRecvError::Disconnected) => {
-                    tap.send(counts);
-                    return;
-                }
-            }
-        }
-        tap.send(counts);
     }
 }
