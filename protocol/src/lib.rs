@@ -9,7 +9,7 @@
 //!   decoders that refuse a wrong type, version, size or malformed bytes.
 //! * [`manifest`]: the fleet manifest (TOML), its validation, and the resolved per-robot config.
 //! * [`task_path`], [`joint_sinusoid`]: the parametric references a manifest names.
-//! * [`disturbance`]: the disturbance scenarios a manifest names.
+//! * [`disturbance`]: the disturbance scenarios a manifest names (evaluated by `plant-sim`).
 //! * [`plant_params`]: physical parameters of the simulated plants.
 //! * [`baseline_params`]: the parameters of the baseline laws (PID, classic, MPC).
 //! * [`published`]: per-key put counters and the report a node sends at the end of a run,
