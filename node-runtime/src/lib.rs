@@ -10,6 +10,7 @@
 //! * [`node`]: shutdown, config fetch, precise sleeping, the loop's congestion control, the
 //!   reference subscription, process usage.
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
+//! * [`subscribe`]: typed subscriptions: decode, hand on, count what is refused.
 //! * [`published`]: [`CountedPublisher`], a publisher counting its puts for the node's
 //!   end-of-run report (`protocol::published`).
 //! * [`paced`]: puts no loop waits for, made every few ms by a thread of their own.
@@ -27,6 +28,7 @@ pub mod paced;
 pub mod ports;
 pub mod published;
 pub mod rt_priority;
+pub mod subscribe;
 pub mod trace;
 pub mod zenoh_args;
 

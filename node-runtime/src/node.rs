@@ -402,25 +402,16 @@ pub async fn subscribe_reference(
     offer: impl Fn(protocol::RefSampleMsg) -> bool + Send + Sync + 'static,
 ) -> Result<zenoh::pubsub::Subscriber<()>, zenoh::Error> {
     let key = keys.reference(name);
-    let k2 = key.clone();
-    let decoder = crate::codec::Decoder::<protocol::RefSampleMsg>::new();
-    session
-        .declare_subscriber(key)
-        .callback(move |sample| {
-            let bytes = sample.payload().to_bytes();
-            match decoder.decode(sample.encoding(), &bytes) {
-                Ok(m) => {
-                    if !offer(m) {
-                        rejects.record(
-                            &k2,
-                            &protocol::DecodeError::Malformed(
-                                "wrong dimension or non-finite sample".into(),
-                            ),
-                        );
-                    }
-                }
-                Err(e) => rejects.record(&k2, &e),
+    crate::subscribe::subscribe_decoded(
+        session,
+        key,
+        rejects,
+        || (),
+        move |(), m, rx| {
+            if !offer(m) {
+                rx.refuse("wrong dimension or non-finite sample");
             }
-        })
-        .await
+        },
+    )
+    .await
 }

@@ -97,6 +97,12 @@ pub fn enabled() -> bool {
     TRACER.get().is_some()
 }
 
+/// CLOCK_MONOTONIC now when tracing is on, else `None`: the stamp a subscription takes on a
+/// sample's arrival, marked once the sample decoded ([`mark_ns`]).
+pub fn stamp() -> Option<u64> {
+    enabled().then(mono_ns)
+}
+
 /// Marks `stage` of robot `robot` (index into the ids given to [`init`]) at tick `seq`, now.
 pub fn mark(robot: usize, seq: u64, stage: Stage) {
     if let Some(t) = TRACER.get() {

@@ -9,8 +9,9 @@ use anyhow::Context;
 
 use controller::robot_loop::{Answer, RobotLoop};
 use node_runtime::node::{NodeArgs, NodeStart, Shutdown};
+use node_runtime::subscribe::subscribe_decoded;
 use node_runtime::trace::{self, Stage};
-use node_runtime::{CountedPublisher, Decoder, ZenohCodec};
+use node_runtime::{CountedPublisher, ZenohCodec};
 use protocol::{
     CmdMsg, EventMsg, PutCounts, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg, WireMessage,
 };
@@ -146,19 +147,11 @@ async fn batch_subscriber(
         .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_telemetry(&node_id)))?;
     let tel_pub = Arc::new(CountedPublisher::new(tel_pub, &counts));
     let (session2, keys2, key) = (session.clone(), keys.clone(), keys.batch_states());
-    let (key2, decoder) = (key.clone(), Decoder::<protocol::StateBatchMsg>::new());
     // one command publisher per plant node, declared on its first batch
     let cmd_pubs: Mutex<std::collections::HashMap<String, CountedPublisher>> =
         Mutex::new(std::collections::HashMap::new());
-    let sub = session
-        .declare_subscriber(key.clone())
-        .callback(move |sample| {
-            let rx_ns = trace::enabled().then(trace::mono_ns);
-            let bytes = sample.payload().to_bytes();
-            let batch = match decoder.decode(sample.encoding(), &bytes) {
-                Ok(b) => b,
-                Err(e) => return rejects.record(&key2, &e),
-            };
+    let sub = subscribe_decoded(session, key.clone(), rejects, trace::stamp, {
+        move |rx_ns, batch: protocol::StateBatchMsg, rx| {
             let mut cmds = Vec::new();
             let mut tels = Vec::new();
             let mut answered = Vec::new();
@@ -169,12 +162,7 @@ async fn batch_subscriber(
                 let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
                 if !g.ctl.accepts(&s) {
                     drop(g);
-                    rejects.record(
-                        &key2,
-                        &protocol::DecodeError::Malformed(
-                            "wrong dimension or non-finite state in a batch".into(),
-                        ),
-                    );
+                    rx.refuse("wrong dimension or non-finite state in a batch");
                     continue;
                 }
                 if let Some(t) = rx_ns {
@@ -232,9 +220,10 @@ async fn batch_subscriber(
             for (_, robot, run_id, seq) in &answered {
                 end.answered(robot, *run_id, *seq);
             }
-        })
-        .await
-        .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))?;
+        }
+    })
+    .await
+    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))?;
     Ok(sub)
 }
 
@@ -335,7 +324,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         }));
         hosted.insert(id.clone(), ctl.clone());
         let key = keys.state(&id);
-        let (rj, decoder) = (rejects.clone(), Decoder::<StateMsg>::new());
+        let rj = rejects.clone();
         if batch {
             tokens.push(
                 session
@@ -346,34 +335,26 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             );
             continue;
         }
-        let sub = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample| {
-                let rx_ns = trace::enabled().then(trace::mono_ns);
-                let bytes = sample.payload().to_bytes();
-                match decoder.decode(sample.encoding(), &bytes) {
-                    Ok(s) => {
-                        let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
-                        if let Some(t) = rx_ns {
-                            trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
-                        }
-                        if g.ctl.accepts(&s) {
-                            g.on_state(&s);
-                        } else {
-                            drop(g);
-                            rj.record(
-                                &key,
-                                &protocol::DecodeError::Malformed(
-                                    "wrong robot or dimension, or non-finite state".into(),
-                                ),
-                            );
-                        }
-                    }
-                    Err(e) => rj.record(&key, &e),
+        let sub = subscribe_decoded(
+            &session,
+            key,
+            rj,
+            trace::stamp,
+            move |rx_ns, s: StateMsg, rx| {
+                let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
+                if let Some(t) = rx_ns {
+                    trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
                 }
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.state(&id)))?;
+                if g.ctl.accepts(&s) {
+                    g.on_state(&s);
+                } else {
+                    drop(g);
+                    rx.refuse("wrong robot or dimension, or non-finite state");
+                }
+            },
+        )
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.state(&id)))?;
         keep.push(sub);
         tokens.push(
             session

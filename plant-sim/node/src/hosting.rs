@@ -15,8 +15,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use controller::robot_loop::StreamedSlot;
+use node_runtime::subscribe::subscribe_decoded;
 use node_runtime::trace::{self, Stage};
-use node_runtime::{CountedPublisher, Decoder, ZenohCodec};
+use node_runtime::{CountedPublisher, ZenohCodec};
 use protocol::{
     CmdBatchMsg, CmdMsg, FleetKeys, PutCounts, RejectCounter, RobotConfig, Role, StateBatchMsg,
     StateMsg, TelemetryBatchMsg, TelemetryMsg,
@@ -267,24 +268,12 @@ async fn cmd_subscriber(
         keys.cmd(&c.id),
         tap.clone(),
     );
-    let (k2, decoder) = (key.clone(), Decoder::<CmdMsg>::new());
-    session
-        .declare_subscriber(key.clone())
-        .callback(move |sample| {
-            let now = Instant::now();
-            let rx_ns = trace::enabled().then(trace::mono_ns);
-            let bytes = sample.payload().to_bytes();
-            let cmd = match decoder.decode(sample.encoding(), &bytes) {
-                Ok(c) => c,
-                Err(e) => return rejects.record(&k2, &e),
-            };
+    subscribe_decoded(session, key.clone(), rejects, arrival, {
+        move |(now, rx_ns), cmd: CmdMsg, rx| {
             if cmd.robot != id || cmd.u.iter().any(|u| !u.is_finite()) {
-                return rejects.record(
-                    &k2,
-                    &protocol::DecodeError::Malformed("wrong robot or non-finite command".into()),
-                );
+                return rx.refuse("wrong robot or non-finite command");
             }
-            copy_to_tap(&tap, &sample, &bytes);
+            copy_to_tap(&tap, rx.sample, rx.bytes);
             let seq = cmd.seq;
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             if accept(&mut slots[i], cmd, now) {
@@ -294,9 +283,15 @@ async fn cmd_subscriber(
             if let Some(t) = rx_ns {
                 trace::mark_ns(i, seq, Stage::CmdRx, t);
             }
-        })
-        .await
-        .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+        }
+    })
+    .await
+    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+}
+
+/// A command's arrival: when (for the inbox) and, when tracing, the trace clock.
+fn arrival() -> (Instant, Option<u64>) {
+    (Instant::now(), trace::stamp())
 }
 
 /// Batch mode: the command batches of every controller for this node's separate robots
@@ -312,22 +307,13 @@ async fn batch_cmd_subscriber(
     tap: &Outbox,
 ) -> anyhow::Result<Subscriber<()>> {
     let (inbox, rejects, key) = (inbox.clone(), rejects.clone(), keys.batch_cmds_for(node_id));
-    let (k2, own, tap) = (key.clone(), node_id.to_string(), tap.clone());
-    let decoder = Decoder::<CmdBatchMsg>::new();
-    session
-        .declare_subscriber(key.clone())
-        .callback(move |sample| {
-            let now = Instant::now();
-            let rx_ns = trace::enabled().then(trace::mono_ns);
-            let bytes = sample.payload().to_bytes();
-            let batch = match decoder.decode(sample.encoding(), &bytes) {
-                Ok(b) => b,
-                Err(e) => return rejects.record(&k2, &e),
-            };
+    let (own, tap) = (node_id.to_string(), tap.clone());
+    subscribe_decoded(session, key.clone(), rejects, arrival, {
+        move |(now, rx_ns), batch: CmdBatchMsg, rx| {
             if batch.node == own {
                 return; // this node's in-plant laws' commands: tapped where they were made
             }
-            copy_to_tap(&tap, &sample, &bytes);
+            copy_to_tap(&tap, rx.sample, rx.bytes);
             let mut taken = false;
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             for cmd in batch.cmds {
@@ -338,21 +324,17 @@ async fn batch_cmd_subscriber(
                         }
                         taken |= accept(&mut slots[i], cmd, now);
                     }
-                    _ => rejects.record(
-                        &k2,
-                        &protocol::DecodeError::Malformed(
-                            "unknown robot or non-finite command in a batch".into(),
-                        ),
-                    ),
+                    _ => rx.refuse("unknown robot or non-finite command in a batch"),
                 }
             }
             drop(slots);
             if taken {
                 inbox.cv.notify_all();
             }
-        })
-        .await
-        .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+        }
+    })
+    .await
+    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
 }
 
 /// The recorder's copy of a command message that reached this node and decoded (a payload
