@@ -1,7 +1,7 @@
 //! `fleet-bench`'s figures of a process: CPU time, peak memory, threads, and its resident
 //! set sampled once a second (for the growth after the first minute).
 
-use protocol::node::ProcessUsage;
+use node_runtime::node::ProcessUsage;
 
 /// One process's usage over a benchmark run.
 #[derive(Debug, Default, Clone, serde::Serialize)]

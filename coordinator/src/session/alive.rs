@@ -3,7 +3,7 @@
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
-use protocol::node::Shutdown;
+use node_runtime::node::Shutdown;
 use protocol::Role;
 
 use super::nodes::alive_nodes;

@@ -1,7 +1,7 @@
 //! Why a run failed (each variant prints the line `coordinator run` has always printed).
 
-use protocol::affinity::AffinityError;
-use protocol::zenoh_args::ConfigError;
+use node_runtime::affinity::AffinityError;
+use node_runtime::zenoh_args::ConfigError;
 
 use crate::record::RecordError;
 use crate::run_summary::SummaryError;

@@ -178,7 +178,7 @@ impl RunSession {
             recording: f.recording.clone(),
             events: f.events.clone(),
             events_not_listed: f.events_not_listed,
-            coordinator_usage: protocol::node::process_usage("self"),
+            coordinator_usage: node_runtime::node::process_usage("self"),
             tracker_lost: f.tracker_lost,
             verdicts: verdicts.to_vec(),
         }

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use protocol::zenoh_args::CommonArgs;
+use node_runtime::zenoh_args::CommonArgs;
 use protocol::Mode;
 
 use super::spawn::{bin_dir, free_port, spawn, Node};
@@ -57,7 +57,7 @@ pub async fn launch(
     }
     let separate = fleet.robots.iter().any(|r| !r.in_plant());
     let placement = (spawning && realtime && wants_pin(opts.pin, separate))
-        .then(protocol::affinity::loop_and_rest)
+        .then(node_runtime::affinity::loop_and_rest)
         .flatten()
         .map(|(last, rest)| (vec![last], rest));
     let nodes = if spawning {
@@ -74,7 +74,7 @@ fn pin_coordinator(opts: &RunOptions, placement: Option<&Placement>) -> Result<(
     let Some(ours) = coordinator_cpus(&opts.cpus, placement) else {
         return Ok(());
     };
-    protocol::affinity::pin_all_threads(&ours)?;
+    node_runtime::affinity::pin_all_threads(&ours)?;
     match placement {
         Some((loop_cpus, _)) => eprintln!(
             "placement: the loop's nodes on CPU {}, the coordinator on CPU {} (--pin off to leave it to the OS)",

@@ -39,7 +39,7 @@ pub mod traffic;
 use std::io::IsTerminal;
 use std::time::Duration;
 
-use protocol::node::Shutdown;
+use node_runtime::node::Shutdown;
 
 use crate::feasibility::RobotFeasibility;
 use crate::fleet::Fleet;

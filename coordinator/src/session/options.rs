@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use protocol::zenoh_args::CommonArgs;
+use node_runtime::zenoh_args::CommonArgs;
 
 use crate::record::Compression;
 

@@ -1,7 +1,7 @@
 //! Step 0, preparing: the fleet loaded with the command line's overrides, its feasibility
 //! report printed, a strict run refused when a robot is infeasible, the output folder made.
 
-use protocol::node::Shutdown;
+use node_runtime::node::Shutdown;
 use protocol::Mode;
 
 use super::ending::RunExit;

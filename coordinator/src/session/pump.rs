@@ -6,8 +6,9 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use protocol::node::{unix_now_ns, Shutdown};
-use protocol::{EventMsg, RejectCounter, WireMessage};
+use node_runtime::node::{unix_now_ns, Shutdown};
+use node_runtime::ZenohCodec;
+use protocol::{EventMsg, RejectCounter};
 use tokio::sync::mpsc::error::TryRecvError;
 
 use super::ending::EndCondition;

@@ -6,6 +6,7 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use node_runtime::ZenohCodec;
 use protocol::{FleetKeys, PublishedMsg, WireMessage};
 use zenoh::pubsub::Subscriber;
 

@@ -3,7 +3,8 @@
 
 use std::sync::Arc;
 
-use protocol::zenoh_args::CommonArgs;
+use node_runtime::zenoh_args::CommonArgs;
+use node_runtime::ZenohCodec;
 use protocol::{EventMsg, FleetKeys, RobotConfig, Role, RunMsg, WireMessage};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;

@@ -9,7 +9,7 @@ use super::RunError;
 /// A free port on 127.0.0.1 for a spawned node's listener, outside the ephemeral range (so
 /// the other nodes' outgoing connections cannot take it before the node binds it).
 pub fn free_port() -> Result<u16, RunError> {
-    protocol::ports::free_local_port().map_err(RunError::io("finding a free port"))
+    node_runtime::ports::free_local_port().map_err(RunError::io("finding a free port"))
 }
 
 /// Where the sibling binaries are: `--bin-dir`, else the directory of this executable.

@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use protocol::node::unix_now_ns;
+use node_runtime::node::unix_now_ns;
 use protocol::{FleetKeys, Mode, RunMsg, WireMessage};
 use zenoh::pubsub::Subscriber;
 

@@ -5,7 +5,7 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use protocol::node::unix_now_ns;
+use node_runtime::node::unix_now_ns;
 use protocol::RejectCounter;
 use tokio::sync::mpsc::{channel, Receiver};
 use zenoh::handlers::{RingChannel, RingChannelHandler};

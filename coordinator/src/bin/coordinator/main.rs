@@ -9,7 +9,7 @@ mod run;
 mod run_values;
 
 use clap::{Parser, Subcommand};
-use protocol::node::Shutdown;
+use node_runtime::node::Shutdown;
 
 /// Process exit codes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,7 +63,7 @@ enum Cmd {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    protocol::node::init_tracing("warn");
+    node_runtime::node::init_tracing("warn");
     let cli = Cli::parse();
     let shutdown = Shutdown::new();
     shutdown.on_signals();

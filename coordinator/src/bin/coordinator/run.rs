@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 
 use coordinator::session::{self, RunExit, RunOptions};
-use protocol::node::Shutdown;
-use protocol::zenoh_args::CommonArgs;
+use node_runtime::node::Shutdown;
+use node_runtime::zenoh_args::CommonArgs;
 use protocol::Mode;
 
 use crate::run_values::{CompressionArg, Pin, TimeMode, VerdictMode};

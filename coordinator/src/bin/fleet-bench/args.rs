@@ -76,7 +76,7 @@ impl Args {
             "auto" => !self.in_plant,
             _ => false,
         };
-        pin.then(protocol::affinity::loop_and_rest).flatten()
+        pin.then(node_runtime::affinity::loop_and_rest).flatten()
     }
 
     /// `--rt-priority P` for a node's command line, when asked for.

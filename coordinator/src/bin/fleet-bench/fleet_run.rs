@@ -13,7 +13,7 @@ use coordinator::run_summary::RunSummary;
 use crate::args::{manifest, Args};
 
 pub fn free_port() -> anyhow::Result<u16> {
-    Ok(protocol::ports::free_local_port()?)
+    Ok(node_runtime::ports::free_local_port()?)
 }
 
 /// Usage by process name.
@@ -137,7 +137,7 @@ pub fn sample_until_exit(
         }
         for (name, pid) in pids {
             let e = usage.entry(name.to_string()).or_default();
-            if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
+            if let Some(u) = node_runtime::node::process_usage(&pid.to_string()) {
                 e.sample(&u);
             }
             let threads = std::fs::read_dir(format!("/proc/{pid}/task"))
@@ -200,7 +200,7 @@ pub fn run_fleet(
         .collect();
     let status = sample_until_exit(&mut coord, &pids, &mut usage)?;
     for (name, pid) in pids.iter().filter(|(n, _)| *n != "coordinator") {
-        if let Some(u) = protocol::node::process_usage(&pid.to_string()) {
+        if let Some(u) = node_runtime::node::process_usage(&pid.to_string()) {
             usage.entry(name.to_string()).or_default().last(&u);
         }
     }

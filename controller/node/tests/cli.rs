@@ -1,15 +1,15 @@
-//! The `plant-sim` binary's command line (building this test also builds the binary for the
+//! The `controller` binary's command line (building this test also builds the binary for the
 //! workspace's cross-process tests).
 
 use std::process::Command;
 
-fn plant_sim() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_plant-sim"))
+fn controller() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_controller"))
 }
 
 #[test]
 fn help_lists_the_zenoh_common_flags() {
-    let out = plant_sim().arg("--help").output().unwrap();
+    let out = controller().arg("--help").output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for flag in [
@@ -28,7 +28,7 @@ fn help_lists_the_zenoh_common_flags() {
 
 #[test]
 fn bad_fleet_name_is_refused_by_name() {
-    let out = plant_sim()
+    let out = controller()
         .args(["--fleet", "a/b", "--no-multicast-scouting"])
         .output()
         .unwrap();
@@ -39,8 +39,8 @@ fn bad_fleet_name_is_refused_by_name() {
 
 #[test]
 fn without_a_coordinator_it_gives_up_naming_the_fleet() {
-    let port = protocol::ports::free_local_port().unwrap();
-    let out = plant_sim()
+    let port = node_runtime::ports::free_local_port().unwrap();
+    let out = controller()
         .args([
             "--fleet",
             "nobody-here",

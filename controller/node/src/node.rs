@@ -1,6 +1,6 @@
 //! The controller node. Each robot's law runs in the Zenoh callback of its state subscriber:
 //! decode, step the law, publish the command (express, real-time priority); the telemetry
-//! is queued for the node's paced thread (`protocol::paced`), off the command's path.
+//! is queued for the node's paced thread (`node_runtime::paced::PacedPuts`), off the command's path.
 //! A repeated state (a lockstep re-send) is answered with the cached command, unrecomputed.
 
 use std::sync::{Arc, Mutex};
@@ -8,11 +8,12 @@ use std::sync::{Arc, Mutex};
 use anyhow::Context;
 
 use controller::robot_loop::{Answer, RobotLoop};
-use protocol::node::{NodeArgs, NodeStart, Shutdown};
-use protocol::trace::{self, Stage};
+use node_runtime::node::{NodeArgs, NodeStart, Shutdown};
+use node_runtime::subscribe::subscribe_decoded;
+use node_runtime::trace::{self, Stage};
+use node_runtime::{CountedPublisher, ZenohCodec};
 use protocol::{
-    CmdMsg, CountedPublisher, EventMsg, PutCounts, RejectCounter, Role, RunMsg, StateMsg,
-    TelemetryMsg, WireMessage,
+    CmdMsg, EventMsg, PutCounts, RejectCounter, Role, RunMsg, StateMsg, TelemetryMsg, WireMessage,
 };
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
@@ -50,7 +51,7 @@ struct RunEnd {
     report: Publisher<'static>,
     run: Mutex<RunProgress>,
     /// The telemetry's thread: flushed before the report, which counts its puts.
-    paced: protocol::paced::Paced,
+    paced: node_runtime::paced::PacedPuts,
 }
 
 /// The run started last and the robots done with it.
@@ -146,19 +147,11 @@ async fn batch_subscriber(
         .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.batch_telemetry(&node_id)))?;
     let tel_pub = Arc::new(CountedPublisher::new(tel_pub, &counts));
     let (session2, keys2, key) = (session.clone(), keys.clone(), keys.batch_states());
-    let key2 = key.clone();
     // one command publisher per plant node, declared on its first batch
     let cmd_pubs: Mutex<std::collections::HashMap<String, CountedPublisher>> =
         Mutex::new(std::collections::HashMap::new());
-    let sub = session
-        .declare_subscriber(key.clone())
-        .callback(move |sample| {
-            let rx_ns = trace::enabled().then(trace::mono_ns);
-            let bytes = sample.payload().to_bytes();
-            let batch = match protocol::StateBatchMsg::decode(sample.encoding(), &bytes) {
-                Ok(b) => b,
-                Err(e) => return rejects.record(&key2, &e),
-            };
+    let sub = subscribe_decoded(session, key.clone(), rejects, trace::stamp, {
+        move |rx_ns, batch: protocol::StateBatchMsg, rx| {
             let mut cmds = Vec::new();
             let mut tels = Vec::new();
             let mut answered = Vec::new();
@@ -169,12 +162,7 @@ async fn batch_subscriber(
                 let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
                 if !g.ctl.accepts(&s) {
                     drop(g);
-                    rejects.record(
-                        &key2,
-                        &protocol::DecodeError::Malformed(
-                            "wrong dimension or non-finite state in a batch".into(),
-                        ),
-                    );
+                    rx.refuse("wrong dimension or non-finite state in a batch");
                     continue;
                 }
                 if let Some(t) = rx_ns {
@@ -195,7 +183,7 @@ async fn batch_subscriber(
                 match session2
                     .declare_publisher(k.clone())
                     .encoding(protocol::CmdBatchMsg::encoding())
-                    .congestion_control(protocol::node::loop_congestion(mode))
+                    .congestion_control(node_runtime::node::loop_congestion(mode))
                     .priority(Priority::RealTime)
                     .express(true)
                     .wait()
@@ -232,9 +220,10 @@ async fn batch_subscriber(
             for (_, robot, run_id, seq) in &answered {
                 end.answered(robot, *run_id, *seq);
             }
-        })
-        .await
-        .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))?;
+        }
+    })
+    .await
+    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))?;
     Ok(sub)
 }
 
@@ -282,7 +271,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             .await
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(&node_id)))?,
         run: Mutex::default(),
-        paced: protocol::paced::Paced::start("telemetry")
+        paced: node_runtime::paced::PacedPuts::start_puts("telemetry")
             .context("starting the telemetry thread")?,
     });
     if let Some(path) = &args.trace {
@@ -295,7 +284,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     for cfg in configs {
         let ctl = RobotLoop::new(cfg.clone())?;
         if let Some((name, dim, slot)) = ctl.streamed() {
-            let sub = protocol::node::subscribe_reference(
+            let sub = node_runtime::node::subscribe_reference(
                 &session,
                 &keys,
                 name,
@@ -309,7 +298,7 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         let cmd_pub = session
             .declare_publisher(keys.cmd(&cfg.id))
             .encoding(CmdMsg::encoding())
-            .congestion_control(protocol::node::loop_congestion(cfg.run.mode))
+            .congestion_control(node_runtime::node::loop_congestion(cfg.run.mode))
             .priority(Priority::RealTime)
             .express(true)
             .await
@@ -346,34 +335,26 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
             );
             continue;
         }
-        let sub = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample| {
-                let rx_ns = trace::enabled().then(trace::mono_ns);
-                let bytes = sample.payload().to_bytes();
-                match StateMsg::decode(sample.encoding(), &bytes) {
-                    Ok(s) => {
-                        let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
-                        if let Some(t) = rx_ns {
-                            trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
-                        }
-                        if g.ctl.accepts(&s) {
-                            g.on_state(&s);
-                        } else {
-                            drop(g);
-                            rj.record(
-                                &key,
-                                &protocol::DecodeError::Malformed(
-                                    "wrong robot or dimension, or non-finite state".into(),
-                                ),
-                            );
-                        }
-                    }
-                    Err(e) => rj.record(&key, &e),
+        let sub = subscribe_decoded(
+            &session,
+            key,
+            rj,
+            trace::stamp,
+            move |rx_ns, s: StateMsg, rx| {
+                let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
+                if let Some(t) = rx_ns {
+                    trace::mark_ns(g.index, s.seq, Stage::StateRx, t);
                 }
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.state(&id)))?;
+                if g.ctl.accepts(&s) {
+                    g.on_state(&s);
+                } else {
+                    drop(g);
+                    rx.refuse("wrong robot or dimension, or non-finite state");
+                }
+            },
+        )
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.state(&id)))?;
         keep.push(sub);
         tokens.push(
             session
