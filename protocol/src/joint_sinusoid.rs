@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 /// Per-axis sinusoids in joint space (or any space): x_ref,i = c_i + A_i sin(ω_i t + φ_i),
 /// ẋ_ref,i = A_i ω_i cos(ω_i t + φ_i).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JointSinusoid {
     /// Offsets c.
     pub offset: Vec<f64>,

@@ -3,9 +3,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::types::{LawKind, Manifest, PerAxis, ReferenceDef, RobotDef, RobotKind, RunSettings};
+use super::law::{LawSpec, TransformSpec};
+use super::types::{ControllerPlacement, Manifest, RobotDef, RobotKind, RunSettings};
+use super::validate::{robot_path, Issues, ManifestIssue};
 use crate::codec::{Format, WireMessage};
 use crate::{Disturbance, Elbow, JointSinusoid, PlantParams, TaskPath};
+
+mod raw;
 
 /// A funnel with one value per axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,8 +76,12 @@ pub enum ResolvedReference {
     },
 }
 
-/// Everything one robot's nodes need.
+/// Everything one robot's nodes need, typed: the law carries its own parameters and the
+/// transform is parsed. On the wire (`ppc.RobotConfig/v1`) it keeps the flat shape of
+/// [`raw::RawRobotConfig`] (`law` beside optional `classic`/`pid`/`mpc` tables and a
+/// `funnel_v`, `transform` as a name).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "raw::RawRobotConfig", into = "raw::RawRobotConfig")]
 pub struct RobotConfig {
     /// Robot id.
     pub id: String,
@@ -81,19 +89,17 @@ pub struct RobotConfig {
     pub kind: RobotKind,
     /// The run settings of the fleet (name = fleet).
     pub run: RunSettings,
-    /// Law.
-    pub law: LawKind,
-    /// Transform name.
-    pub transform: String,
+    /// The law, with its parameters.
+    pub law: LawSpec,
+    /// The bounded transformation Ψ.
+    pub transform: TransformSpec,
     /// Reference.
     pub reference: ResolvedReference,
     /// ρ_x.
     pub funnel_x: FunnelParams,
-    /// ρ_v (two-stage).
-    pub funnel_v: Option<FunnelParams>,
     /// v̄.
     pub v_bar: Vec<f64>,
-    /// τ̄ (two-stage).
+    /// τ̄ (torque-input robots).
     pub tau_bar: Option<Vec<f64>>,
     /// Feasibility bounds.
     pub bounds: ResolvedBounds,
@@ -101,25 +107,14 @@ pub struct RobotConfig {
     pub disturbance: Disturbance,
     /// Plant parameters.
     pub plant: PlantParams,
-    /// Classic PPC gains (law = ppc-classic).
-    #[serde(default)]
-    pub classic: Option<crate::ClassicParams>,
-    /// PID gains (law = pid).
-    #[serde(default)]
-    pub pid: Option<crate::PidParams>,
-    /// MPC settings (law = mpc).
-    #[serde(default)]
-    pub mpc: Option<crate::MpcParams>,
     /// Initial configuration (`None`: x_ref(0), filled in by the coordinator).
     pub x0: Option<Vec<f64>>,
     /// Initial velocity (`None`: 0).
     pub v0: Option<Vec<f64>>,
     /// Safe-stop brake gains (`None`: τ_max / v̄ per axis).
-    #[serde(default)]
     pub brake: Option<Vec<f64>>,
     /// Where the law runs: the robot's own setting, else `run.controller`.
-    #[serde(default)]
-    pub controller: super::types::ControllerPlacement,
+    pub controller: ControllerPlacement,
 }
 
 impl WireMessage for RobotConfig {
@@ -128,135 +123,25 @@ impl WireMessage for RobotConfig {
     const FORMAT: Format = Format::Json;
 }
 
-fn axes(v: &PerAxis, n: usize) -> Vec<f64> {
-    v.resolve(n).unwrap_or_else(|| vec![f64::NAN; n])
-}
-
-fn funnel(f: &super::types::FunnelDef, n: usize) -> FunnelParams {
-    FunnelParams {
-        p: axes(&f.p, n),
-        q: axes(&f.q, n),
-        mu: axes(&f.mu, n),
-    }
-}
-
 impl RobotConfig {
-    /// Resolves robot `r` of manifest `m`. Call after [`super::validate::validate`] found no
-    /// structural issue; a dimension mismatch left here shows up as NaN and is refused by
-    /// the law and plant builders.
-    pub fn resolve(m: &Manifest, r: &RobotDef) -> Option<RobotConfig> {
-        let n = r.dof();
-        let def = m.references.get(&r.reference)?;
-        let plant = match r.kind {
-            RobotKind::Scara2 => PlantParams::Scara2(r.scara.clone().unwrap_or_default()),
-            RobotKind::Omni => PlantParams::Omni(r.omni.clone().unwrap_or_default()),
-            RobotKind::Panda => PlantParams::Panda(r.panda.clone().unwrap_or_default()),
-            RobotKind::OmniDynamic => {
-                PlantParams::OmniDynamic(r.omni_dynamic.clone().unwrap_or_default())
-            }
-            RobotKind::Urdf => PlantParams::Urdf(r.urdf.clone()?),
-        };
-        let reference = match def {
-            ReferenceDef::Streamed { dim, timeout } => ResolvedReference::Streamed {
-                name: r.reference.clone(),
-                dim: *dim,
-                timeout: *timeout,
-            },
-            ReferenceDef::JointSinusoid {
-                offset,
-                amplitude,
-                omega,
-                phase,
-            } => {
-                let mut js = JointSinusoid {
-                    offset: offset.clone(),
-                    amplitude: amplitude.clone(),
-                    omega: omega.clone(),
-                    phase: if phase.is_empty() {
-                        vec![0.0; offset.len()]
-                    } else {
-                        phase.clone()
-                    },
-                };
-                for (i, o) in js.offset.iter_mut().enumerate() {
-                    *o += r
-                        .offset
-                        .as_ref()
-                        .and_then(|v| v.get(i))
-                        .copied()
-                        .unwrap_or(0.0);
-                }
-                for p in js.phase.iter_mut() {
-                    *p += r.phase;
-                }
-                ResolvedReference::Joint(js)
-            }
-            task => {
-                let off = r
-                    .offset
-                    .as_ref()
-                    .map(|o| {
-                        [
-                            o.first().copied().unwrap_or(0.0),
-                            o.get(1).copied().unwrap_or(0.0),
-                        ]
-                    })
-                    .unwrap_or([0.0; 2]);
-                let path = task.task_path()?.shifted(off, r.phase);
-                match &plant {
-                    PlantParams::Scara2(p) => ResolvedReference::ScaraIk {
-                        path,
-                        l1: p.l,
-                        l2: p.l,
-                        elbow: r.elbow,
-                    },
-                    PlantParams::Omni(_) | PlantParams::OmniDynamic(_) => {
-                        ResolvedReference::PlanarPose {
-                            path,
-                            heading: r.heading,
-                            heading_rate: r.heading_rate,
-                        }
-                    }
-                    // refused by validation: chains track joint-space references
-                    PlantParams::Panda(_) | PlantParams::Urdf(_) => return None,
-                }
-            }
-        };
-        let b = &r.bounds;
-        Some(RobotConfig {
-            id: r.id.clone(),
-            kind: r.kind,
-            run: m.run.clone(),
-            law: r.resolved_law(),
-            transform: r.transform.clone(),
-            reference,
-            funnel_x: funnel(&r.funnel_x, n),
-            funnel_v: r.funnel_v.as_ref().map(|f| funnel(f, n)),
-            v_bar: axes(&r.v_bar, n),
-            tau_bar: r.tau_bar.as_ref().map(|t| axes(t, n)),
-            bounds: ResolvedBounds {
-                m_lower: b.m_lower.as_ref().map(|v| axes(v, n)),
-                m_i: b.m_i.as_ref().map(|v| axes(v, n)),
-                v_m: b.v_m.as_ref().map(|v| axes(v, n)),
-                d_bar: axes(&b.d_bar, n),
-                a_r: b.a_r.as_ref().map(|v| axes(v, n)),
-                v_r_bar: b.v_r_bar.as_ref().map(|v| axes(v, n)),
-            },
-            disturbance: r.disturbance.clone(),
-            plant,
-            classic: r.classic.clone(),
-            pid: r.pid.clone(),
-            mpc: r.mpc.clone(),
-            x0: r.x0.clone(),
-            v0: r.v0.clone(),
-            brake: r.brake.clone(),
-            controller: r.controller.unwrap_or(m.run.controller),
-        })
+    /// Resolves robot `r` of manifest `m` (see [`super::resolve`]): every problem of the
+    /// robot, by field path, or its config.
+    pub fn resolve(m: &Manifest, r: &RobotDef) -> Result<RobotConfig, Vec<ManifestIssue>> {
+        let i = m
+            .robots
+            .iter()
+            .position(|x| std::ptr::eq(x, r))
+            .unwrap_or_default();
+        let mut is = Issues::default();
+        match super::resolve::robot(&mut is, m, &robot_path(i, r), r) {
+            Some(cfg) if is.0.is_empty() => Ok(cfg),
+            _ => Err(is.0),
+        }
     }
 
     /// Whether the law runs inside the plant-sim process.
     pub fn in_plant(&self) -> bool {
-        self.controller == super::types::ControllerPlacement::InPlant
+        self.controller == ControllerPlacement::InPlant
     }
 
     /// The fleet name.
@@ -266,9 +151,14 @@ impl RobotConfig {
 
     /// Configuration dimension.
     pub fn dof(&self) -> usize {
-        match &self.plant {
-            PlantParams::Urdf(u) => u.dof,
-            _ => self.kind.fixed_dof().unwrap_or(0),
-        }
+        dof_of(self.kind, &self.plant)
+    }
+}
+
+/// Configuration dimension of a plant.
+pub(crate) fn dof_of(kind: RobotKind, plant: &PlantParams) -> usize {
+    match plant {
+        PlantParams::Urdf(u) => u.dof,
+        _ => kind.fixed_dof().unwrap_or(0),
     }
 }

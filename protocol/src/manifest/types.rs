@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::messages::Mode;
-use crate::{Disturbance, Elbow, OmniParams, Scara2Params};
+use crate::{Disturbance, Elbow, JointSinusoid, OmniParams, Scara2Params, TaskPath};
 
 /// A whole manifest file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,60 +127,13 @@ fn default_timeout() -> f64 {
 }
 
 /// `[references.<name>]`: a parametric trajectory every controller evaluates locally, or a
-/// streamed one whose samples arrive on `ppc/<fleet>/ref/<name>`.
+/// streamed one whose samples arrive on `ppc/<fleet>/ref/<name>`. The parametric ones are
+/// the path types themselves ([`TaskPath`], [`JointSinusoid`]), written with their `type`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ReferenceDef {
-    /// Task-space circle p = c + r (cos(ωt + φ), sin(ωt + φ)).
-    Circle {
-        /// Centre (m).
-        center: [f64; 2],
-        /// Radius (m).
-        radius: f64,
-        /// Rate (rad/s).
-        omega: f64,
-        /// Phase (rad).
-        #[serde(default)]
-        phase: f64,
-    },
-    /// Task-space figure-eight (lemniscate of Gerono) p = c + (a sin s, b sin s cos s).
-    FigureEight {
-        /// Centre (m).
-        center: [f64; 2],
-        /// Half-width (m).
-        a: f64,
-        /// Height scale (m).
-        b: f64,
-        /// Rate (rad/s).
-        omega: f64,
-        /// Phase (rad).
-        #[serde(default)]
-        phase: f64,
-    },
-    /// Task-space sinusoid per axis.
-    Sinusoid {
-        /// Centre (m).
-        center: [f64; 2],
-        /// Amplitudes (m).
-        amplitude: [f64; 2],
-        /// Rates (rad/s).
-        omega: [f64; 2],
-        /// Phases (rad).
-        #[serde(default)]
-        phase: [f64; 2],
-    },
     /// Joint-space sinusoids x_i = c_i + A_i sin(ω_i t + φ_i).
-    JointSinusoid {
-        /// Offsets.
-        offset: Vec<f64>,
-        /// Amplitudes.
-        amplitude: Vec<f64>,
-        /// Rates (rad/s).
-        omega: Vec<f64>,
-        /// Phases (rad).
-        #[serde(default)]
-        phase: Vec<f64>,
-    },
+    JointSinusoid(JointSinusoid),
     /// Samples (x, ẋ) published by any Zenoh client; held when silent for `timeout` s.
     Streamed {
         /// Dimension of each sample.
@@ -189,50 +142,18 @@ pub enum ReferenceDef {
         #[serde(default = "default_timeout")]
         timeout: f64,
     },
+    /// A task-space path (`circle`, `figure-eight`, `sinusoid`).
+    #[serde(untagged)]
+    Task(TaskPath),
 }
 
 impl ReferenceDef {
     /// The task-space path, for the task-space variants.
-    pub fn task_path(&self) -> Option<crate::TaskPath> {
-        use crate::TaskPath;
-        Some(match *self {
-            ReferenceDef::Circle {
-                center,
-                radius,
-                omega,
-                phase,
-            } => TaskPath::Circle {
-                center,
-                radius,
-                omega,
-                phase,
-            },
-            ReferenceDef::FigureEight {
-                center,
-                a,
-                b,
-                omega,
-                phase,
-            } => TaskPath::FigureEight {
-                center,
-                a,
-                b,
-                omega,
-                phase,
-            },
-            ReferenceDef::Sinusoid {
-                center,
-                amplitude,
-                omega,
-                phase,
-            } => TaskPath::Sinusoid {
-                center,
-                amplitude,
-                omega,
-                phase,
-            },
-            _ => return None,
-        })
+    pub fn task_path(&self) -> Option<&TaskPath> {
+        match self {
+            ReferenceDef::Task(p) => Some(p),
+            _ => None,
+        }
     }
 }
 
