@@ -1,6 +1,6 @@
 //! Laws and feasibility reports from a robot's resolved configuration.
 
-use protocol::manifest::LawKind;
+use protocol::manifest::LawSpec;
 use protocol::{RobotConfig, RobotKind};
 
 use crate::error::ParamError;
@@ -35,88 +35,56 @@ fn missing(field: &str) -> ParamError {
 
 /// The transform named in `cfg`.
 pub fn transform_for(cfg: &RobotConfig) -> Result<BoundedTransform, ParamError> {
-    cfg.transform.parse()
+    BoundedTransform::from_spec(cfg.transform)
+}
+
+/// τ̄, which every torque-input robot's config carries.
+fn tau_bar(cfg: &RobotConfig) -> Result<&[f64], ParamError> {
+    cfg.tau_bar.as_deref().ok_or_else(|| missing("tau_bar"))
 }
 
 /// Builds the law of `cfg`; errors name the manifest field.
 pub fn law_for(cfg: &RobotConfig) -> Result<Law, ParamError> {
     let psi = transform_for(cfg)?;
     let fx = funnel("x", &cfg.funnel_x)?;
-    Ok(match cfg.law {
-        LawKind::TwoStage => {
-            let fv = funnel(
-                "v",
-                cfg.funnel_v.as_ref().ok_or_else(|| missing("funnel_v"))?,
-            )?;
-            let tau = cfg.tau_bar.as_ref().ok_or_else(|| missing("tau_bar"))?;
-            let law = TwoStageLaw::new(fx, fv, &cfg.v_bar, tau, psi)?;
+    Ok(match &cfg.law {
+        LawSpec::TwoStage { funnel_v } => {
+            let law = TwoStageLaw::new(fx, funnel("v", funnel_v)?, &cfg.v_bar, tau_bar(cfg)?, psi)?;
             Law::TwoStage(match cfg.kind {
                 RobotKind::OmniDynamic => law.in_frame(Frame::PlanarBody { heading: 2 })?,
                 _ => law,
             })
         }
-        LawKind::SingleStage | LawKind::PpcBounded => {
+        LawSpec::SingleStage => {
             Law::SingleStage(SingleStageLaw::new(fx, &cfg.v_bar, psi, frame_of(cfg))?)
         }
-        LawKind::PpcClassic => {
-            let c = cfg.classic.as_ref().ok_or_else(|| missing("classic"))?;
-            let n = cfg.dof();
-            let k_x = per_axis("classic.k_x", &c.k_x, n)?;
-            if cfg.kind.torque_input() {
-                let fv = funnel(
-                    "v",
-                    cfg.funnel_v.as_ref().ok_or_else(|| missing("funnel_v"))?,
-                )?;
-                let k_v = per_axis(
-                    "classic.k_v",
-                    c.k_v.as_ref().ok_or_else(|| missing("classic.k_v"))?,
-                    n,
-                )?;
-                let tau = cfg.tau_bar.as_ref().ok_or_else(|| missing("tau_bar"))?;
-                Law::Classic(ClassicPpcLaw::two_stage(fx, fv, &k_x, &k_v, tau)?)
-            } else {
-                Law::Classic(ClassicPpcLaw::single_stage(
-                    fx,
-                    &k_x,
-                    &cfg.v_bar,
-                    frame_of(cfg),
-                )?)
-            }
-        }
-        LawKind::Pid => {
-            let p = cfg.pid.as_ref().ok_or_else(|| missing("pid"))?;
-            let n = cfg.dof();
-            let default_limit = if cfg.kind.torque_input() {
-                cfg.tau_bar.clone().ok_or_else(|| missing("tau_bar"))?
-            } else {
-                cfg.v_bar.clone()
-            };
-            let limit = match &p.u_limit {
-                Some(u) => per_axis("pid.u_limit", u, n)?,
-                None => default_limit,
-            };
-            Law::Pid(PidLaw::new(
+        LawSpec::Classic(c) => Law::Classic(match &c.velocity_stage {
+            Some(s) => ClassicPpcLaw::two_stage(
                 fx,
-                &per_axis("pid.kp", &p.kp, n)?,
-                &per_axis("pid.ki", &p.ki, n)?,
-                &per_axis("pid.kd", &p.kd, n)?,
-                &limit,
-                frame_of(cfg),
-            )?)
+                funnel("v", &s.funnel_v)?,
+                &c.k_x,
+                &s.k_v,
+                tau_bar(cfg)?,
+            )?,
+            None => ClassicPpcLaw::single_stage(fx, &c.k_x, &cfg.v_bar, frame_of(cfg))?,
+        }),
+        LawSpec::Pid(p) => {
+            let limit = match (&p.u_limit, cfg.kind.torque_input()) {
+                (Some(u), _) => u.as_slice(),
+                (None, true) => tau_bar(cfg)?,
+                (None, false) => cfg.v_bar.as_slice(),
+            };
+            Law::Pid(PidLaw::new(fx, &p.kp, &p.ki, &p.kd, limit, frame_of(cfg))?)
         }
-        LawKind::Mpc => {
-            let p = cfg.mpc.as_ref().ok_or_else(|| missing("mpc"))?;
-            let n = cfg.dof();
-            Law::Mpc(Box::new(MpcLaw::new(
-                fx,
-                &cfg.v_bar,
-                &per_axis("mpc.q", &p.q, n)?,
-                &per_axis("mpc.r", &p.r, n)?,
-                p.horizon,
-                p.dt.unwrap_or(cfg.run.dt),
-                frame_of(cfg),
-            )?))
-        }
+        LawSpec::Mpc(p) => Law::Mpc(Box::new(MpcLaw::new(
+            fx,
+            &cfg.v_bar,
+            &p.q,
+            &p.r,
+            p.horizon,
+            p.dt.unwrap_or(cfg.run.dt),
+            frame_of(cfg),
+        )?)),
     })
 }
 
@@ -126,15 +94,6 @@ fn frame_of(cfg: &RobotConfig) -> Frame {
         RobotKind::Omni | RobotKind::OmniDynamic => Frame::PlanarBody { heading: 2 },
         _ => Frame::World,
     }
-}
-
-fn per_axis(
-    field: &str,
-    v: &protocol::manifest::PerAxis,
-    n: usize,
-) -> Result<Vec<f64>, ParamError> {
-    v.resolve(n)
-        .ok_or_else(|| ParamError::new(field, f64::NAN, format!("needs 1 or {n} values")))
 }
 
 /// The feasibility report of `cfg` for a reference whose speed is bounded by `v_r_bar`.

@@ -15,6 +15,8 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+use protocol::manifest::TransformSpec;
+
 use crate::error::ParamError;
 
 /// The two categories of the paper.
@@ -211,35 +213,34 @@ impl fmt::Display for BoundedTransform {
     }
 }
 
+impl BoundedTransform {
+    /// The transform a manifest names, its slope checked.
+    pub fn from_spec(spec: TransformSpec) -> Result<Self, ParamError> {
+        match spec {
+            TransformSpec::SatCubic => Ok(Self::SatCubic),
+            TransformSpec::SatSine => Ok(Self::SatSine),
+            TransformSpec::Tanh(k) => Self::Tanh {
+                k: k.unwrap_or(Self::DEFAULT_TANH_K),
+            }
+            .validate(),
+            TransformSpec::ZeroGauss => Ok(Self::ZeroGauss),
+            TransformSpec::ZeroRational => Ok(Self::ZeroRational),
+        }
+    }
+}
+
 impl FromStr for BoundedTransform {
     type Err = ParamError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let unknown = || {
-            ParamError {
-            field: "transform".into(),
-            value: f64::NAN,
-            reason: format!(
-                "unknown transform {s:?}; expected one of sat-cubic, sat-sine, tanh, tanh:K, zero-gauss, zero-rational"
-            ),
-        }
-        };
-        let t = match s {
-            "sat-cubic" => Self::SatCubic,
-            "sat-sine" => Self::SatSine,
-            "tanh" => Self::Tanh {
-                k: Self::DEFAULT_TANH_K,
-            },
-            "zero-gauss" => Self::ZeroGauss,
-            "zero-rational" => Self::ZeroRational,
-            other => match other.strip_prefix("tanh:") {
-                Some(k) => Self::Tanh {
-                    k: k.parse().map_err(|_| unknown())?,
-                },
-                None => return Err(unknown()),
-            },
-        };
-        t.validate()
+        let spec: TransformSpec =
+            s.parse()
+                .map_err(|e: protocol::manifest::UnknownTransform| ParamError {
+                    field: "transform".into(),
+                    value: f64::NAN,
+                    reason: e.to_string(),
+                })?;
+        Self::from_spec(spec)
     }
 }
 

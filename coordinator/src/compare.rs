@@ -95,7 +95,7 @@ pub fn compare_fleet(fleet: &Fleet) -> Result<Vec<(CompareRow, Trace)>, SimError
                 protocol::PlantParams::Omni(_) | protocol::PlantParams::OmniDynamic(_) => 2,
                 _ => cfg.dof(),
             };
-            let law = format!("{:?}", cfg.law).to_lowercase();
+            let law = format!("{:?}", cfg.law.kind()).to_lowercase();
             Ok((row_of(&cfg.id, &law, &tr, pos), tr))
         })
         .collect()

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use protocol::manifest::validate::{robot_path, validate};
+use protocol::manifest::validate::robot_path;
 use protocol::manifest::{ManifestError, ManifestIssue};
 use protocol::{FleetKeys, Manifest, RobotConfig};
 
@@ -69,56 +69,20 @@ impl Fleet {
         })?;
         let mut issues = load_urdfs(&mut manifest, base);
         let unread: Vec<String> = issues.iter().map(|i| i.path.clone()).collect();
-        issues.extend(
-            validate(&manifest)
-                .into_iter()
-                .filter(|i| !unread.contains(&i.path)),
-        );
-        if !issues.is_empty() {
-            return Err(err(issues));
+        let resolved = protocol::manifest::resolve::fleet(&manifest);
+        if let Err(found) = &resolved {
+            issues.extend(found.iter().filter(|i| !unread.contains(&i.path)).cloned());
         }
-        let mut robots = Vec::new();
-        for (i, r) in manifest.robots.iter().enumerate() {
-            let rp = robot_path(i, r);
-            let Some(mut cfg) = RobotConfig::resolve(&manifest, r) else {
-                issues.push(ManifestIssue {
-                    path: format!("{rp}.reference"),
-                    message: "cannot be resolved".into(),
-                });
-                continue;
-            };
-            match controller::reference::reference_for(&cfg) {
-                Ok(reference) => {
-                    if cfg.x0.is_none() {
-                        if let Some(reference) = reference {
-                            let mut x = vec![0.0; cfg.dof()];
-                            let mut v = vec![0.0; cfg.dof()];
-                            reference.eval(0.0, &mut x, &mut v);
-                            cfg.x0 = Some(x);
-                        }
-                    }
-                }
-                Err(e) => issues.push(ManifestIssue {
-                    path: format!("{rp}.reference"),
-                    message: format!("{:?}: {e}", r.reference),
-                }),
-            }
-            if let Err(e) = controller::build::law_for(&cfg) {
-                issues.push(ManifestIssue {
-                    path: format!("{rp}.{}", e.field),
-                    message: format!("{} {}", e.value, e.reason),
-                });
-            }
-            if cfg.x0.is_some() {
-                if let Err(e) = plant_sim::build::plant_for(&cfg) {
-                    issues.push(ManifestIssue {
-                        path: format!("{rp}.{}", e.field),
-                        message: format!("{} {}", e.value, e.reason),
-                    });
-                }
-            }
-            robots.push(cfg);
-        }
+        let robots = match resolved {
+            Ok(robots) if issues.is_empty() => robots,
+            _ => return Err(err(issues)),
+        };
+        let robots: Vec<RobotConfig> = robots
+            .into_iter()
+            .zip(&manifest.robots)
+            .enumerate()
+            .map(|(i, (cfg, r))| build_robot(&mut issues, &robot_path(i, r), &r.reference, cfg))
+            .collect();
         if !issues.is_empty() {
             return Err(err(issues));
         }
@@ -142,10 +106,58 @@ impl Fleet {
         &self.manifest.run.name
     }
 
+    /// The fleet's run settings: `[run]`, with any override; every robot's config carries
+    /// this one value.
+    pub fn run(&self) -> &protocol::manifest::RunSettings {
+        &self.manifest.run
+    }
+
+    /// Replaces the run settings (a command line's overrides of `[run]`): the manifest's and
+    /// every robot config's, which are served to the nodes and recorded as they are here.
+    pub fn set_run(&mut self, run: protocol::manifest::RunSettings) {
+        for r in &mut self.robots {
+            r.run = run.clone();
+        }
+        self.manifest.run = run;
+    }
+
     /// The config of robot `id`.
     pub fn robot(&self, id: &str) -> Option<&RobotConfig> {
         self.robots.iter().find(|r| r.id == id)
     }
+}
+
+/// Fills in x0 (x_ref(0), of the shared reference `reference_name`) and checks every numeric rule by building the robot's reference,
+/// law and plant; problems are pushed located under `rp`.
+fn build_robot(
+    issues: &mut Vec<ManifestIssue>,
+    rp: &str,
+    reference_name: &str,
+    mut cfg: RobotConfig,
+) -> RobotConfig {
+    let located = |field: &str, message: String| ManifestIssue {
+        path: format!("{rp}.{field}"),
+        message,
+    };
+    match controller::reference::reference_for(&cfg) {
+        Ok(Some(reference)) if cfg.x0.is_none() => {
+            let mut x = vec![0.0; cfg.dof()];
+            let mut v = vec![0.0; cfg.dof()];
+            reference.eval(0.0, &mut x, &mut v);
+            cfg.x0 = Some(x);
+        }
+        Ok(_) => {}
+        Err(e) => issues.push(located("reference", format!("{reference_name:?}: {e}"))),
+    }
+    if let Err(e) = controller::build::law_for(&cfg) {
+        issues.push(located(&e.field, format!("{} {}", e.value, e.reason)));
+    }
+    if cfg.x0.is_some() {
+        if let Err(e) = plant_sim::build::plant_for(&cfg) {
+            issues.push(located(&e.field, format!("{} {}", e.value, e.reason)));
+        }
+    }
+    cfg
 }
 
 /// The largest URDF file a manifest may name (a hostile path such as `/dev/zero` must not

@@ -72,7 +72,7 @@ pub fn estimate_fleet(
 }
 
 fn estimate_robot(cfg: &RobotConfig, opts: EstimateOptions) -> Result<RobotBounds, String> {
-    if cfg.law != LawKind::TwoStage {
+    if cfg.law.kind() != LawKind::TwoStage {
         return Err("single-stage law: its feasibility condition needs no model bounds".into());
     }
     let model = plant_sim::build::model_for(cfg).map_err(|e| e.to_string())?;

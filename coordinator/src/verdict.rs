@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::feasibility::RobotFeasibility;
 use crate::monitor::kinds;
 use crate::summary::RobotStats;
-use protocol::{LawKind, RobotConfig};
+use protocol::RobotConfig;
 
 /// `coordinator run`'s exit status when a robot broke its guarantee (0–4 and 130 are taken).
 pub const EXIT_GUARANTEE_BROKEN: u8 = 5;
@@ -60,12 +60,7 @@ pub fn verdicts(
         .iter()
         .map(|st| {
             let cfg = configs.iter().find(|c| c.id == st.robot);
-            let bounded = cfg.is_some_and(|c| {
-                matches!(
-                    c.law,
-                    LawKind::TwoStage | LawKind::SingleStage | LawKind::PpcBounded
-                )
-            });
+            let bounded = cfg.is_some_and(|c| c.law.is_paper_law());
             let feasible = feas
                 .iter()
                 .find(|f| f.robot == st.robot)

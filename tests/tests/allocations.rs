@@ -86,7 +86,7 @@ fn reference_law_and_plant_steps_allocate_nothing_per_tick() {
     let robots = shipped_robots();
     let mut checked = 0;
     for (name, cfg) in &robots {
-        if cfg.law == LawKind::Mpc {
+        if cfg.law.kind() == LawKind::Mpc {
             continue;
         }
         let mut law = controller::build::law_for(cfg).expect("law");

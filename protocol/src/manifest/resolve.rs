@@ -74,9 +74,7 @@ pub(crate) fn robot(is: &mut Issues, m: &Manifest, rp: &str, r: &RobotDef) -> Op
     let law = law(is, rp, r, n);
     let transform = transform(is, rp, r);
     let plant = plant(is, rp, r);
-    let reference = plant
-        .as_ref()
-        .and_then(|p| reference(is, m, rp, r, n, p));
+    let reference = plant.as_ref().and_then(|p| reference(is, m, rp, r, n, p));
     check_angles(is, rp, r);
     let funnel_x = funnel(is, &format!("{rp}.funnel_x"), &r.funnel_x, n);
     let v_bar = axes(is, &format!("{rp}.v_bar"), &r.v_bar, n);
@@ -146,7 +144,10 @@ fn law(is: &mut Issues, rp: &str, r: &RobotDef, n: usize) -> Option<LawSpec> {
                 }),
                 false => None,
             };
-            Some(LawSpec::Classic(ClassicSpec { k_x, velocity_stage }))
+            Some(LawSpec::Classic(ClassicSpec {
+                k_x,
+                velocity_stage,
+            }))
         }
         LawKind::Pid => pid.map(LawSpec::Pid),
         LawKind::Mpc => mpc.map(LawSpec::Mpc),
@@ -316,9 +317,7 @@ fn reference(
     };
     match def {
         ReferenceDef::JointSinusoid(js) => joint_reference(is, rp, r, n, js),
-        ReferenceDef::Streamed { dim, timeout } => {
-            streamed_reference(is, rp, r, n, *dim, *timeout)
-        }
+        ReferenceDef::Streamed { dim, timeout } => streamed_reference(is, rp, r, n, *dim, *timeout),
         ReferenceDef::Task(path) => task_reference(is, rp, r, path, plant),
     }
 }

@@ -142,8 +142,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
             return Ok(ExitCode::Invalid);
         }
     };
+    let mut run = fleet.run().clone();
     if let Some(m) = args.time_mode {
-        fleet.manifest.run.mode = match m {
+        run.mode = match m {
             TimeMode::Lockstep => Mode::Lockstep,
             TimeMode::Realtime => Mode::Realtime,
         };
@@ -152,12 +153,9 @@ pub async fn run(args: RunArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> 
         if !(d.is_finite() && d > 0.0) {
             bail!("--duration {d}: must be finite and > 0");
         }
-        fleet.manifest.run.duration = d;
+        run.duration = d;
     }
-    let run = fleet.manifest.run.clone();
-    for r in fleet.robots.iter_mut() {
-        r.run = run.clone();
-    }
+    fleet.set_run(run.clone());
     let feas = fleet_feasibility(&fleet);
     eprint!("{}", feasibility_table(&feas));
     let infeasible: Vec<&RobotFeasibility> = feas.iter().filter(|f| !f.report.feasible).collect();

@@ -108,7 +108,10 @@ impl TryFrom<RawRobotConfig> for RobotConfig {
 
     fn try_from(r: RawRobotConfig) -> Result<Self, String> {
         let law = r.law_spec(dof_of(r.kind, &r.plant))?;
-        let transform = r.transform.parse::<TransformSpec>().map_err(|e| e.to_string())?;
+        let transform = r
+            .transform
+            .parse::<TransformSpec>()
+            .map_err(|e| e.to_string())?;
         Ok(RobotConfig {
             id: r.id,
             kind: r.kind,
