@@ -257,225 +257,307 @@ fn joint_kind(j: &urdf_rs::Joint) -> Result<Option<JointKind>, UrdfError> {
     Ok(Some(kind))
 }
 
-fn chain_from_robot(
-    robot: &urdf_rs::Robot,
-    gravity: Vector3<f64>,
-) -> Result<SerialChain, UrdfError> {
-    let links = &robot.links;
-    let joints = &robot.joints;
+/// The joint tree of a URDF robot, indexed: per joint (parent link, child link, kind), per
+/// link its parent joint and its child joints.
+struct Tree<'a> {
+    links: &'a [urdf_rs::Link],
+    joints: &'a [urdf_rs::Joint],
+    edges: Vec<(usize, usize, Option<JointKind>)>,
+    parent_joint: Vec<Option<usize>>,
+    child_joints: Vec<Vec<usize>>,
+}
 
-    let mut link_index: HashMap<&str, usize> = HashMap::new();
-    for (i, l) in links.iter().enumerate() {
-        if link_index.insert(l.name.as_str(), i).is_some() {
-            return Err(UrdfError::Parse(format!(
-                "link {} is defined twice",
-                l.name
-            )));
+impl<'a> Tree<'a> {
+    /// Indexes `robot`, refusing duplicate names, unknown links and a link with two parents.
+    fn new(robot: &'a urdf_rs::Robot) -> Result<Self, UrdfError> {
+        let (links, joints) = (&robot.links[..], &robot.joints[..]);
+        let mut link_index: HashMap<&str, usize> = HashMap::new();
+        for (i, l) in links.iter().enumerate() {
+            if link_index.insert(l.name.as_str(), i).is_some() {
+                return Err(UrdfError::Parse(format!(
+                    "link {} is defined twice",
+                    l.name
+                )));
+            }
         }
-    }
-    let mut joint_names = HashSet::new();
-    // per joint: (parent link, child link, kind)
-    let mut edges = Vec::with_capacity(joints.len());
-    let mut parent_joint: Vec<Option<usize>> = vec![None; links.len()];
-    let mut child_joints: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
-    for (ji, j) in joints.iter().enumerate() {
-        if !joint_names.insert(j.name.as_str()) {
-            return Err(UrdfError::Parse(format!(
-                "joint {} is defined twice",
-                j.name
-            )));
-        }
-        let kind = joint_kind(j)?;
-        let find = |name: &str| {
-            link_index
-                .get(name)
-                .copied()
-                .ok_or_else(|| UrdfError::UnknownLink {
-                    joint: j.name.clone(),
-                    link: name.into(),
-                })
+        let mut tree = Tree {
+            links,
+            joints,
+            edges: Vec::with_capacity(joints.len()),
+            parent_joint: vec![None; links.len()],
+            child_joints: vec![Vec::new(); links.len()],
         };
-        let (p, c) = (find(&j.parent.link)?, find(&j.child.link)?);
-        if parent_joint[c].is_some() || p == c {
-            return Err(UrdfError::ClosedLoop {
-                link: links[c].name.clone(),
-            });
+        let mut joint_names = HashSet::new();
+        for (ji, j) in joints.iter().enumerate() {
+            if !joint_names.insert(j.name.as_str()) {
+                return Err(UrdfError::Parse(format!(
+                    "joint {} is defined twice",
+                    j.name
+                )));
+            }
+            let kind = joint_kind(j)?;
+            let find = |name: &str| {
+                link_index
+                    .get(name)
+                    .copied()
+                    .ok_or_else(|| UrdfError::UnknownLink {
+                        joint: j.name.clone(),
+                        link: name.into(),
+                    })
+            };
+            let (p, c) = (find(&j.parent.link)?, find(&j.child.link)?);
+            if tree.parent_joint[c].is_some() || p == c {
+                return Err(UrdfError::ClosedLoop {
+                    link: links[c].name.clone(),
+                });
+            }
+            tree.parent_joint[c] = Some(ji);
+            tree.child_joints[p].push(ji);
+            tree.edges.push((p, c, kind));
         }
-        parent_joint[c] = Some(ji);
-        child_joints[p].push(ji);
-        edges.push((p, c, kind));
+        Ok(tree)
     }
 
-    let roots: Vec<usize> = (0..links.len())
-        .filter(|&i| parent_joint[i].is_none())
-        .collect();
-    let root = match roots.as_slice() {
-        [] => return Err(UrdfError::NoRoot),
-        [r] => *r,
-        _ => {
-            return Err(UrdfError::SeveralRoots {
-                roots: roots.iter().map(|&i| links[i].name.clone()).collect(),
-            })
+    /// The one link without a parent joint.
+    fn root(&self) -> Result<usize, UrdfError> {
+        let roots: Vec<usize> = (0..self.links.len())
+            .filter(|&i| self.parent_joint[i].is_none())
+            .collect();
+        match roots.as_slice() {
+            [] => Err(UrdfError::NoRoot),
+            [r] => Ok(*r),
+            _ => Err(UrdfError::SeveralRoots {
+                roots: roots.iter().map(|&i| self.links[i].name.clone()).collect(),
+            }),
         }
-    };
-
-    // Breadth-first order from the root; links it misses hang off a cycle of joints.
-    let mut order = vec![root];
-    let mut k = 0;
-    while k < order.len() {
-        let l = order[k];
-        order.extend(child_joints[l].iter().map(|&ji| edges[ji].1));
-        k += 1;
     }
-    if order.len() < links.len() {
-        let mut seen = vec![false; links.len()];
+
+    /// Breadth-first order from the root; links it misses hang off a cycle of joints.
+    fn order_from(&self, root: usize) -> Result<Vec<usize>, UrdfError> {
+        let mut order = vec![root];
+        let mut k = 0;
+        while k < order.len() {
+            let l = order[k];
+            order.extend(self.child_joints[l].iter().map(|&ji| self.edges[ji].1));
+            k += 1;
+        }
+        if order.len() == self.links.len() {
+            return Ok(order);
+        }
+        let mut seen = vec![false; self.links.len()];
         for &l in &order {
             seen[l] = true;
         }
         // Every unreached link has a parent; following parents must end on a cycle.
-        let mut l = (0..links.len()).find(|&i| !seen[i]).unwrap_or(root);
+        let mut l = (0..self.links.len()).find(|&i| !seen[i]).unwrap_or(root);
         let mut on_path = HashSet::new();
         while on_path.insert(l) {
-            match parent_joint[l] {
-                Some(ji) => l = edges[ji].0,
+            match self.parent_joint[l] {
+                Some(ji) => l = self.edges[ji].0,
                 None => break,
             }
         }
-        return Err(UrdfError::ClosedLoop {
-            link: links[l].name.clone(),
-        });
+        Err(UrdfError::ClosedLoop {
+            link: self.links[l].name.clone(),
+        })
     }
 
-    // Whether the subtree below each link contains a movable joint.
-    let mut movable_below = vec![false; links.len()];
-    for &l in order.iter().rev() {
-        movable_below[l] = child_joints[l].iter().any(|&ji| {
-            let (_, c, kind) = edges[ji];
-            kind.is_some() || movable_below[c]
-        });
+    /// Whether the subtree below each link contains a movable joint.
+    fn movable_below(&self, order: &[usize]) -> Vec<bool> {
+        let mut movable_below = vec![false; self.links.len()];
+        for &l in order.iter().rev() {
+            movable_below[l] = self.child_joints[l].iter().any(|&ji| {
+                let (_, c, kind) = self.edges[ji];
+                kind.is_some() || movable_below[c]
+            });
+        }
+        movable_below
     }
 
-    let joint_origin = |ji: usize| {
-        Frame::from_pose(&joints[ji].origin).ok_or_else(|| UrdfError::BadJoint {
-            joint: joints[ji].name.clone(),
+    fn joint_origin(&self, ji: usize) -> Result<Frame, UrdfError> {
+        Frame::from_pose(&self.joints[ji].origin).ok_or_else(|| UrdfError::BadJoint {
+            joint: self.joints[ji].name.clone(),
             message: "origin xyz/rpy must be finite".into(),
         })
-    };
+    }
+}
 
-    let mut out: Vec<Link> = Vec::new();
-    let (mut tau_max, mut q_min, mut q_max) = (Vec::new(), Vec::new(), Vec::new());
-    // Merges an inertial (in the current joint frame) into the last movable body; the root's
-    // body (before any movable joint) does not move and is dropped.
-    let absorb = |out: &mut Vec<Link>, link: usize, f: &Frame| -> Result<(), UrdfError> {
-        if let Some(body) = out.last_mut() {
-            body.inertial = merge(&body.inertial, &inertial_in(&links[link], f)?);
+/// A movable joint's axis alignment, limits and damping, checked.
+struct JointLimits {
+    align: Rotation3<f64>,
+    effort: f64,
+    lo: f64,
+    hi: f64,
+    damping: f64,
+}
+
+fn joint_limits(j: &urdf_rs::Joint) -> Result<JointLimits, UrdfError> {
+    let bad = |message: String| UrdfError::BadJoint {
+        joint: j.name.clone(),
+        message,
+    };
+    let axis = Vector3::from(j.axis.xyz.0);
+    let norm = axis.norm();
+    if !(norm.is_finite() && norm > 0.0) {
+        return Err(bad(format!("axis {:?} must be finite and non-zero", axis)));
+    }
+    let effort = j.limit.effort;
+    if !(effort.is_finite() && effort > 0.0) {
+        return Err(ChainError::Limits {
+            field: "tau_max",
+            message: format!(
+                "joint {}: <limit effort> is {effort}, must be finite and > 0 \
+                 (URDF's default is 0)",
+                j.name
+            ),
+        }
+        .into());
+    }
+    let (lo, hi) = match j.joint_type {
+        JointType::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
+        _ => (j.limit.lower, j.limit.upper),
+    };
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return Err(ChainError::Limits {
+            field: "q_min",
+            message: format!("joint {}: lower limit {lo} > upper limit {hi}", j.name),
+        }
+        .into());
+    }
+    let damping = j.dynamics.as_ref().map_or(0.0, |d| d.damping);
+    if !(damping.is_finite() && damping >= 0.0) {
+        return Err(bad(format!("damping {damping} must be finite and >= 0")));
+    }
+    Ok(JointLimits {
+        align: align_z_to(&(axis / norm)),
+        effort,
+        lo,
+        hi,
+        damping,
+    })
+}
+
+/// The chain's bodies as the walk down the tree produces them.
+#[derive(Default)]
+struct Bodies {
+    out: Vec<Link>,
+    tau_max: Vec<f64>,
+    q_min: Vec<f64>,
+    q_max: Vec<f64>,
+}
+
+impl Bodies {
+    /// Merges `link`'s inertial (in the current joint frame `f`) into the last movable
+    /// body; the root's body (before any movable joint) does not move and is dropped.
+    fn absorb(&mut self, link: &urdf_rs::Link, f: &Frame) -> Result<(), UrdfError> {
+        if let Some(body) = self.out.last_mut() {
+            body.inertial = merge(&body.inertial, &inertial_in(link, f)?);
         }
         Ok(())
-    };
+    }
 
+    /// Merges every link of the fixed subtrees below joints `fixed` into the current body.
+    fn absorb_fixed(&mut self, tree: &Tree, fixed: &[usize], pose: Frame) -> Result<(), UrdfError> {
+        if self.out.is_empty() {
+            return Ok(());
+        }
+        let mut stack: Vec<(usize, Frame)> = fixed.iter().map(|&ji| (ji, pose)).collect();
+        while let Some((ji, parent_pose)) = stack.pop() {
+            let f = parent_pose.then(&tree.joint_origin(ji)?);
+            let c = tree.edges[ji].1;
+            self.absorb(&tree.links[c], &f)?;
+            stack.extend(tree.child_joints[c].iter().map(|&cj| (cj, f)));
+        }
+        Ok(())
+    }
+
+    /// Adds the body behind movable joint `j` (child link `child`, joint frame `origin`);
+    /// returns the child link's pose in the new joint frame.
+    fn push_movable(
+        &mut self,
+        j: &urdf_rs::Joint,
+        child: &urdf_rs::Link,
+        kind: JointKind,
+        origin: Frame,
+    ) -> Result<Frame, UrdfError> {
+        let lim = joint_limits(j)?;
+        let frame = origin.then(&Frame {
+            r: lim.align,
+            p: Vector3::zeros(),
+        });
+        // The URDF child frame is the chain joint frame rotated by R_alignᵀ.
+        let pose = Frame {
+            r: lim.align.inverse(),
+            p: Vector3::zeros(),
+        };
+        self.out.push(Link {
+            name: child.name.clone(),
+            kind,
+            rot: frame.r,
+            trans: frame.p,
+            inertial: inertial_in(child, &pose)?,
+            friction: Friction {
+                viscous: lim.damping,
+                ..Friction::default()
+            },
+        });
+        self.tau_max.push(lim.effort);
+        self.q_min.push(lim.lo);
+        self.q_max.push(lim.hi);
+        Ok(pose)
+    }
+}
+
+/// The serial chain of `robot`: index its tree, find the root, check it is a tree, then walk
+/// down the one branch with movable joints, merging fixed links into the body above them.
+fn chain_from_robot(
+    robot: &urdf_rs::Robot,
+    gravity: Vector3<f64>,
+) -> Result<SerialChain, UrdfError> {
+    let tree = Tree::new(robot)?;
+    let root = tree.root()?;
+    let order = tree.order_from(root)?;
+    let movable_below = tree.movable_below(&order);
+    let mut bodies = Bodies::default();
     // Current URDF link, and its frame's pose in the current chain joint frame.
     let (mut cur, mut pose) = (root, Frame::identity());
     loop {
         let (moving, fixed): (Vec<usize>, Vec<usize>) =
-            child_joints[cur].iter().partition(|&&ji| {
-                let (_, c, kind) = edges[ji];
+            tree.child_joints[cur].iter().partition(|&&ji| {
+                let (_, c, kind) = tree.edges[ji];
                 kind.is_some() || movable_below[c]
             });
         if moving.len() > 1 {
             return Err(UrdfError::Branch {
-                link: links[cur].name.clone(),
+                link: tree.links[cur].name.clone(),
                 children: moving
                     .iter()
-                    .map(|&ji| links[edges[ji].1].name.clone())
+                    .map(|&ji| tree.links[tree.edges[ji].1].name.clone())
                     .collect(),
             });
         }
-        // Fully fixed subtrees: merge every link in them into the current body.
-        if !out.is_empty() {
-            let mut stack: Vec<(usize, Frame)> = fixed.iter().map(|&ji| (ji, pose)).collect();
-            while let Some((ji, parent_pose)) = stack.pop() {
-                let f = parent_pose.then(&joint_origin(ji)?);
-                let c = edges[ji].1;
-                absorb(&mut out, c, &f)?;
-                stack.extend(child_joints[c].iter().map(|&cj| (cj, f)));
-            }
-        }
+        bodies.absorb_fixed(&tree, &fixed, pose)?;
         let Some(&ji) = moving.first() else { break };
-        let (j, c) = (&joints[ji], edges[ji].1);
-        let origin = pose.then(&joint_origin(ji)?);
-        match edges[ji].2 {
+        let c = tree.edges[ji].1;
+        let origin = pose.then(&tree.joint_origin(ji)?);
+        pose = match tree.edges[ji].2 {
             None => {
-                pose = origin;
-                absorb(&mut out, c, &pose)?;
+                bodies.absorb(&tree.links[c], &origin)?;
+                origin
             }
-            Some(kind) => {
-                let bad = |message: String| UrdfError::BadJoint {
-                    joint: j.name.clone(),
-                    message,
-                };
-                let axis = Vector3::from(j.axis.xyz.0);
-                let norm = axis.norm();
-                if !(norm.is_finite() && norm > 0.0) {
-                    return Err(bad(format!("axis {:?} must be finite and non-zero", axis)));
-                }
-                let align = align_z_to(&(axis / norm));
-                let effort = j.limit.effort;
-                if !(effort.is_finite() && effort > 0.0) {
-                    return Err(ChainError::Limits {
-                        field: "tau_max",
-                        message: format!(
-                            "joint {}: <limit effort> is {effort}, must be finite and > 0 \
-                             (URDF's default is 0)",
-                            j.name
-                        ),
-                    }
-                    .into());
-                }
-                let (lo, hi) = match j.joint_type {
-                    JointType::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
-                    _ => (j.limit.lower, j.limit.upper),
-                };
-                if lo.is_nan() || hi.is_nan() || lo > hi {
-                    return Err(ChainError::Limits {
-                        field: "q_min",
-                        message: format!("joint {}: lower limit {lo} > upper limit {hi}", j.name),
-                    }
-                    .into());
-                }
-                let damping = j.dynamics.as_ref().map_or(0.0, |d| d.damping);
-                if !(damping.is_finite() && damping >= 0.0) {
-                    return Err(bad(format!("damping {damping} must be finite and >= 0")));
-                }
-                let frame = origin.then(&Frame {
-                    r: align,
-                    p: Vector3::zeros(),
-                });
-                // The URDF child frame is the chain joint frame rotated by R_alignᵀ.
-                pose = Frame {
-                    r: align.inverse(),
-                    p: Vector3::zeros(),
-                };
-                out.push(Link {
-                    name: links[c].name.clone(),
-                    kind,
-                    rot: frame.r,
-                    trans: frame.p,
-                    inertial: inertial_in(&links[c], &pose)?,
-                    friction: Friction {
-                        viscous: damping,
-                        ..Friction::default()
-                    },
-                });
-                tau_max.push(effort);
-                q_min.push(lo);
-                q_max.push(hi);
-            }
-        }
+            Some(kind) => bodies.push_movable(&tree.joints[ji], &tree.links[c], kind, origin)?,
+        };
         cur = c;
     }
-    if out.is_empty() {
+    if bodies.out.is_empty() {
         return Err(UrdfError::NoJoints);
     }
+    let Bodies {
+        out,
+        tau_max,
+        q_min,
+        q_max,
+    } = bodies;
     Ok(SerialChain::new(out, gravity, tau_max, q_min, q_max)?)
 }
 
