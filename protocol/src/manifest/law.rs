@@ -104,9 +104,10 @@ impl LawSpec {
 
 /// The bounded transformation Ψ, as named in a manifest: `sat-cubic`, `sat-sine`, `tanh`
 /// (the default slope) or `tanh:K`, `zero-gauss`, `zero-rational`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum TransformSpec {
-    /// `sat-cubic`.
+    /// `sat-cubic` (the default).
+    #[default]
     SatCubic,
     /// `sat-sine`.
     SatSine,
@@ -116,12 +117,6 @@ pub enum TransformSpec {
     ZeroGauss,
     /// `zero-rational`.
     ZeroRational,
-}
-
-impl Default for TransformSpec {
-    fn default() -> Self {
-        TransformSpec::SatCubic
-    }
 }
 
 /// A transform name that is none of the known ones.

@@ -541,3 +541,6 @@ fn check_payload(is: &mut Issues, rp: &str, r: &RobotDef, n: usize) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

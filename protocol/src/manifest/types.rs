@@ -129,8 +129,8 @@ fn default_timeout() -> f64 {
 /// `[references.<name>]`: a parametric trajectory every controller evaluates locally, or a
 /// streamed one whose samples arrive on `ppc/<fleet>/ref/<name>`. The parametric ones are
 /// the path types themselves ([`TaskPath`], [`JointSinusoid`]), written with their `type`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "kebab-case")]
 pub enum ReferenceDef {
     /// Joint-space sinusoids x_i = c_i + A_i sin(ω_i t + φ_i).
     JointSinusoid(JointSinusoid),
@@ -145,6 +145,55 @@ pub enum ReferenceDef {
     /// A task-space path (`circle`, `figure-eight`, `sinusoid`).
     #[serde(untagged)]
     Task(TaskPath),
+}
+
+/// The references that are not a [`TaskPath`], as written (their `type` beside their fields).
+#[derive(Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+enum OtherReference {
+    JointSinusoid(JointSinusoid),
+    Streamed {
+        dim: usize,
+        #[serde(default = "default_timeout")]
+        timeout: f64,
+    },
+}
+
+impl<'de> Deserialize<'de> for ReferenceDef {
+    /// By its `type`: `joint-sinusoid` and `streamed` here, the rest a [`TaskPath`]; errors
+    /// name the unknown type or field as a tagged enum's do.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let v = toml::Value::deserialize(d)?;
+        let r = match v.get("type").map(|t| t.as_str()) {
+            None => return Err(D::Error::missing_field("type")),
+            Some(Some("joint-sinusoid" | "streamed")) => {
+                v.try_into::<OtherReference>().map(|o| match o {
+                    OtherReference::JointSinusoid(j) => ReferenceDef::JointSinusoid(j),
+                    OtherReference::Streamed { dim, timeout } => {
+                        ReferenceDef::Streamed { dim, timeout }
+                    }
+                })
+            }
+            Some(Some("circle" | "figure-eight" | "sinusoid")) => {
+                v.try_into::<TaskPath>().map(ReferenceDef::Task)
+            }
+            Some(Some(other)) => {
+                return Err(D::Error::unknown_variant(
+                    other,
+                    &[
+                        "circle",
+                        "figure-eight",
+                        "sinusoid",
+                        "joint-sinusoid",
+                        "streamed",
+                    ],
+                ))
+            }
+            Some(None) => return Err(D::Error::custom("`type` must be a string")),
+        };
+        r.map_err(|e| D::Error::custom(e.message()))
+    }
 }
 
 impl ReferenceDef {
