@@ -1,5 +1,7 @@
 //! The resolved configuration of one robot: everything a controller or plant-sim needs,
 //! served as JSON on `ppc/<fleet>/config/<id>` so a node needs only the fleet name.
+//! [`RobotConfig`] is typed (its law a [`LawSpec`], its transform a [`TransformSpec`]);
+//! `raw` holds its flat wire shape, `ppc.RobotConfig/v1`, which it converts through.
 
 use serde::{Deserialize, Serialize};
 
@@ -78,7 +80,7 @@ pub enum ResolvedReference {
 
 /// Everything one robot's nodes need, typed: the law carries its own parameters and the
 /// transform is parsed. On the wire (`ppc.RobotConfig/v1`) it keeps the flat shape of
-/// [`raw::RawRobotConfig`] (`law` beside optional `classic`/`pid`/`mpc` tables and a
+/// a private raw struct (`law` beside optional `classic`/`pid`/`mpc` tables and a
 /// `funnel_v`, `transform` as a name).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "raw::RawRobotConfig", into = "raw::RawRobotConfig")]
