@@ -15,8 +15,9 @@ pub fn apply_overrides(
     mode: Option<Mode>,
     duration: Option<f64>,
 ) -> Result<(), RunError> {
+    let mut run = fleet.run().clone();
     if let Some(m) = mode {
-        fleet.manifest.run.mode = m;
+        run.mode = m;
     }
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
@@ -24,12 +25,9 @@ pub fn apply_overrides(
                 "--duration {d}: must be finite and > 0"
             )));
         }
-        fleet.manifest.run.duration = d;
+        run.duration = d;
     }
-    let run = fleet.manifest.run.clone();
-    for r in fleet.robots.iter_mut() {
-        r.run = run.clone();
-    }
+    fleet.set_run(run);
     Ok(())
 }
 
