@@ -9,8 +9,11 @@
 //! * [`codec`]: the wire encodings as Zenoh's `Encoding`; decoding a sample by it.
 //! * [`node`]: shutdown, config fetch, precise sleeping, the loop's congestion control, the
 //!   reference subscription, process usage.
+//! * [`declare`]: the loop's publishers (express, real-time, the loop's congestion control)
+//!   and the liveliness tokens, as both node binaries declare them.
 //! * [`zenoh_args`]: the Zenoh examples' common CLI flags and the session config they build.
-//! * [`subscribe`]: typed subscriptions: decode, hand on, count what is refused.
+//! * [`subscribe`]: typed subscriptions: decode, hand on, count what is refused; in Zenoh's
+//!   callback, or pulled from a task ([`subscribe::Pulled`]).
 //! * [`published`]: [`CountedPublisher`], a publisher counting its puts for the node's
 //!   end-of-run report (`protocol::published`).
 //! * [`paced`]: puts no loop waits for, made every few ms by a thread of their own.
@@ -22,6 +25,7 @@
 
 pub mod affinity;
 pub mod codec;
+pub mod declare;
 pub mod node;
 pub mod orphan;
 pub mod paced;

@@ -3,11 +3,13 @@
 //! that does not decode, and a message the handler refuses ([`Received::refuse`], per
 //! message or per item of a batch), is counted in the node's [`RejectCounter`]. The
 //! subscriptions on the loop (states, commands, their batches) and the streamed references
-//! go through here.
+//! go through [`subscribe_decoded`] (in Zenoh's callback); the run messages through
+//! [`Pulled`] (read from the node's task).
 
 use std::sync::Arc;
 
 use protocol::{DecodeError, RejectCounter, WireMessage};
+use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 use zenoh::Session;
@@ -68,4 +70,44 @@ where
             }
         })
         .await
+}
+
+/// A typed subscription read from a task (`recv`), not in Zenoh's callback: the samples
+/// queue in Zenoh's default channel; those that do not decode as `T` are counted in the
+/// node's [`RejectCounter`] under the key and skipped. The nodes' `RunMsg` subscriptions.
+pub struct Pulled<T> {
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    decoder: Decoder<T>,
+    key: String,
+    rejects: Arc<RejectCounter>,
+}
+
+impl<T: WireMessage> Pulled<T> {
+    /// Subscribes `key`, counting undecodable payloads in `rejects`.
+    pub async fn declare(
+        session: &Session,
+        key: String,
+        rejects: Arc<RejectCounter>,
+    ) -> zenoh::Result<Self> {
+        let subscriber = session.declare_subscriber(key.clone()).await?;
+        Ok(Self {
+            subscriber,
+            decoder: Decoder::new(),
+            key,
+            rejects,
+        })
+    }
+
+    /// The next message that decodes; `None` once the subscription is closed. Cancel-safe
+    /// (a `tokio::select!` branch): a sample is taken only when it is handed back or counted.
+    pub async fn recv(&self) -> Option<T> {
+        loop {
+            let sample = self.subscriber.recv_async().await.ok()?;
+            let bytes = sample.payload().to_bytes();
+            match self.decoder.decode(sample.encoding(), &bytes) {
+                Ok(m) => return Some(m),
+                Err(e) => self.rejects.record(&self.key, &e),
+            }
+        }
+    }
 }
