@@ -1,7 +1,10 @@
 //! `controller`: hosts the controllers of one or many robots of a fleet: subscribes their
 //! state, publishes their commands and telemetry.
 
+mod batch;
 mod node;
+mod robot;
+mod run_end;
 
 use clap::Parser;
 use node_runtime::node::Shutdown;

@@ -1,0 +1,105 @@
+//! The end of this controller's part of a run: once every hosted robot answered the last
+//! tick, the telemetry queue is flushed and the count of what the node published goes to the
+//! coordinator's recording check (`protocol::published`).
+
+use std::collections::BTreeSet;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use node_runtime::paced::PacedPuts;
+use node_runtime::ZenohCodec;
+use protocol::{PublishedMsg, PutCounts, WireMessage};
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+use zenoh::Wait;
+
+/// What the robots' callbacks share about the run: the put counts, the telemetry's paced
+/// thread, and which robots are done with the run.
+pub struct RunEnd {
+    node: String,
+    robots: Vec<String>,
+    pub counts: Arc<PutCounts>,
+    report: Publisher<'static>,
+    run: Mutex<RunProgress>,
+    /// The telemetry's thread: flushed before the report, which counts its puts.
+    pub paced: PacedPuts,
+}
+
+/// The run started last and the robots done with it.
+#[derive(Default)]
+struct RunProgress {
+    /// (run id, ticks).
+    run: Option<(u64, u64)>,
+    done: BTreeSet<String>,
+}
+
+impl RunEnd {
+    /// Declares node `node`'s report publisher and starts the telemetry thread, for the runs
+    /// of `robots`.
+    pub async fn declare(
+        session: &zenoh::Session,
+        keys: &protocol::FleetKeys,
+        node: String,
+        robots: Vec<String>,
+        counts: Arc<PutCounts>,
+    ) -> anyhow::Result<RunEnd> {
+        let key = keys.published(&node);
+        let report = session
+            .declare_publisher(key.clone())
+            .encoding(PublishedMsg::encoding())
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
+        let paced = anyhow::Context::context(
+            PacedPuts::start_puts("telemetry"),
+            "starting the telemetry thread",
+        )?;
+        Ok(RunEnd {
+            node,
+            robots,
+            counts,
+            report,
+            run: Mutex::default(),
+            paced,
+        })
+    }
+
+    /// A run starts (`ticks` states: seq 0..=ticks).
+    pub fn start(&self, run_id: u64, ticks: u64) {
+        let mut g = self.run.lock().unwrap_or_else(|e| e.into_inner());
+        if g.run.map(|r| r.0) != Some(run_id) {
+            *g = RunProgress {
+                run: Some((run_id, ticks)),
+                done: Default::default(),
+            };
+        }
+    }
+
+    /// Before answering a state of run `run_id`: count that run.
+    pub fn counting(&self, run_id: u64) {
+        self.counts.begin_run(run_id);
+    }
+
+    /// `robot` answered tick `seq` of `run_id` (command and telemetry published).
+    pub fn answered(&self, robot: &str, run_id: u64, seq: u64) {
+        let mut g = self.run.lock().unwrap_or_else(|e| e.into_inner());
+        let Some((run, ticks)) = g.run else { return };
+        if run != run_id || seq < ticks || !g.done.insert(robot.to_string()) {
+            return;
+        }
+        if g.done.len() == self.robots.len() {
+            self.report(run_id);
+        }
+    }
+
+    /// Every robot is done with `run_id`: flush the telemetry, publish the count.
+    fn report(&self, run_id: u64) {
+        if !self.paced.flush(Duration::from_secs(2)) {
+            tracing::warn!("the telemetry queue did not drain: the published count is partial");
+        }
+        let msg = self.counts.report(&self.node, run_id, self.robots.clone());
+        if let Err(e) = self.report.put(msg.encode()).wait() {
+            tracing::warn!("publishing the count of published messages: {e}");
+        }
+    }
+}
