@@ -63,7 +63,8 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
     if node.batch {
         node.batch_subscriber().await?;
     }
-    node.serve_runs(&shutdown).await?;
+    let runs = node.run_subscriber().await?;
+    node.serve_runs(&runs, &shutdown).await;
     node.shut_down().await
 }
 
@@ -167,11 +168,15 @@ impl Node {
         Ok(())
     }
 
-    /// Follows the runs until shutdown (or, with `--exit-on-stop`, a run's stop).
-    async fn serve_runs(&self, shutdown: &Shutdown) -> anyhow::Result<()> {
-        let runs = Pulled::<RunMsg>::declare(&self.session, self.keys.run(), self.rejects.clone())
+    /// The subscription to the fleet's run messages (held until the session is closed).
+    async fn run_subscriber(&self) -> anyhow::Result<Pulled<RunMsg>> {
+        Pulled::declare(&self.session, self.keys.run(), self.rejects.clone())
             .await
-            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", self.keys.run()))?;
+            .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", self.keys.run()))
+    }
+
+    /// Follows the runs until shutdown (or, with `--exit-on-stop`, a run's stop).
+    async fn serve_runs(&self, runs: &Pulled<RunMsg>, shutdown: &Shutdown) {
         loop {
             tokio::select! {
                 _ = shutdown.wait() => break,
@@ -186,7 +191,6 @@ impl Node {
                 },
             }
         }
-        Ok(())
     }
 
     /// Drops the declarations, reports what was lost or refused, writes the trace, closes
