@@ -27,7 +27,7 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 
-use crate::node::{accept, Inbox};
+use crate::inbox::{accept, Inbox};
 use crate::outbox::{Item, Kind, Outbox, TapKey};
 use crate::ticker::{InPlantTap, LoopOut, LoopPub};
 

@@ -4,8 +4,10 @@
 
 mod events;
 mod hosting;
+mod inbox;
 mod node;
 mod outbox;
+mod run;
 mod ticker;
 
 use clap::Parser;

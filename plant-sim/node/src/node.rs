@@ -1,21 +1,32 @@
-//! The plant-sim node: config from the coordinator, the robots' declarations
-//! ([`crate::hosting`]), one tick thread per run stepping every hosted robot (and running
-//! the laws of the in-plant ones), the outbox thread for their monitoring messages.
+//! The plant-sim node, step by step: open the session and fetch the configs, check that
+//! every robot can be simulated (and its in-plant law built), declare the robots
+//! ([`crate::hosting`]) with the tap's thread ([`crate::outbox`]) and the events' thread
+//! ([`crate::events`]), serve the runs — one tick thread per run ([`crate::run`],
+//! [`crate::ticker`]) stepping every hosted robot and running the laws of the in-plant
+//! ones — and shut down.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 use anyhow::Context;
+use controller::robot_loop::StreamedSlot;
 use node_runtime::node::{NodeArgs, NodeStart, Shutdown};
+use node_runtime::subscribe::Pulled;
 use node_runtime::ZenohCodec;
-use protocol::{CmdMsg, RejectCounter, RunMsg, WireMessage};
+use protocol::{FleetKeys, PutCounts, RejectCounter, RobotConfig, RunMsg};
+use std::collections::HashMap;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
+use crate::events::EventSink;
 use crate::hosting::Hosted;
+use crate::inbox::{Inbox, Slot};
 use crate::outbox::Outbox;
-use crate::ticker::{run_ticks, InPlant, Out, RobotRun, TickCtx};
+use crate::run::{CurrentRun, RunShared};
+use crate::ticker::Out;
 
 /// Command-line arguments.
 #[derive(Debug, clap::Parser)]
@@ -30,63 +41,24 @@ pub struct Args {
     pub tick_priority: i32,
 }
 
-/// The latest command per hosted robot, filled by the subscriber callbacks.
-#[derive(Debug, Default)]
-pub struct Inbox {
-    /// Per robot: latest command (never regressing in seq) and when its state was sent.
-    pub slots: Mutex<Vec<Slot>>,
-    /// Notified on every accepted command.
-    pub cv: Condvar,
-}
-
 /// At most this many trace rows (24 B each) are kept with `--trace`.
 const TRACE_ROWS: usize = 1 << 23;
 
-/// How many ticks back a command's round trip can still be measured.
-pub const HISTORY: u64 = 16;
-
-/// One robot's inbox slot.
-#[derive(Debug, Default, Clone)]
-pub struct Slot {
-    /// The newest command of the current run.
-    pub cmd: Option<CmdMsg>,
-    /// When it came.
-    pub arrived: Option<Instant>,
-    /// Run the slot belongs to.
-    pub run_id: u64,
-    /// Seq and instant of the last state published.
-    pub sent: Option<(u64, Instant)>,
-    /// Seq and instant of the last [`HISTORY`] states published, at seq % HISTORY.
-    pub history: [Option<(u64, Instant)>; HISTORY as usize],
-    /// Round trip of the command answering `sent`, once it arrived (ns).
-    pub rtt_ns: Option<u64>,
-    /// Round trip of an older command that came after a newer state was published (ns;
-    /// the largest since the tick thread last took it).
-    pub late_rtt_ns: Option<u64>,
-}
-
-/// Takes `cmd` into slot `s` unless it belongs to another run or is not newer than the one
-/// held (never apply a stale or reordered command); stamps its arrival and round trip. A
-/// command answering an older state than the last one published is late: its round trip
-/// goes to `late_rtt_ns`. `true` if taken.
-pub fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> bool {
-    if cmd.run_id != s.run_id || s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
-        return false;
-    }
-    let latest = s.sent.map(|(seq, _)| seq);
-    if let Some((seq, at)) = s.history[(cmd.seq % HISTORY) as usize] {
-        if seq == cmd.seq {
-            let rtt = now.duration_since(at).as_nanos() as u64;
-            if latest == Some(cmd.seq) {
-                s.rtt_ns = Some(rtt);
-            } else {
-                s.late_rtt_ns = Some(s.late_rtt_ns.unwrap_or(0).max(rtt));
-            }
-        }
-    }
-    s.cmd = Some(cmd);
-    s.arrived = Some(now);
-    true
+/// What the steps of [`run`] share.
+struct Node {
+    args: NodeArgs,
+    keys: FleetKeys,
+    configs: Vec<RobotConfig>,
+    rejects: Arc<RejectCounter>,
+    /// What each run's tick thread is handed.
+    shared: RunShared,
+    outbox: Outbox,
+    outbox_thread: JoinHandle<()>,
+    events_thread: JoinHandle<()>,
+    subscribers: Vec<Subscriber<()>>,
+    tokens: Vec<LivelinessToken>,
+    /// Per robot index: the slot of its streamed reference (in-plant laws only).
+    streamed: HashMap<usize, Arc<StreamedSlot>>,
 }
 
 pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
@@ -95,161 +67,261 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         anyhow::bail!("--tick-priority {tick_priority}: must be 0..=99");
     }
     let args = args.node;
-    let NodeStart {
-        session,
-        keys,
-        configs,
-    } = args.start(&shutdown).await?;
-    // fail early on a config this node cannot simulate or control
-    for c in &configs {
+    let start = args.start(&shutdown).await?;
+    check_configs(&start.configs)?;
+    let node = Node::declare(args, start, tick_priority, &shutdown).await?;
+    let runs = node.run_subscriber().await?;
+    let current = node.serve_runs(&runs, &shutdown).await?;
+    node.shut_down(current).await
+}
+
+/// Fails early on a config this node cannot simulate or control.
+fn check_configs(configs: &[RobotConfig]) -> anyhow::Result<()> {
+    for c in configs {
         plant_sim::build::plant_for(c)
             .with_context(|| format!("robot {}: building the plant", c.id))?;
         if c.in_plant() {
             controller::robot_loop::RobotLoop::new(c.clone())?;
         }
     }
-    let ids: Vec<String> = configs.iter().map(|c| c.id.clone()).collect();
-    let in_plant: Vec<&str> = configs
-        .iter()
-        .filter(|c| c.in_plant())
-        .map(|c| c.id.as_str())
-        .collect();
-    tracing::info!(fleet = %args.fleet, robots = ?ids, laws_in_process = ?in_plant, "plant-sim hosting");
+    Ok(())
+}
 
-    if let Some(path) = &args.trace {
-        node_runtime::trace::init(path, ids.clone(), TRACE_ROWS);
-    }
-    let inbox = Arc::new(Inbox::default());
-    *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) = vec![Slot::default(); configs.len()];
-    let rejects = Arc::new(RejectCounter::default());
-    let node_id = format!("plant-{}", std::process::id());
-    let counts = Arc::new(protocol::PutCounts::default());
-    // the recorder's tap: copies of the loop's messages and the in-plant laws' messages
+/// Declares the recorder's tap (copies of the loop's messages and the in-plant laws'
+/// messages) and starts its thread.
+async fn start_tap(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    node_id: &str,
+) -> anyhow::Result<(Outbox, JoinHandle<()>)> {
     let tap_pub = session
-        .declare_publisher(keys.tap(&node_id))
+        .declare_publisher(keys.tap(node_id))
         .encoding(protocol::TapMsg::encoding())
         .congestion_control(CongestionControl::Block)
         .priority(zenoh::qos::Priority::Data)
         .await
-        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.tap(&node_id)))?;
-    let (outbox, outbox_thread) =
-        Outbox::start(tap_pub, node_id.clone()).context("starting the tap thread")?;
-    let ends = crate::hosting::Ends {
-        inbox: &inbox,
-        rejects: &rejects,
-        counts: &counts,
-        tap: &outbox,
-    };
-    let hosted = Hosted::declare(&session, &keys, &configs, &node_id, ends).await?;
-    // the end-of-run count of what this node published, for the coordinator's recording check
-    let report_pub = Arc::new(
-        session
-            .declare_publisher(keys.published(&node_id))
-            .encoding(protocol::PublishedMsg::encoding())
-            .congestion_control(CongestionControl::Block)
-            .await
-            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(&node_id)))?,
-    );
-    let Hosted {
-        subscribers,
-        loop_out,
-        in_plant,
-        streamed,
-        tokens,
-    } = hosted;
-    let out = Arc::new(Out {
-        node: node_id.clone(),
-        loop_out,
-        tap: outbox.clone(),
-        in_plant,
-    });
-    let (events, events_thread) = crate::events::EventSink::start(
-        session
-            .declare_publisher(keys.events())
-            .encoding(protocol::EventMsg::encoding())
-            .congestion_control(CongestionControl::Block)
-            .await
-            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?,
-    )
-    .context("starting the events thread")?;
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.tap(node_id)))?;
+    Outbox::start(tap_pub, node_id.to_string()).context("starting the tap thread")
+}
 
-    let run_sub = session
-        .declare_subscriber(keys.run())
+/// The publisher of the end-of-run count of what this node published, for the
+/// coordinator's recording check.
+async fn report_publisher(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    node_id: &str,
+) -> anyhow::Result<Publisher<'static>> {
+    session
+        .declare_publisher(keys.published(node_id))
+        .encoding(protocol::PublishedMsg::encoding())
+        .congestion_control(CongestionControl::Block)
         .await
-        .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.run()))?;
-    let mut current: Option<(u64, std::thread::JoinHandle<()>, Arc<AtomicBool>)> = None;
-    loop {
-        tokio::select! {
-            _ = shutdown.wait() => break,
-            s = run_sub.recv_async() => {
-                let Ok(sample) = s else { break };
-                let bytes = sample.payload().to_bytes();
-                let msg = match RunMsg::decode(sample.encoding(), &bytes) {
-                    Ok(m) => m,
-                    Err(e) => { rejects.record(&keys.run(), &e); continue; }
-                };
-                match msg {
-                    RunMsg::Start { run_id, mode, t0_unix_ns, ticks } => {
-                        if let Some((id, h, _)) = &current {
-                            if !h.is_finished() {
-                                tracing::warn!(run = id, new = run_id, "ignoring a start while a run is in progress");
-                                continue;
-                            }
-                        }
-                        let robots = robots_for_run(&configs, &streamed)?;
-                        {
-                            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-                            for s in slots.iter_mut() {
-                                *s = Slot { run_id, ..Slot::default() };
-                            }
-                        }
-                        tracing::info!(run_id, ?mode, ticks, "run start");
-                        counts.begin_run(run_id);
-                        let stop = Arc::new(AtomicBool::new(false));
-                        let (inbox, out, sd, st, ev, ses) = (inbox.clone(), out.clone(), shutdown.clone(), stop.clone(), events.clone(), session.clone());
-                        let (counts, report_pub, ids) = (counts.clone(), report_pub.clone(), ids.clone());
-                        let handle = std::thread::Builder::new()
-                            .name("tick".into())
-                            .spawn(move || {
-                                raise_tick_priority(tick_priority);
-                                let cx = TickCtx { run_id, inbox: &inbox, out: &out, events: &ev, session: &ses, shutdown: &sd, stop: &st };
-                                run_ticks(&cx, mode, t0_unix_ns, ticks, robots);
-                                report_published(&out, &counts, &report_pub, run_id, ids);
-                            })
-                            .context("spawning the tick thread")?;
-                        current = Some((run_id, handle, stop));
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.published(node_id)))
+}
+
+/// Declares the events' publisher and starts their thread.
+async fn start_events(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+) -> anyhow::Result<(EventSink, JoinHandle<()>)> {
+    let publisher = session
+        .declare_publisher(keys.events())
+        .encoding(protocol::EventMsg::encoding())
+        .congestion_control(CongestionControl::Block)
+        .await
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?;
+    EventSink::start(publisher).context("starting the events thread")
+}
+
+impl Node {
+    /// Declares everything the node holds across runs: the trace, the inbox, the tap, the
+    /// robots ([`Hosted::declare`]), the report's publisher, the events.
+    async fn declare(
+        args: NodeArgs,
+        start: NodeStart,
+        tick_priority: i32,
+        shutdown: &Shutdown,
+    ) -> anyhow::Result<Node> {
+        let NodeStart {
+            session,
+            keys,
+            configs,
+        } = start;
+        let ids: Vec<String> = configs.iter().map(|c| c.id.clone()).collect();
+        let in_plant: Vec<&str> = configs
+            .iter()
+            .filter(|c| c.in_plant())
+            .map(|c| c.id.as_str())
+            .collect();
+        tracing::info!(fleet = %args.fleet, robots = ?ids, laws_in_process = ?in_plant, "plant-sim hosting");
+        if let Some(path) = &args.trace {
+            node_runtime::trace::init(path, ids.clone(), TRACE_ROWS);
+        }
+        let inbox = Arc::new(Inbox::default());
+        *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) =
+            vec![Slot::default(); configs.len()];
+        let rejects = Arc::new(RejectCounter::default());
+        let node_id = format!("plant-{}", std::process::id());
+        let counts = Arc::new(PutCounts::default());
+        let (outbox, outbox_thread) = start_tap(&session, &keys, &node_id).await?;
+        let ends = crate::hosting::Ends {
+            inbox: &inbox,
+            rejects: &rejects,
+            counts: &counts,
+            tap: &outbox,
+        };
+        let hosted = Hosted::declare(&session, &keys, &configs, &node_id, ends).await?;
+        let report_pub = Arc::new(report_publisher(&session, &keys, &node_id).await?);
+        let Hosted {
+            subscribers,
+            loop_out,
+            in_plant,
+            streamed,
+            tokens,
+        } = hosted;
+        let out = Arc::new(Out {
+            node: node_id,
+            loop_out,
+            tap: outbox.clone(),
+            in_plant,
+        });
+        let (events, events_thread) = start_events(&session, &keys).await?;
+        let shared = RunShared {
+            tick_priority,
+            inbox,
+            out,
+            events,
+            session,
+            shutdown: shutdown.clone(),
+            counts,
+            report_pub,
+            ids,
+        };
+        Ok(Node {
+            args,
+            keys,
+            configs,
+            rejects,
+            shared,
+            outbox,
+            outbox_thread,
+            events_thread,
+            subscribers,
+            tokens,
+            streamed,
+        })
+    }
+
+    /// The subscription to the fleet's run messages (held until the session is closed).
+    async fn run_subscriber(&self) -> anyhow::Result<Pulled<RunMsg>> {
+        let key = self.keys.run();
+        Pulled::declare(&self.shared.session, key.clone(), self.rejects.clone())
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+    }
+
+    /// Follows the runs until shutdown (or, with `--exit-on-stop`, a run's stop): a start
+    /// begins a run unless one is in progress, a stop stops it. Returns the run started last.
+    async fn serve_runs(
+        &self,
+        runs: &Pulled<RunMsg>,
+        shutdown: &Shutdown,
+    ) -> anyhow::Result<Option<CurrentRun>> {
+        let mut current: Option<CurrentRun> = None;
+        loop {
+            let msg = tokio::select! {
+                _ = shutdown.wait() => break,
+                m = runs.recv() => match m {
+                    Some(m) => m,
+                    None => break,
+                },
+            };
+            match msg {
+                RunMsg::Start {
+                    run_id,
+                    mode,
+                    t0_unix_ns,
+                    ticks,
+                } => {
+                    if let Some(run) = current.as_ref().filter(|r| r.in_progress()) {
+                        tracing::warn!(
+                            run = run.id,
+                            new = run_id,
+                            "ignoring a start while a run is in progress"
+                        );
+                        continue;
                     }
-                    RunMsg::Stop { run_id } => {
-                        if let Some((id, _, stop)) = &current {
-                            if *id == run_id {
-                                stop.store(true, Ordering::SeqCst);
-                            }
-                        }
-                        if args.exit_on_stop {
-                            tracing::info!(run_id, "run stopped, exiting");
-                            break;
-                        }
+                    let (configs, streamed) = (&self.configs, &self.streamed);
+                    let sh = &self.shared;
+                    let run =
+                        CurrentRun::start(sh, configs, streamed, run_id, mode, t0_unix_ns, ticks)?;
+                    current = Some(run);
+                }
+                RunMsg::Stop { run_id } => {
+                    if let Some(run) = current.as_ref().filter(|r| r.id == run_id) {
+                        run.stop();
+                    }
+                    if self.args.exit_on_stop {
+                        tracing::info!(run_id, "run stopped, exiting");
+                        break;
                     }
                 }
             }
         }
+        Ok(current)
     }
-    if let Some((_, handle, stop)) = current.take() {
-        stop.store(true, Ordering::SeqCst);
-        inbox.cv.notify_all();
-        let _ = tokio::task::spawn_blocking(move || handle.join()).await;
+
+    /// Ends the run in progress, drops the declarations, drains the tap and the events,
+    /// reports what was refused, writes the trace, closes the session.
+    async fn shut_down(self, current: Option<CurrentRun>) -> anyhow::Result<()> {
+        let Node {
+            shared,
+            outbox,
+            outbox_thread,
+            events_thread,
+            subscribers,
+            tokens,
+            rejects,
+            ..
+        } = self;
+        let RunShared {
+            inbox,
+            out,
+            events,
+            session,
+            ..
+        } = shared;
+        if let Some(run) = current {
+            run.end(&inbox).await;
+        }
+        drop(tokens);
+        drop(subscribers);
+        drop(out);
+        drain_tap(&outbox, outbox_thread).await;
+        drop(events);
+        let _ = tokio::task::spawn_blocking(move || events_thread.join()).await;
+        rejects.report();
+        match node_runtime::trace::finish() {
+            Ok(0) => {}
+            Ok(n) => tracing::info!(rows = n, "trace written"),
+            Err(e) => tracing::warn!("writing the trace: {e}"),
+        }
+        session
+            .close()
+            .wait()
+            .map_err(|e| anyhow::anyhow!("closing the session: {e}"))
     }
-    drop(tokens);
-    drop(subscribers);
-    drop(out);
+}
+
+/// Sends what the tap holds and ends its thread, then logs every message it sent (copies of
+/// the loop's, and the in-plant laws').
+async fn drain_tap(outbox: &Outbox, thread: JoinHandle<()>) {
     let c = outbox.counts();
     if outbox.close(Duration::from_secs(10)) {
-        let _ = tokio::task::spawn_blocking(move || outbox_thread.join()).await;
+        let _ = tokio::task::spawn_blocking(move || thread.join()).await;
     } else {
         tracing::warn!("the tap did not drain within 10 s");
     }
-    // every message the tap thread sent (copies of the loop's, and the in-plant laws'),
-    // now that it has drained
     let [states, cmds, telemetry] = c.published();
     tracing::info!(
         states,
@@ -259,74 +331,4 @@ pub async fn run(args: Args, shutdown: Shutdown) -> anyhow::Result<()> {
         failed = c.failed(),
         "tap thread: messages sent"
     );
-    drop(events);
-    let _ = tokio::task::spawn_blocking(move || events_thread.join()).await;
-    rejects.report();
-    match node_runtime::trace::finish() {
-        Ok(0) => {}
-        Ok(n) => tracing::info!(rows = n, "trace written"),
-        Err(e) => tracing::warn!("writing the trace: {e}"),
-    }
-    session
-        .close()
-        .wait()
-        .map_err(|e| anyhow::anyhow!("closing the session: {e}"))?;
-    Ok(())
-}
-
-/// After a run's last tick: waits until the outbox sent everything queued, then publishes
-/// the node's count of what it published in the run (after every message it counts).
-fn report_published(
-    out: &Out,
-    counts: &protocol::PutCounts,
-    publisher: &zenoh::pubsub::Publisher<'static>,
-    run_id: u64,
-    robots: Vec<String>,
-) {
-    if !out.tap.flush(Duration::from_secs(10)) {
-        tracing::warn!("the tap did not drain within 10 s: the published count is partial");
-    }
-    let msg = counts.report(&out.node, run_id, robots);
-    if let Err(e) = publisher.put(msg.encode()).wait() {
-        tracing::warn!("publishing the count of published messages: {e}");
-    }
-}
-
-/// Puts the calling (tick) thread under SCHED_FIFO at `prio` (0: leave it); a refusal is
-/// logged and the thread goes on at normal priority.
-fn raise_tick_priority(prio: i32) {
-    if prio == 0 {
-        return;
-    }
-    match node_runtime::rt_priority::set_thread_fifo(0, prio) {
-        Ok(_) => tracing::info!(prio, "tick thread under SCHED_FIFO"),
-        Err(e) => tracing::warn!("tick thread at normal priority: {e}"),
-    }
-}
-
-/// Fresh plants (and in-plant laws) for a new run; an in-plant law with a streamed
-/// reference reads the slot its subscriber, declared once, fills.
-fn robots_for_run(
-    configs: &[protocol::RobotConfig],
-    streamed: &std::collections::HashMap<usize, Arc<controller::robot_loop::StreamedSlot>>,
-) -> anyhow::Result<Vec<RobotRun>> {
-    let mut robots = Vec::new();
-    for (i, c) in configs.iter().enumerate() {
-        let in_plant = if c.in_plant() {
-            let mut ctl = controller::robot_loop::RobotLoop::new(c.clone())?;
-            if let Some(slot) = streamed.get(&i) {
-                ctl.share_streamed(slot.clone());
-            }
-            Some(InPlant::new(ctl))
-        } else {
-            None
-        };
-        robots.push(RobotRun::new(
-            i,
-            c.clone(),
-            plant_sim::build::plant_for(c)?,
-            in_plant,
-        ));
-    }
-    Ok(robots)
 }

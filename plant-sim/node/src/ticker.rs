@@ -39,7 +39,7 @@ use protocol::{
 use zenoh::Wait;
 
 use crate::events::EventSink;
-use crate::node::Inbox;
+use crate::inbox::Inbox;
 use crate::outbox::{Item, Kind, Outbox, TapKey};
 
 /// A robot's law running on the tick thread.
@@ -322,7 +322,7 @@ fn publish(
         for r in robots.iter().filter(|r| live(r) && r.in_plant.is_none()) {
             let s = &mut slots[r.index];
             s.sent = Some((seq, now));
-            s.history[(seq % crate::node::HISTORY) as usize] = Some((seq, now));
+            s.history[(seq % crate::inbox::HISTORY) as usize] = Some((seq, now));
             s.rtt_ns = None;
         }
     }
