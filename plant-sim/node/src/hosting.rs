@@ -12,23 +12,22 @@
 
 use std::collections::HashMap;
 use std::sync::Arc;
-use std::time::Instant;
 
 use controller::robot_loop::StreamedSlot;
-use node_runtime::subscribe::subscribe_decoded;
-use node_runtime::trace::{self, Stage};
+use node_runtime::declare::{liveliness_token, loop_publisher};
 use node_runtime::{CountedPublisher, ZenohCodec};
 use protocol::{
-    CmdBatchMsg, CmdMsg, FleetKeys, PutCounts, RejectCounter, RobotConfig, Role, StateBatchMsg,
-    StateMsg, TelemetryBatchMsg, TelemetryMsg,
+    CmdBatchMsg, CmdMsg, FleetKeys, Mode, PutCounts, RejectCounter, RobotConfig, Role,
+    StateBatchMsg, StateMsg, TelemetryBatchMsg, TelemetryMsg,
 };
 use zenoh::bytes::Encoding;
 use zenoh::liveliness::LivelinessToken;
-use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::pubsub::Subscriber;
 use zenoh::qos::{CongestionControl, Priority};
 
-use crate::inbox::{accept, Inbox};
-use crate::outbox::{Item, Kind, Outbox, TapKey};
+use crate::commands::{batch_cmd_subscriber, cmd_subscriber};
+use crate::inbox::Inbox;
+use crate::outbox::{Outbox, TapKey};
 use crate::ticker::{InPlantTap, LoopOut, LoopPub};
 
 /// The declarations of a plant-sim's robots.
@@ -42,24 +41,6 @@ pub struct Hosted {
     pub tokens: Vec<LivelinessToken>,
 }
 
-async fn publisher(
-    session: &zenoh::Session,
-    key: String,
-    encoding: Encoding,
-    congestion: CongestionControl,
-    priority: Priority,
-    express: bool,
-) -> anyhow::Result<Publisher<'static>> {
-    session
-        .declare_publisher(key.clone())
-        .encoding(encoding)
-        .congestion_control(congestion)
-        .priority(priority)
-        .express(express)
-        .await
-        .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))
-}
-
 /// Where what a plant-sim's robots receive and publish ends up: the tick thread's inbox,
 /// the reject counts, the put counts, and the tap.
 #[derive(Clone, Copy)]
@@ -70,24 +51,79 @@ pub struct Ends<'a> {
     pub tap: &'a Outbox,
 }
 
-/// The tap key of an in-plant law's message on `key`, with its publisher there, below the
-/// loop's priority. A `tapped` message (state, command) reaches the recorder through the tap,
-/// so its own key is best effort, for outside subscribers; an untapped one (telemetry: the
-/// recorder subscribes to telemetry keys) is put there reliably.
-async fn own(
-    session: &zenoh::Session,
-    key: String,
-    encoding: Encoding,
-    counts: &PutCounts,
-    tapped: bool,
-) -> anyhow::Result<TapKey> {
-    let congestion = if tapped {
-        CongestionControl::Drop
-    } else {
-        CongestionControl::Block
-    };
-    let p = publisher(session, key, encoding, congestion, Priority::Data, false).await?;
-    Ok(TapKey::own(p, counts, tapped))
+/// What the declaration steps share.
+struct Declaring<'a> {
+    session: &'a zenoh::Session,
+    keys: &'a FleetKeys,
+    node_id: &'a str,
+    ends: Ends<'a>,
+    /// Batch mode and loop mode of the fleet (from its first robot).
+    batch: bool,
+    mode: Mode,
+}
+
+/// What one robot contributes to the node's per-robot outputs: its loop state publisher (a
+/// robot with a separate controller, per-robot mode) and its tap keys (an in-plant law,
+/// per-robot mode).
+type RobotOut = (Option<LoopPub>, Option<[TapKey; 3]>);
+
+impl Declaring<'_> {
+    /// A loop publisher (state or state batch), its puts counted, a copy of each to the tap.
+    async fn loop_pub(&self, key: String, encoding: Encoding) -> anyhow::Result<LoopPub> {
+        let p = loop_publisher(self.session, key.clone(), encoding, self.mode)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
+        let copy = TapKey::copy(p.key_expr().as_str(), p.encoding());
+        Ok(LoopPub {
+            publisher: CountedPublisher::new(p, self.ends.counts),
+            copy,
+        })
+    }
+
+    /// The tap key of an in-plant law's message on `key`, with its publisher there, below the
+    /// loop's priority. A `tapped` message (state, command) reaches the recorder through the
+    /// tap, so its own key is best effort, for outside subscribers; an untapped one
+    /// (telemetry: the recorder subscribes to telemetry keys) is put there reliably.
+    async fn own(&self, key: String, encoding: Encoding, tapped: bool) -> anyhow::Result<TapKey> {
+        let congestion = if tapped {
+            CongestionControl::Drop
+        } else {
+            CongestionControl::Block
+        };
+        let p = self
+            .session
+            .declare_publisher(key.clone())
+            .encoding(encoding)
+            .congestion_control(congestion)
+            .priority(Priority::Data)
+            .express(false)
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
+        Ok(TapKey::own(p, self.ends.counts, tapped))
+    }
+
+    /// Per-robot mode: the tap keys of in-plant robot `id`'s state, command and telemetry.
+    async fn own_keys(&self, id: &str) -> anyhow::Result<[TapKey; 3]> {
+        let k = self.keys;
+        Ok([
+            self.own(k.state(id), StateMsg::encoding(), true).await?,
+            self.own(k.cmd(id), CmdMsg::encoding(), true).await?,
+            self.own(k.telemetry(id), TelemetryMsg::encoding(), false)
+                .await?,
+        ])
+    }
+
+    /// Batch mode: the tap keys of the node's state, command and telemetry batches.
+    async fn own_batch_keys(&self) -> anyhow::Result<[TapKey; 3]> {
+        let (k, node) = (self.keys, self.node_id);
+        let (s, e) = (k.batch_state(node), StateBatchMsg::encoding());
+        let state = self.own(s, e, true).await?;
+        let (c, e) = (k.batch_cmd(node, node), CmdBatchMsg::encoding());
+        let cmd = self.own(c, e, true).await?;
+        let (t, e) = (k.batch_telemetry(node), TelemetryBatchMsg::encoding());
+        let tel = self.own(t, e, false).await?;
+        Ok([state, cmd, tel])
+    }
 }
 
 impl Hosted {
@@ -98,21 +134,14 @@ impl Hosted {
         node_id: &str,
         ends: Ends<'_>,
     ) -> anyhow::Result<Hosted> {
-        let Ends {
-            inbox,
-            rejects,
-            counts,
-            tap,
-        } = ends;
-        let counted = |p: Publisher<'static>| {
-            let copy = TapKey::copy(p.key_expr().as_str(), p.encoding());
-            LoopPub {
-                publisher: CountedPublisher::new(p, counts),
-                copy,
-            }
+        let d = Declaring {
+            session,
+            keys,
+            node_id,
+            ends,
+            batch: configs.first().is_some_and(|c| c.run.batch),
+            mode: configs.first().map(|c| c.run.mode).unwrap_or_default(),
         };
-        let batch = configs.first().is_some_and(|c| c.run.batch);
-        let mode = configs.first().map(|c| c.run.mode).unwrap_or_default();
         let mut h = Hosted {
             subscribers: Vec::new(),
             loop_out: LoopOut::PerRobot(Arc::new(Vec::new())),
@@ -123,61 +152,67 @@ impl Hosted {
         let mut loop_pubs = Vec::new();
         let mut per_robot_outbox = Vec::new();
         for (i, c) in configs.iter().enumerate() {
-            h.token(session, keys.alive(Role::Plant, &c.id)).await?;
-            if c.in_plant() {
-                h.token(session, keys.alive(Role::Controller, &c.id))
-                    .await?;
-                h.streamed_subscriber(session, keys, c, i, rejects).await?;
-                loop_pubs.push(None);
-                per_robot_outbox.push(if batch {
-                    None
-                } else {
-                    Some([
-                        own(
-                            session,
-                            keys.state(&c.id),
-                            StateMsg::encoding(),
-                            counts,
-                            true,
-                        )
-                        .await?,
-                        own(session, keys.cmd(&c.id), CmdMsg::encoding(), counts, true).await?,
-                        own(
-                            session,
-                            keys.telemetry(&c.id),
-                            TelemetryMsg::encoding(),
-                            counts,
-                            false,
-                        )
-                        .await?,
-                    ])
-                });
-                continue;
-            }
-            per_robot_outbox.push(None);
-            if batch {
-                loop_pubs.push(None);
-                continue;
-            }
-            h.subscribers
-                .push(cmd_subscriber(session, keys, c, i, inbox, rejects, tap).await?);
-            let p = publisher(
-                session,
-                keys.state(&c.id),
-                StateMsg::encoding(),
-                node_runtime::node::loop_congestion(mode),
-                Priority::RealTime,
-                true,
-            )
-            .await?;
-            loop_pubs.push(Some(counted(p)));
+            let (loop_pub, own) = h.robot(&d, c, i).await?;
+            loop_pubs.push(loop_pub);
+            per_robot_outbox.push(own);
         }
         let any_in_plant = configs.iter().any(|c| c.in_plant());
-        if !batch {
+        if d.batch {
+            h.batch(&d, configs, any_in_plant).await?;
+        } else {
             h.loop_out = LoopOut::PerRobot(Arc::new(loop_pubs));
             h.in_plant = any_in_plant.then_some(InPlantTap::PerRobot(per_robot_outbox));
-            return Ok(h);
         }
+        Ok(h)
+    }
+
+    /// Robot `i`'s declarations: its plant's token; an in-plant law's controller token,
+    /// streamed reference and (per robot) tap keys; a separate controller's command
+    /// subscriber and state publisher (per robot; in batch mode they are the node's).
+    async fn robot(
+        &mut self,
+        d: &Declaring<'_>,
+        c: &RobotConfig,
+        i: usize,
+    ) -> anyhow::Result<RobotOut> {
+        let (session, keys) = (d.session, d.keys);
+        self.token(session, keys.alive(Role::Plant, &c.id)).await?;
+        if c.in_plant() {
+            self.token(session, keys.alive(Role::Controller, &c.id))
+                .await?;
+            self.streamed_subscriber(session, keys, c, i, d.ends.rejects)
+                .await?;
+            let own = if d.batch {
+                None
+            } else {
+                Some(d.own_keys(&c.id).await?)
+            };
+            return Ok((None, own));
+        }
+        if d.batch {
+            return Ok((None, None));
+        }
+        let Ends {
+            inbox,
+            rejects,
+            tap,
+            ..
+        } = d.ends;
+        let sub = cmd_subscriber(session, keys, c, i, inbox, rejects, tap).await?;
+        self.subscribers.push(sub);
+        let p = d.loop_pub(keys.state(&c.id), StateMsg::encoding()).await?;
+        Ok((Some(p), None))
+    }
+
+    /// Batch mode: the node's command-batch subscriber (when some robot has a separate
+    /// controller), its state-batch publisher, and the in-plant laws' batch tap keys.
+    async fn batch(
+        &mut self,
+        d: &Declaring<'_>,
+        configs: &[RobotConfig],
+        any_in_plant: bool,
+    ) -> anyhow::Result<()> {
+        let (session, keys, node_id) = (d.session, d.keys, d.node_id);
         let separate: HashMap<String, usize> = configs
             .iter()
             .enumerate()
@@ -185,37 +220,29 @@ impl Hosted {
             .map(|(i, c)| (c.id.clone(), i))
             .collect();
         if !separate.is_empty() {
+            let Ends {
+                inbox,
+                rejects,
+                tap,
+                ..
+            } = d.ends;
             let sub =
                 batch_cmd_subscriber(session, keys, node_id, separate, inbox, rejects, tap).await?;
-            h.subscribers.push(sub);
+            self.subscribers.push(sub);
         }
-        let p = publisher(
-            session,
-            keys.batch_state(node_id),
-            StateBatchMsg::encoding(),
-            node_runtime::node::loop_congestion(mode),
-            Priority::RealTime,
-            true,
-        )
-        .await?;
-        h.loop_out = LoopOut::Batch(Arc::new(counted(p)));
+        let p = d
+            .loop_pub(keys.batch_state(node_id), StateBatchMsg::encoding())
+            .await?;
+        self.loop_out = LoopOut::Batch(Arc::new(p));
         tracing::info!(node = %node_id, "batch mode: one state message per tick");
         if any_in_plant {
-            let (s, e) = (keys.batch_state(node_id), StateBatchMsg::encoding());
-            let state = own(session, s, e, counts, true).await?;
-            let (c, e) = (keys.batch_cmd(node_id, node_id), CmdBatchMsg::encoding());
-            let cmd = own(session, c, e, counts, true).await?;
-            let (t, e) = (keys.batch_telemetry(node_id), TelemetryBatchMsg::encoding());
-            let tel = own(session, t, e, counts, false).await?;
-            h.in_plant = Some(InPlantTap::Batch([state, cmd, tel]));
+            self.in_plant = Some(InPlantTap::Batch(d.own_batch_keys().await?));
         }
-        Ok(h)
+        Ok(())
     }
 
     async fn token(&mut self, session: &zenoh::Session, key: String) -> anyhow::Result<()> {
-        let t = session
-            .liveliness()
-            .declare_token(key)
+        let t = liveliness_token(session, key)
             .await
             .map_err(|e| anyhow::anyhow!("liveliness token: {e}"))?;
         self.tokens.push(t);
@@ -249,101 +276,4 @@ impl Hosted {
         self.streamed.insert(i, slot);
         Ok(())
     }
-}
-
-/// A separate controller's commands for robot `i`, into its inbox slot.
-async fn cmd_subscriber(
-    session: &zenoh::Session,
-    keys: &FleetKeys,
-    c: &RobotConfig,
-    i: usize,
-    inbox: &Arc<Inbox>,
-    rejects: &Arc<RejectCounter>,
-    tap: &Outbox,
-) -> anyhow::Result<Subscriber<()>> {
-    let (inbox, rejects, id, key, tap) = (
-        inbox.clone(),
-        rejects.clone(),
-        c.id.clone(),
-        keys.cmd(&c.id),
-        tap.clone(),
-    );
-    subscribe_decoded(session, key.clone(), rejects, arrival, {
-        move |(now, rx_ns), cmd: CmdMsg, rx| {
-            if cmd.robot != id || cmd.u.iter().any(|u| !u.is_finite()) {
-                return rx.refuse("wrong robot or non-finite command");
-            }
-            copy_to_tap(&tap, rx.sample, rx.bytes);
-            let seq = cmd.seq;
-            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-            if accept(&mut slots[i], cmd, now) {
-                drop(slots);
-                inbox.cv.notify_all();
-            }
-            if let Some(t) = rx_ns {
-                trace::mark_ns(i, seq, Stage::CmdRx, t);
-            }
-        }
-    })
-    .await
-    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
-}
-
-/// A command's arrival: when (for the inbox) and, when tracing, the trace clock.
-fn arrival() -> (Instant, Option<u64>) {
-    (Instant::now(), trace::stamp())
-}
-
-/// Batch mode: the command batches of every controller for this node's separate robots
-/// (`index`: robot id → slot). This node's own batches (its in-plant laws' commands, on the
-/// same key pattern for the coordinator) are skipped.
-async fn batch_cmd_subscriber(
-    session: &zenoh::Session,
-    keys: &FleetKeys,
-    node_id: &str,
-    index: HashMap<String, usize>,
-    inbox: &Arc<Inbox>,
-    rejects: &Arc<RejectCounter>,
-    tap: &Outbox,
-) -> anyhow::Result<Subscriber<()>> {
-    let (inbox, rejects, key) = (inbox.clone(), rejects.clone(), keys.batch_cmds_for(node_id));
-    let (own, tap) = (node_id.to_string(), tap.clone());
-    subscribe_decoded(session, key.clone(), rejects, arrival, {
-        move |(now, rx_ns), batch: CmdBatchMsg, rx| {
-            if batch.node == own {
-                return; // this node's in-plant laws' commands: tapped where they were made
-            }
-            copy_to_tap(&tap, rx.sample, rx.bytes);
-            let mut taken = false;
-            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-            for cmd in batch.cmds {
-                match index.get(&cmd.robot) {
-                    Some(&i) if cmd.u.iter().all(|u| u.is_finite()) => {
-                        if let Some(t) = rx_ns {
-                            trace::mark_ns(i, cmd.seq, Stage::CmdRx, t);
-                        }
-                        taken |= accept(&mut slots[i], cmd, now);
-                    }
-                    _ => rx.refuse("unknown robot or non-finite command in a batch"),
-                }
-            }
-            drop(slots);
-            if taken {
-                inbox.cv.notify_all();
-            }
-        }
-    })
-    .await
-    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
-}
-
-/// The recorder's copy of a command message that reached this node and decoded (a payload
-/// this node refuses is counted in its rejects, and never copied: a forged oversized one must
-/// not take the real messages of its tap with it).
-fn copy_to_tap(tap: &Outbox, sample: &zenoh::sample::Sample, bytes: &[u8]) {
-    tap.send(Item {
-        to: TapKey::copy(sample.key_expr().as_str(), sample.encoding()),
-        kind: Kind::Cmd,
-        bytes: bytes.to_vec(),
-    });
 }

@@ -2,6 +2,7 @@
 //! applies their commands, in lockstep or realtime; a robot with `controller = "in-plant"`
 //! has its law run here too, on the tick thread.
 
+mod commands;
 mod events;
 mod hosting;
 mod inbox;

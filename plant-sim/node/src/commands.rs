@@ -1,0 +1,113 @@
+//! The command subscribers of the robots with a separate controller: per robot, or in batch
+//! mode one for the command batches of every controller. A command that decodes and is
+//! valid (the right robot, finite) goes to its robot's [`Inbox`] slot, a copy of its message
+//! to the tap; the others are counted in the node's rejects.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use node_runtime::subscribe::subscribe_decoded;
+use node_runtime::trace::{self, Stage};
+use protocol::{CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig};
+use zenoh::pubsub::Subscriber;
+
+use crate::inbox::{accept, Inbox};
+use crate::outbox::{Item, Kind, Outbox, TapKey};
+
+/// A separate controller's commands for robot `i`, into its inbox slot.
+pub async fn cmd_subscriber(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    c: &RobotConfig,
+    i: usize,
+    inbox: &Arc<Inbox>,
+    rejects: &Arc<RejectCounter>,
+    tap: &Outbox,
+) -> anyhow::Result<Subscriber<()>> {
+    let (inbox, rejects, id, key, tap) = (
+        inbox.clone(),
+        rejects.clone(),
+        c.id.clone(),
+        keys.cmd(&c.id),
+        tap.clone(),
+    );
+    subscribe_decoded(session, key.clone(), rejects, arrival, {
+        move |(now, rx_ns), cmd: CmdMsg, rx| {
+            if cmd.robot != id || cmd.u.iter().any(|u| !u.is_finite()) {
+                return rx.refuse("wrong robot or non-finite command");
+            }
+            copy_to_tap(&tap, rx.sample, rx.bytes);
+            let seq = cmd.seq;
+            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+            if accept(&mut slots[i], cmd, now) {
+                drop(slots);
+                inbox.cv.notify_all();
+            }
+            if let Some(t) = rx_ns {
+                trace::mark_ns(i, seq, Stage::CmdRx, t);
+            }
+        }
+    })
+    .await
+    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+}
+
+/// A command's arrival: when (for the inbox) and, when tracing, the trace clock.
+fn arrival() -> (Instant, Option<u64>) {
+    (Instant::now(), trace::stamp())
+}
+
+/// Batch mode: the command batches of every controller for this node's separate robots
+/// (`index`: robot id → slot). This node's own batches (its in-plant laws' commands, on the
+/// same key pattern for the coordinator) are skipped.
+pub async fn batch_cmd_subscriber(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    node_id: &str,
+    index: HashMap<String, usize>,
+    inbox: &Arc<Inbox>,
+    rejects: &Arc<RejectCounter>,
+    tap: &Outbox,
+) -> anyhow::Result<Subscriber<()>> {
+    let (inbox, rejects, key) = (inbox.clone(), rejects.clone(), keys.batch_cmds_for(node_id));
+    let (own, tap) = (node_id.to_string(), tap.clone());
+    subscribe_decoded(session, key.clone(), rejects, arrival, {
+        move |(now, rx_ns), batch: CmdBatchMsg, rx| {
+            if batch.node == own {
+                return; // this node's in-plant laws' commands: tapped where they were made
+            }
+            copy_to_tap(&tap, rx.sample, rx.bytes);
+            let mut taken = false;
+            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+            for cmd in batch.cmds {
+                match index.get(&cmd.robot) {
+                    Some(&i) if cmd.u.iter().all(|u| u.is_finite()) => {
+                        if let Some(t) = rx_ns {
+                            trace::mark_ns(i, cmd.seq, Stage::CmdRx, t);
+                        }
+                        taken |= accept(&mut slots[i], cmd, now);
+                    }
+                    _ => rx.refuse("unknown robot or non-finite command in a batch"),
+                }
+            }
+            drop(slots);
+            if taken {
+                inbox.cv.notify_all();
+            }
+        }
+    })
+    .await
+    .map_err(|e| anyhow::anyhow!("subscribing {key}: {e}"))
+}
+
+/// The recorder's copy of a command message that reached this node and decoded (a payload
+/// this node refuses is counted in its rejects, and never copied: a forged oversized one must
+/// not take the real messages of its tap with it).
+fn copy_to_tap(tap: &Outbox, sample: &zenoh::sample::Sample, bytes: &[u8]) {
+    tap.send(Item {
+        to: TapKey::copy(sample.key_expr().as_str(), sample.encoding()),
+        kind: Kind::Cmd,
+        bytes: bytes.to_vec(),
+    });
+}
