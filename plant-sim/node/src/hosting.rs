@@ -28,7 +28,7 @@ use zenoh::qos::{CongestionControl, Priority};
 use crate::commands::{batch_cmd_subscriber, cmd_subscriber};
 use crate::inbox::Inbox;
 use crate::outbox::{Outbox, TapKey};
-use crate::ticker::{InPlantTap, LoopOut, LoopPub};
+use crate::publish::{InPlantTap, LoopOut, LoopPub};
 
 /// The declarations of a plant-sim's robots.
 pub struct Hosted {

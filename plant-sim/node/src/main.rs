@@ -8,6 +8,8 @@ mod hosting;
 mod inbox;
 mod node;
 mod outbox;
+mod publish;
+mod robot_run;
 mod run;
 mod ticker;
 

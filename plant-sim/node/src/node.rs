@@ -25,8 +25,8 @@ use crate::events::EventSink;
 use crate::hosting::Hosted;
 use crate::inbox::{Inbox, Slot};
 use crate::outbox::Outbox;
+use crate::publish::Out;
 use crate::run::{CurrentRun, RunShared};
-use crate::ticker::Out;
 
 /// Command-line arguments.
 #[derive(Debug, clap::Parser)]

@@ -16,7 +16,9 @@ use zenoh::Wait;
 
 use crate::events::EventSink;
 use crate::inbox::{Inbox, Slot};
-use crate::ticker::{run_ticks, InPlant, Out, RobotRun, TickCtx};
+use crate::publish::Out;
+use crate::robot_run::{InPlant, RobotRun};
+use crate::ticker::{run_ticks, TickCtx};
 
 /// What every run's tick thread is handed (a clone of it per run).
 #[derive(Clone)]
