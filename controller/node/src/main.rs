@@ -1,5 +1,10 @@
 //! `controller`: hosts the controllers of one or many robots of a fleet: subscribes their
 //! state, publishes their commands and telemetry.
+//!
+//! * [`node`]: the node's steps, from the session to the shutdown;
+//! * [`robot`]: one hosted robot, its law and publishers (and per-robot subscriber);
+//! * [`batch`]: batch mode's one subscriber of the state batches;
+//! * [`run_end`]: the end of a run and the count of what was published.
 
 mod batch;
 mod node;

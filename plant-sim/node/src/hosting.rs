@@ -1,7 +1,7 @@
 //! What a plant-sim declares for the robots it hosts, once, before any run:
 //!
 //! * every robot: its plant's liveliness token;
-//! * a robot with a separate controller: its command subscriber and its loop state
+//! * a robot with a separate controller: its command subscriber ([`crate::commands`]) and its loop state
 //!   publisher (`express`, real-time priority, dropping under congestion in realtime), or in
 //!   batch mode the node's command-batch subscriber and state-batch publisher; a copy of
 //!   every state published and every command received goes to the [`crate::outbox`] tap;

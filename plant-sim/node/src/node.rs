@@ -87,6 +87,21 @@ fn check_configs(configs: &[RobotConfig]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Logs what this node hosts and starts the trace (`--trace`); the hosted robots' ids.
+fn announce(args: &NodeArgs, configs: &[RobotConfig]) -> Vec<String> {
+    let ids: Vec<String> = configs.iter().map(|c| c.id.clone()).collect();
+    let in_plant: Vec<&str> = configs
+        .iter()
+        .filter(|c| c.in_plant())
+        .map(|c| c.id.as_str())
+        .collect();
+    tracing::info!(fleet = %args.fleet, robots = ?ids, laws_in_process = ?in_plant, "plant-sim hosting");
+    if let Some(path) = &args.trace {
+        node_runtime::trace::init(path, ids.clone(), TRACE_ROWS);
+    }
+    ids
+}
+
 /// Declares the recorder's tap (copies of the loop's messages and the in-plant laws'
 /// messages) and starts its thread.
 async fn start_tap(
@@ -147,16 +162,7 @@ impl Node {
             keys,
             configs,
         } = start;
-        let ids: Vec<String> = configs.iter().map(|c| c.id.clone()).collect();
-        let in_plant: Vec<&str> = configs
-            .iter()
-            .filter(|c| c.in_plant())
-            .map(|c| c.id.as_str())
-            .collect();
-        tracing::info!(fleet = %args.fleet, robots = ?ids, laws_in_process = ?in_plant, "plant-sim hosting");
-        if let Some(path) = &args.trace {
-            node_runtime::trace::init(path, ids.clone(), TRACE_ROWS);
-        }
+        let ids = announce(&args, &configs);
         let inbox = Arc::new(Inbox::default());
         *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) =
             vec![Slot::default(); configs.len()];
