@@ -6,6 +6,7 @@ use std::collections::BTreeSet;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use anyhow::Context;
 use node_runtime::paced::PacedPuts;
 use node_runtime::ZenohCodec;
 use protocol::{PublishedMsg, PutCounts, WireMessage};
@@ -50,10 +51,7 @@ impl RunEnd {
             .congestion_control(CongestionControl::Block)
             .await
             .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
-        let paced = anyhow::Context::context(
-            PacedPuts::start_puts("telemetry"),
-            "starting the telemetry thread",
-        )?;
+        let paced = PacedPuts::start_puts("telemetry").context("starting the telemetry thread")?;
         Ok(RunEnd {
             node,
             robots,
