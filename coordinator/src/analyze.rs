@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 
+use protocol::keys;
 use protocol::{CmdMsg, EventMsg, RobotConfig, StateMsg, TelemetryMsg};
 
 use crate::record::schema::Kind;
@@ -96,10 +97,13 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
     let mut recorded_events = Vec::new();
     let mut undecodable = 0u64;
     for m in &rec.messages {
-        let Some(kind) = Kind::of_key(&fleet, &m.topic) else {
+        let Some(key) = keys::parse(&fleet, &m.topic) else {
             continue;
         };
-        let robot = m.topic.split('/').nth(3).unwrap_or_default();
+        let Some(kind) = Kind::of(key) else {
+            continue;
+        };
+        let robot = key.robot().unwrap_or_default();
         let ok = match kind {
             Kind::State => serde_json::from_slice::<StateMsg>(&m.data).map(|s| {
                 if run_id.is_none_or(|r| r == s.run_id) {

@@ -37,7 +37,8 @@ fn every_plotted_path_is_a_recorded_channel_and_a_field_of_its_schema() {
                 .unwrap_or_else(|| panic!("{id}: {p}: topic not quoted"));
             let kind = Kind::of_key(fleet.name(), topic)
                 .unwrap_or_else(|| panic!("{id}: {topic} is not a channel the recorder writes"));
-            if let Some(robot) = topic.split('/').nth(3) {
+            if let Some(robot) = protocol::keys::parse(fleet.name(), topic).and_then(|k| k.robot())
+            {
                 assert!(
                     fleet.robots.iter().any(|r| r.id == robot),
                     "{id}: no robot {robot} in the demo fleet"

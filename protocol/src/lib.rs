@@ -39,7 +39,7 @@ pub use codec::{DecodeError, Format, RejectCounter, WireEncoding, WireMessage};
 pub use disturbance::Disturbance;
 pub use error::FieldError;
 pub use joint_sinusoid::JointSinusoid;
-pub use keys::{FleetKeys, Role};
+pub use keys::{FleetKeys, Key, RobotLeaf, Role};
 pub use manifest::{LawKind, Manifest, RobotConfig, RobotKind};
 pub use messages::{
     CmdBatchMsg, CmdMsg, EventMsg, Mode, RefSampleMsg, RunMsg, Severity, StateBatchMsg, StateMsg,

@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use mcap::read::Options;
+use protocol::keys::{self, RobotLeaf};
 
 use super::schema::Kind;
 use super::writer::RecordError;
@@ -82,12 +83,8 @@ fn split_batch(
     schema: &[u8],
     out: &mut Vec<RecordedMessage>,
 ) {
-    let fleet = m.topic.split('/').nth(1).unwrap_or_default();
-    let leaf = match kind {
-        Kind::State => "state",
-        Kind::Cmd => "cmd",
-        _ => "telemetry",
-    };
+    let fleet = keys::fleet_of(&m.topic).unwrap_or_default();
+    let leaf = kind.robot_leaf().unwrap_or(RobotLeaf::Telemetry);
     let Ok(serde_json::Value::Object(mut batch)) = serde_json::from_slice(&m.data) else {
         return;
     };
@@ -105,7 +102,7 @@ fn split_batch(
             .map(|t| (t * 1e9).round() as u64)
             .unwrap_or(m.log_time);
         out.push(RecordedMessage {
-            topic: format!("ppc/{fleet}/robot/{robot}/{leaf}"),
+            topic: keys::robot_key(fleet, robot, leaf),
             schema_name: schema_name.to_string(),
             schema: schema.to_vec(),
             log_time,

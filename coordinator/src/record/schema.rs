@@ -2,6 +2,7 @@
 //! schemars), so MCAP readers of any language can decode the JSON messages with no plugin.
 
 use node_runtime::ZenohCodec;
+use protocol::keys::{self, Key, RobotLeaf};
 use protocol::{
     CmdBatchMsg, CmdMsg, EventMsg, RefSampleMsg, RunMsg, StateBatchMsg, StateMsg,
     TelemetryBatchMsg, TelemetryMsg, WireMessage,
@@ -48,23 +49,37 @@ impl Kind {
 
     /// The type of a key of fleet `fleet`, from its shape.
     pub fn of_key(fleet: &str, key: &str) -> Option<Kind> {
-        let rest = key
-            .strip_prefix("ppc/")?
-            .strip_prefix(fleet)?
-            .strip_prefix('/')?;
-        let parts: Vec<&str> = rest.split('/').collect();
-        Some(match parts.as_slice() {
-            ["robot", _, "state"] => Kind::State,
-            ["robot", _, "cmd"] => Kind::Cmd,
-            ["robot", _, "telemetry"] => Kind::Telemetry,
-            ["ref", _] => Kind::RefSample,
-            ["events"] => Kind::Event,
-            ["run"] => Kind::Run,
-            ["batch", _, "state"] => Kind::StateBatch,
-            ["batch", _, "cmd", _] => Kind::CmdBatch,
-            ["batch", _, "telemetry"] => Kind::TelemetryBatch,
-            _ => return None,
+        keys::parse(fleet, key).and_then(Kind::of)
+    }
+
+    /// The type a parsed key carries, if the recorder records it.
+    pub fn of(key: Key) -> Option<Kind> {
+        Some(match key {
+            Key::Robot { leaf, .. } => match leaf {
+                RobotLeaf::State => Kind::State,
+                RobotLeaf::Cmd => Kind::Cmd,
+                RobotLeaf::Telemetry => Kind::Telemetry,
+            },
+            Key::Ref(_) => Kind::RefSample,
+            Key::Events => Kind::Event,
+            Key::Run => Kind::Run,
+            Key::BatchState(_) => Kind::StateBatch,
+            Key::BatchCmd { .. } => Kind::CmdBatch,
+            Key::BatchTelemetry(_) => Kind::TelemetryBatch,
+            Key::Config(_) | Key::Status | Key::Alive(..) | Key::Tap(_) | Key::Published(_) => {
+                return None
+            }
         })
+    }
+
+    /// The per-robot leaf of a per-robot kind (or of a batch's elements).
+    pub fn robot_leaf(&self) -> Option<RobotLeaf> {
+        match self {
+            Kind::State | Kind::StateBatch => Some(RobotLeaf::State),
+            Kind::Cmd | Kind::CmdBatch => Some(RobotLeaf::Cmd),
+            Kind::Telemetry | Kind::TelemetryBatch => Some(RobotLeaf::Telemetry),
+            Kind::RefSample | Kind::Event | Kind::Run => None,
+        }
     }
 
     /// The MCAP schema name (`ppc.State/v1`, …).
