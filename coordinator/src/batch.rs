@@ -102,7 +102,7 @@ impl Traffic {
         else {
             // a state with NaN or infinite fields is refused like a malformed one
             if let Traffic::State(s) = &self {
-                if !state_is_finite(s) {
+                if !s.is_sane() {
                     return Err(non_finite(&s.robot));
                 }
             }
@@ -122,15 +122,10 @@ impl Traffic {
             _ => return Ok(None),
         };
         match r {
-            Ok(Some(Traffic::State(s))) if !state_is_finite(&s) => Err(non_finite(&s.robot)),
+            Ok(Some(Traffic::State(s))) if !s.is_sane() => Err(non_finite(&s.robot)),
             r => r.map_err(|e| (key, e)),
         }
     }
-}
-
-/// Whether a state's time, positions and velocities are all finite.
-pub fn state_is_finite(s: &StateMsg) -> bool {
-    s.t.is_finite() && s.x.iter().chain(&s.v).all(|v| v.is_finite())
 }
 
 #[cfg(test)]

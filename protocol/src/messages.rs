@@ -56,6 +56,14 @@ impl WireMessage for StateMsg {
     const FORMAT: Format = Format::Postcard;
 }
 
+impl StateMsg {
+    /// Whether the state's time t, configuration x and velocity v are all finite: a state
+    /// with NaN or infinite fields is refused like a malformed one.
+    pub fn is_sane(&self) -> bool {
+        self.t.is_finite() && self.x.iter().chain(&self.v).all(|v| v.is_finite())
+    }
+}
+
 /// Controller → plant-sim: the command answering state `seq`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CmdMsg {
@@ -75,6 +83,18 @@ impl WireMessage for CmdMsg {
     const TYPE: &'static str = "Cmd";
     const VERSION: u32 = 1;
     const FORMAT: Format = Format::Postcard;
+}
+
+impl CmdMsg {
+    /// Whether every component of the command u is finite (a plant applies no other).
+    pub fn is_sane(&self) -> bool {
+        self.u.iter().all(|u| u.is_finite())
+    }
+
+    /// Whether this is a command robot `robot` can apply: its id, and [`Self::is_sane`].
+    pub fn is_sane_for(&self, robot: &str) -> bool {
+        self.robot == robot && self.is_sane()
+    }
 }
 
 /// Controller telemetry: the law's internals for tick `seq`.
@@ -272,4 +292,54 @@ impl WireMessage for EventMsg {
     const TYPE: &'static str = "Event";
     const VERSION: u32 = 1;
     const FORMAT: Format = Format::Json;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(t: f64, x: f64, v: f64) -> StateMsg {
+        StateMsg {
+            robot: "a".into(),
+            run_id: 1,
+            seq: 0,
+            t,
+            x: vec![0.0, x],
+            v: vec![v, 0.0],
+            d: vec![f64::NAN; 2],
+            u_applied: vec![f64::NAN; 2],
+            deadline_misses: 0,
+            clamps: 0,
+            rtt_ns: 0,
+            late_rtt_ns: 0,
+            tick_late_ns: 0,
+        }
+    }
+
+    #[test]
+    fn a_state_is_sane_when_its_t_x_and_v_are_finite() {
+        assert!(state(0.1, 1.0, -1.0).is_sane());
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(!state(bad, 1.0, 1.0).is_sane());
+            assert!(!state(0.1, bad, 1.0).is_sane());
+            assert!(!state(0.1, 1.0, bad).is_sane());
+        }
+    }
+
+    #[test]
+    fn a_command_is_sane_for_its_own_robot_with_a_finite_u() {
+        let cmd = |u: f64| CmdMsg {
+            robot: "a".into(),
+            run_id: 1,
+            seq: 0,
+            t: 0.0,
+            u: vec![0.5, u],
+        };
+        assert!(cmd(-0.25).is_sane() && cmd(-0.25).is_sane_for("a"));
+        assert!(!cmd(-0.25).is_sane_for("b"));
+        for bad in [f64::NAN, f64::INFINITY] {
+            assert!(!cmd(bad).is_sane());
+            assert!(!cmd(bad).is_sane_for("a"));
+        }
+    }
 }
