@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 
 use controller::reference::Trajectory;
-use controller::{Law, Measurement};
+use controller::{Law, LawOutput, Measurement};
 use protocol::{CmdMsg, EventMsg, Mode, RobotConfig, StateMsg, TelemetryMsg};
 
 use crate::monitor::{kinds, EdgeMonitor};
@@ -266,14 +266,42 @@ impl RobotTracker {
     /// opened or closed.
     pub fn on_state(&mut self, s: &StateMsg, received_ns: u64) -> Vec<EventMsg> {
         let mut events = Vec::new();
-        let st = &mut self.stats;
-        if st.last_seq.is_some_and(|l| s.seq <= l) {
+        if self.stats.last_seq.is_some_and(|l| s.seq <= l) {
             return events; // a lockstep re-send or reordering: count each tick once
         }
+        self.end_stale(s, received_ns, &mut events);
+        self.count_tick(s);
+        let out = self
+            .law
+            .step(s.t, &Measurement { x: &s.x, v: &s.v }, &self.x_ref);
+        account_errors(&mut self.stats, &mut self.sum_sq, out, self.cfg.run.dt);
+        if s.seq.is_multiple_of(self.series_stride) {
+            if let Some(ser) = self.series.as_mut() {
+                push_series(ser, &mut self.seqs, &self.cfg, &self.x_ref, s, out);
+            }
+        }
+        let thin = self.seqs.len() >= MAX_SERIES;
+        monitor_funnels(&mut self.monitor, out, s.t, &mut events);
+        if !out.e_v.is_empty() {
+            let prev = &mut self.prev_v_r;
+            monitor_a_r(&mut self.monitor, prev, &self.a_r, out, s, &mut events);
+        }
+        self.monitor_disturbance(s, &mut events);
+        self.monitor_deadline(s, &mut events);
+        if !events.is_empty() {
+            self.stats.events = self.monitor.counts.clone();
+        }
+        if thin {
+            self.thin_series();
+        }
+        events
+    }
+
+    /// Closes an open `stale` interval: it ends when the coordinator hears again — in
+    /// realtime at the run time that has passed since the last state (a state queued in a
+    /// cut link and delivered late carries an old t), in lockstep at the state's own t.
+    fn end_stale(&mut self, s: &StateMsg, received_ns: u64, events: &mut Vec<EventMsg>) {
         if let Some(prev) = self.last_received_ns {
-            // a stale interval ends when the coordinator hears again: in realtime at the run
-            // time that has passed since the last state (a state queued in a cut link and
-            // delivered late carries an old t), in lockstep at the state's own t
             let t_end = match self.cfg.run.mode {
                 Mode::Realtime => {
                     s.t.max(self.last_t + received_ns.saturating_sub(prev) as f64 * 1e-9)
@@ -284,9 +312,15 @@ impl RobotTracker {
         }
         self.last_received_ns = Some(received_ns);
         self.last_t = s.t;
+    }
+
+    /// The reference at the state's t, and the tick's counters: ticks, the plant's deadline
+    /// misses and clamps, round trips, tick lateness.
+    fn count_tick(&mut self, s: &StateMsg) {
         if let Some(r) = &self.reference {
             r.eval(s.t, &mut self.x_ref, &mut self.v_ref);
         }
+        let st = &mut self.stats;
         st.first_seq.get_or_insert(s.seq);
         st.last_seq = Some(s.seq);
         st.ticks_seen += 1;
@@ -302,77 +336,13 @@ impl RobotTracker {
         if self.cfg.run.mode == Mode::Realtime {
             self.tick_late.record(s.tick_late_ns.max(1));
         }
-        let out = self
-            .law
-            .step(s.t, &Measurement { x: &s.x, v: &s.v }, &self.x_ref);
-        let ratio = |e: &[f64], rho: &[f64]| {
-            e.iter()
-                .zip(rho)
-                .map(|(e, r)| e.abs() / r)
-                .fold(0.0, f64::max)
-        };
-        let rx = ratio(out.e_x.as_slice(), out.rho_x.as_slice());
-        let rv = ratio(out.e_v.as_slice(), out.rho_v.as_slice());
-        for (acc, e) in self.sum_sq.iter_mut().zip(out.e_x.iter()) {
-            *acc += e * e;
-        }
-        st.worst_ex_ratio = st.worst_ex_ratio.max(rx);
-        st.worst_ev_ratio = st.worst_ev_ratio.max(rv);
-        let dt = self.cfg.run.dt;
-        if rx >= 1.0 {
-            st.ticks_outside_x += 1;
-            st.time_outside_x += dt;
-        }
-        if rv >= 1.0 {
-            st.ticks_outside_v += 1;
-            st.time_outside_v += dt;
-        }
-        if self.series.is_some() && s.seq.is_multiple_of(self.series_stride) {
-            let (p, pr) = (
-                task_point(&self.cfg.plant, &s.x),
-                task_point(&self.cfg.plant, &self.x_ref),
-            );
-            if let Some(ser) = self.series.as_mut() {
-                ser.t.push(s.t);
-                ser.e_x.push(out.e_x.as_slice().to_vec());
-                ser.rho_x.push(out.rho_x.as_slice().to_vec());
-                ser.e_v.push(out.e_v.as_slice().to_vec());
-                ser.rho_v.push(out.rho_v.as_slice().to_vec());
-                ser.task.push(p);
-                ser.task_ref.push(pr);
-                self.seqs.push(s.seq);
-            }
-        }
-        let thin = self.seqs.len() >= MAX_SERIES;
-        let m = &mut self.monitor;
-        for i in 0..out.e_x.len() {
-            let r = out.e_x[i].abs() / out.rho_x[i];
-            events.extend(m.update(kinds::FUNNEL_X, Some(i), r >= 1.0, r, s.t));
-        }
-        for i in 0..out.e_v.len() {
-            let r = out.e_v[i].abs() / out.rho_v[i];
-            events.extend(m.update(kinds::FUNNEL_V, Some(i), r >= 1.0, r, s.t));
-        }
-        if !out.e_v.is_empty() {
-            if let Some((pseq, pt, pv)) = &self.prev_v_r {
-                if *pseq + 1 == s.seq && s.t > *pt {
-                    for i in 0..pv.len() {
-                        let a = (out.v_r[i] - pv[i]).abs() / (s.t - pt);
-                        events.extend(m.update(
-                            kinds::A_R_EXCEEDED,
-                            Some(i),
-                            a > self.a_r[i],
-                            a,
-                            s.t,
-                        ));
-                    }
-                }
-            }
-            self.prev_v_r = Some((s.seq, s.t, out.v_r.as_slice().to_vec()));
-        }
+    }
+
+    /// The `disturbance` monitor: |d_i| beyond its bound d̄_i.
+    fn monitor_disturbance(&mut self, s: &StateMsg, events: &mut Vec<EventMsg>) {
         for (i, d) in s.d.iter().enumerate() {
             let bound = self.d_bar.get(i).copied().unwrap_or(0.0);
-            events.extend(m.update(
+            events.extend(self.monitor.update(
                 kinds::DISTURBANCE,
                 Some(i),
                 d.abs() > bound * (1.0 + 1e-9),
@@ -380,14 +350,18 @@ impl RobotTracker {
                 s.t,
             ));
         }
+    }
+
+    /// The `deadline` monitor: one interval while misses keep coming, which ends
+    /// `DEADLINE_HOLD_TICKS` after the last.
+    fn monitor_deadline(&mut self, s: &StateMsg, events: &mut Vec<EventMsg>) {
         if s.deadline_misses > self.prev_misses {
             self.last_miss_seq = Some(s.seq);
         }
-        // one interval while misses keep coming: it ends DEADLINE_HOLD_TICKS after the last
         let missed = self
             .last_miss_seq
             .is_some_and(|k| s.seq.saturating_sub(k) < DEADLINE_HOLD_TICKS);
-        events.extend(m.update(
+        events.extend(self.monitor.update(
             kinds::DEADLINE,
             None,
             missed,
@@ -395,13 +369,6 @@ impl RobotTracker {
             s.t,
         ));
         self.prev_misses = s.deadline_misses;
-        if !events.is_empty() {
-            self.stats.events = m.counts.clone();
-        }
-        if thin {
-            self.thin_series();
-        }
-        events
     }
 
     /// Opens a `stale` interval when no state arrived for `stale_periods` control periods of
@@ -586,6 +553,93 @@ pub fn table(stats: &[RobotStats]) -> String {
         );
     }
     s
+}
+
+/// max_i |e_i|/ρ_i (0 for no axes).
+fn worst_ratio(e: &[f64], rho: &[f64]) -> f64 {
+    e.iter()
+        .zip(rho)
+        .map(|(e, r)| e.abs() / r)
+        .fold(0.0, f64::max)
+}
+
+/// One tick's errors into the statistics: the RMS sums, the worst ratios and the time
+/// outside each funnel.
+fn account_errors(st: &mut RobotStats, sum_sq: &mut [f64], out: &LawOutput, dt: f64) {
+    let rx = worst_ratio(out.e_x.as_slice(), out.rho_x.as_slice());
+    let rv = worst_ratio(out.e_v.as_slice(), out.rho_v.as_slice());
+    for (acc, e) in sum_sq.iter_mut().zip(out.e_x.iter()) {
+        *acc += e * e;
+    }
+    st.worst_ex_ratio = st.worst_ex_ratio.max(rx);
+    st.worst_ev_ratio = st.worst_ev_ratio.max(rv);
+    if rx >= 1.0 {
+        st.ticks_outside_x += 1;
+        st.time_outside_x += dt;
+    }
+    if rv >= 1.0 {
+        st.ticks_outside_v += 1;
+        st.time_outside_v += dt;
+    }
+}
+
+/// One tick of the plot series (the tick's seq into `seqs`).
+fn push_series(
+    ser: &mut crate::series::RobotSeries,
+    seqs: &mut Vec<u64>,
+    cfg: &RobotConfig,
+    x_ref: &[f64],
+    s: &StateMsg,
+    out: &LawOutput,
+) {
+    ser.t.push(s.t);
+    ser.e_x.push(out.e_x.as_slice().to_vec());
+    ser.rho_x.push(out.rho_x.as_slice().to_vec());
+    ser.e_v.push(out.e_v.as_slice().to_vec());
+    ser.rho_v.push(out.rho_v.as_slice().to_vec());
+    ser.task.push(task_point(&cfg.plant, &s.x));
+    ser.task_ref.push(task_point(&cfg.plant, x_ref));
+    seqs.push(s.seq);
+}
+
+/// The `funnel-x` and `funnel-v` monitors: |e_i|/ρ_i ≥ 1 per axis.
+fn monitor_funnels(m: &mut EdgeMonitor, out: &LawOutput, t: f64, events: &mut Vec<EventMsg>) {
+    for i in 0..out.e_x.len() {
+        let r = out.e_x[i].abs() / out.rho_x[i];
+        events.extend(m.update(kinds::FUNNEL_X, Some(i), r >= 1.0, r, t));
+    }
+    for i in 0..out.e_v.len() {
+        let r = out.e_v[i].abs() / out.rho_v[i];
+        events.extend(m.update(kinds::FUNNEL_V, Some(i), r >= 1.0, r, t));
+    }
+}
+
+/// The `a_r-exceeded` monitor (two-stage laws): |v̇_r| between consecutive ticks beyond ā_r.
+/// `prev` keeps the previous tick's (seq, t, v_r), its buffer reused.
+fn monitor_a_r(
+    m: &mut EdgeMonitor,
+    prev: &mut Option<(u64, f64, Vec<f64>)>,
+    a_r: &[f64],
+    out: &LawOutput,
+    s: &StateMsg,
+    events: &mut Vec<EventMsg>,
+) {
+    if let Some((pseq, pt, pv)) = prev.as_ref() {
+        if *pseq + 1 == s.seq && s.t > *pt {
+            for i in 0..pv.len() {
+                let a = (out.v_r[i] - pv[i]).abs() / (s.t - pt);
+                events.extend(m.update(kinds::A_R_EXCEEDED, Some(i), a > a_r[i], a, s.t));
+            }
+        }
+    }
+    match prev {
+        Some((pseq, pt, pv)) => {
+            (*pseq, *pt) = (s.seq, s.t);
+            pv.clear();
+            pv.extend_from_slice(out.v_r.as_slice());
+        }
+        None => *prev = Some((s.seq, s.t, out.v_r.as_slice().to_vec())),
+    }
 }
 
 #[cfg(test)]
