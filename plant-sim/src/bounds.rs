@@ -234,30 +234,7 @@ pub fn estimate(
     opts: EstimateOptions,
 ) -> Result<EstimatedBounds, EstimateError> {
     let n = model.dof();
-    let bad = |field: &'static str, message: String| EstimateError::Input { field, message };
-    for (field, v) in [
-        ("q_min", &region.q_min),
-        ("q_max", &region.q_max),
-        ("v_max", &region.v_max),
-        ("tau_bar", &tau_bar.to_vec()),
-        ("d_bar", &d_bar.to_vec()),
-    ] {
-        if v.len() != n {
-            return Err(bad(field, format!("has {} values for {n} axes", v.len())));
-        }
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(bad(field, "must be finite".into()));
-        }
-    }
-    if tau_bar.iter().any(|t| *t <= 0.0) {
-        return Err(bad("tau_bar", "must be > 0".into()));
-    }
-    if d_bar.iter().any(|d| *d < 0.0) || region.v_max.iter().any(|v| *v < 0.0) {
-        return Err(bad("d_bar / v_max", "must be >= 0".into()));
-    }
-    if (0..n).any(|i| region.q_min[i] > region.q_max[i]) {
-        return Err(bad("q_min", "must be <= q_max".into()));
-    }
+    check_inputs(n, region, tau_bar, d_bar)?;
     let d_w = if d_bar.iter().all(|d| *d == 0.0) {
         vec![1.0; n]
     } else {
@@ -283,94 +260,14 @@ pub fn estimate(
             ]
         })
         .collect();
-    // best (cost, q, v) per goal
-    let mut best: Vec<(f64, Vec<f64>, Vec<f64>)> =
-        vec![(f64::INFINITY, vec![0.0; n], vec![0.0; n]); goals.len()];
-    let mut rng = SplitMix(opts.seed);
-    let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
-    for s in 0..opts.samples.max(1) {
-        for i in 0..n {
-            q[i] = region.q_min[i] + rng.next_f64() * (region.q_max[i] - region.q_min[i]);
-            // half the samples on the velocity box's corners, where |V| peaks
-            let u = rng.next_f64();
-            v[i] = region.v_max[i]
-                * if s % 2 == 0 {
-                    2.0 * u - 1.0
-                } else if u < 0.5 {
-                    -1.0
-                } else {
-                    1.0
-                };
-        }
-        let e = ev
-            .eval(&q, &v)
-            .ok_or_else(|| EstimateError::Singular { q: q.clone() })?;
-        for (g, b) in goals.iter().zip(best.iter_mut()) {
-            let c = g.cost(&e);
-            if c < b.0 {
-                *b = (c, q.clone(), v.clone());
-            }
-        }
-    }
+    let mut best = sample_region(&mut ev, region, &goals, opts)?;
     // compass search from each goal's best sample, within the region
     for (g, b) in goals.iter().zip(best.iter_mut()) {
-        let dims = if g.uses_v() { 2 * n } else { n };
-        let lo = |k: usize| {
-            if k < n {
-                region.q_min[k]
-            } else {
-                -region.v_max[k - n]
-            }
-        };
-        let hi = |k: usize| {
-            if k < n {
-                region.q_max[k]
-            } else {
-                region.v_max[k - n]
-            }
-        };
-        let mut step: Vec<f64> = (0..dims).map(|k| 0.1 * (hi(k) - lo(k))).collect();
-        let mut point: Vec<f64> = b.1.iter().chain(&b.2).copied().collect();
-        let mut cost = b.0;
-        let mut budget = opts.refine_evals;
-        while budget > 0 && step.iter().any(|s| *s > 1e-7) {
-            let mut improved = false;
-            for k in 0..dims {
-                if step[k] <= 1e-7 {
-                    continue;
-                }
-                for dir in [1.0, -1.0] {
-                    if budget == 0 {
-                        break;
-                    }
-                    let old = point[k];
-                    point[k] = (old + dir * step[k]).clamp(lo(k), hi(k));
-                    if point[k] == old {
-                        continue;
-                    }
-                    budget -= 1;
-                    let c = ev.eval(&point[..n], &point[n..2 * n]).map(|e| g.cost(&e));
-                    match c {
-                        Some(c) if c < cost => {
-                            cost = c;
-                            improved = true;
-                            break;
-                        }
-                        _ => point[k] = old,
-                    }
-                }
-            }
-            if !improved {
-                for s in step.iter_mut() {
-                    *s *= 0.5;
-                }
-            }
-        }
-        b.0 = cost;
+        b.cost = compass_search(&mut ev, region, *g, b, opts.refine_evals);
     }
     // goals are laid out per axis as [m_lower, m_lower_any, m_i, v_m]
     let pick =
-        |k: usize, sign: f64| -> Vec<f64> { (0..n).map(|i| sign * best[4 * i + k].0).collect() };
+        |k: usize, sign: f64| -> Vec<f64> { (0..n).map(|i| sign * best[4 * i + k].cost).collect() };
     Ok(EstimatedBounds {
         m_lower: pick(0, 1.0),
         m_lower_any: pick(1, 1.0),
@@ -378,6 +275,164 @@ pub fn estimate(
         v_m: pick(3, -1.0),
         evaluations: ev.evals,
     })
+}
+
+/// The inputs' lengths (one value per axis), finiteness and signs, and the joint box.
+fn check_inputs(
+    n: usize,
+    region: &Region,
+    tau_bar: &[f64],
+    d_bar: &[f64],
+) -> Result<(), EstimateError> {
+    let bad = |field: &'static str, message: String| EstimateError::Input { field, message };
+    for (field, v) in [
+        ("q_min", region.q_min.as_slice()),
+        ("q_max", &region.q_max),
+        ("v_max", &region.v_max),
+        ("tau_bar", tau_bar),
+        ("d_bar", d_bar),
+    ] {
+        if v.len() != n {
+            return Err(bad(field, format!("has {} values for {n} axes", v.len())));
+        }
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(bad(field, "must be finite".into()));
+        }
+    }
+    if tau_bar.iter().any(|t| *t <= 0.0) {
+        return Err(bad("tau_bar", "must be > 0".into()));
+    }
+    if d_bar.iter().any(|d| *d < 0.0) || region.v_max.iter().any(|v| *v < 0.0) {
+        return Err(bad("d_bar / v_max", "must be >= 0".into()));
+    }
+    if (0..n).any(|i| region.q_min[i] > region.q_max[i]) {
+        return Err(bad("q_min", "must be <= q_max".into()));
+    }
+    Ok(())
+}
+
+/// The best point found for one goal: its cost and where.
+#[derive(Clone)]
+struct Best {
+    cost: f64,
+    q: Vec<f64>,
+    v: Vec<f64>,
+}
+
+/// The random sampling stage: the best sample of each goal.
+fn sample_region(
+    ev: &mut Evaluator<'_>,
+    region: &Region,
+    goals: &[Goal],
+    opts: EstimateOptions,
+) -> Result<Vec<Best>, EstimateError> {
+    let n = region.q_min.len();
+    let start = Best {
+        cost: f64::INFINITY,
+        q: vec![0.0; n],
+        v: vec![0.0; n],
+    };
+    let mut best = vec![start; goals.len()];
+    let mut rng = SplitMix(opts.seed);
+    let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
+    for s in 0..opts.samples.max(1) {
+        draw_sample(&mut rng, region, s, &mut q, &mut v);
+        let e = ev
+            .eval(&q, &v)
+            .ok_or_else(|| EstimateError::Singular { q: q.clone() })?;
+        for (g, b) in goals.iter().zip(best.iter_mut()) {
+            let c = g.cost(&e);
+            if c < b.cost {
+                *b = Best {
+                    cost: c,
+                    q: q.clone(),
+                    v: v.clone(),
+                };
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// Sample `s`: q uniform in the joint box; v uniform in the velocity box for even `s`, on
+/// its corners for odd `s` (half the samples where |V| peaks).
+fn draw_sample(rng: &mut SplitMix, region: &Region, s: usize, q: &mut [f64], v: &mut [f64]) {
+    for i in 0..q.len() {
+        q[i] = region.q_min[i] + rng.next_f64() * (region.q_max[i] - region.q_min[i]);
+        let u = rng.next_f64();
+        v[i] = region.v_max[i]
+            * if s.is_multiple_of(2) {
+                2.0 * u - 1.0
+            } else if u < 0.5 {
+                -1.0
+            } else {
+                1.0
+            };
+    }
+}
+
+/// Compass search for goal `g` from `start` within the region (over q, and v when the goal
+/// depends on it), with `budget` evaluations; the best cost found.
+fn compass_search(
+    ev: &mut Evaluator<'_>,
+    region: &Region,
+    g: Goal,
+    start: &Best,
+    mut budget: usize,
+) -> f64 {
+    let n = start.q.len();
+    let dims = if g.uses_v() { 2 * n } else { n };
+    let lo = |k: usize| {
+        if k < n {
+            region.q_min[k]
+        } else {
+            -region.v_max[k - n]
+        }
+    };
+    let hi = |k: usize| {
+        if k < n {
+            region.q_max[k]
+        } else {
+            region.v_max[k - n]
+        }
+    };
+    let mut step: Vec<f64> = (0..dims).map(|k| 0.1 * (hi(k) - lo(k))).collect();
+    let mut point: Vec<f64> = start.q.iter().chain(&start.v).copied().collect();
+    let mut cost = start.cost;
+    while budget > 0 && step.iter().any(|s| *s > 1e-7) {
+        let mut improved = false;
+        for k in 0..dims {
+            if step[k] <= 1e-7 {
+                continue;
+            }
+            for dir in [1.0, -1.0] {
+                if budget == 0 {
+                    break;
+                }
+                let old = point[k];
+                point[k] = (old + dir * step[k]).clamp(lo(k), hi(k));
+                if point[k] == old {
+                    continue;
+                }
+                budget -= 1;
+                let c = ev.eval(&point[..n], &point[n..2 * n]).map(|e| g.cost(&e));
+                match c {
+                    Some(c) if c < cost => {
+                        cost = c;
+                        improved = true;
+                        break;
+                    }
+                    _ => point[k] = old,
+                }
+            }
+        }
+        if !improved {
+            for s in step.iter_mut() {
+                *s *= 0.5;
+            }
+        }
+    }
+    cost
 }
 
 #[cfg(test)]
