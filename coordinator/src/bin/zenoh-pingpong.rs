@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
 use node_runtime::zenoh_args::CommonArgs;
+use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::Wait;
 
@@ -42,23 +43,26 @@ enum Cmd {
     /// loop's keys, as a recorder is (to measure what one costs the round trip).
     Listen,
     /// Send pings and print round-trip percentiles (µs) as one JSON line.
-    Ping {
-        /// Payload size (bytes).
-        #[arg(long, default_value_t = 64)]
-        size: usize,
-        /// Pings to time.
-        #[arg(long, default_value_t = 5000)]
-        count: usize,
-        /// Pings sent first and not timed.
-        #[arg(long, default_value_t = 500)]
-        warmup: usize,
-        /// Period of the pings (µs): each round starts at t0 + k·period; 0 = back to back.
-        #[arg(long, default_value_t = 0)]
-        interval_us: u64,
-        /// Print every round trip (µs), one per line, instead of the JSON summary.
-        #[arg(long)]
-        raw: bool,
-    },
+    Ping(PingArgs),
+}
+
+#[derive(Debug, Clone, Copy, clap::Args)]
+struct PingArgs {
+    /// Payload size (bytes).
+    #[arg(long, default_value_t = 64)]
+    size: usize,
+    /// Pings to time.
+    #[arg(long, default_value_t = 5000)]
+    count: usize,
+    /// Pings sent first and not timed.
+    #[arg(long, default_value_t = 500)]
+    warmup: usize,
+    /// Period of the pings (µs): each round starts at t0 + k·period; 0 = back to back.
+    #[arg(long, default_value_t = 0)]
+    interval_us: u64,
+    /// Print every round trip (µs), one per line, instead of the JSON summary.
+    #[arg(long)]
+    raw: bool,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -72,153 +76,226 @@ fn main() -> anyhow::Result<()> {
     if let Some(p) = cli.rt_priority {
         node_runtime::rt_priority::set_all_threads_fifo(p)?;
     }
-    let pairs = cli.pairs.max(1);
-    let key = |i: usize, leaf: &str| format!("{}/{i}/{leaf}", cli.prefix);
-    let publisher = |k: String| {
-        session
-            .declare_publisher(k)
-            .congestion_control(CongestionControl::Block)
-            .priority(Priority::RealTime)
-            .express(true)
-            .wait()
-            .map_err(|e| anyhow::anyhow!("{e}"))
+    let keys = PairKeys {
+        prefix: &cli.prefix,
+        pairs: cli.pairs.max(1),
     };
     match cli.cmd {
-        Cmd::Pong => {
-            let mut subs = Vec::new();
-            for i in 0..pairs {
-                let p = publisher(key(i, "pong"))?;
-                subs.push(
-                    session
-                        .declare_subscriber(key(i, "ping"))
-                        .callback(move |s| {
-                            let _ = p.put(s.payload().clone()).wait();
-                        })
-                        .wait()
-                        .map_err(|e| anyhow::anyhow!("{e}"))?,
-                );
-            }
-            loop {
-                std::thread::sleep(Duration::from_secs(3600));
-            }
-        }
-        Cmd::Listen => {
-            let _sub = session
-                .declare_subscriber(format!("{}/**", cli.prefix))
-                .callback(|s| {
-                    std::hint::black_box(s.payload().len());
+        Cmd::Pong => pong(&session, keys),
+        Cmd::Listen => listen(&session, keys),
+        Cmd::Ping(args) => ping(&session, keys, args),
+    }
+}
+
+/// The pairs' keys: `PREFIX/<i>/ping` and `PREFIX/<i>/pong`.
+#[derive(Debug, Clone, Copy)]
+struct PairKeys<'a> {
+    prefix: &'a str,
+    pairs: usize,
+}
+
+impl PairKeys<'_> {
+    fn key(&self, i: usize, leaf: &str) -> String {
+        format!("{}/{i}/{leaf}", self.prefix)
+    }
+}
+
+/// An express, blocking, real-time publisher on `key`, as the loop's are.
+fn publisher(session: &zenoh::Session, key: String) -> anyhow::Result<Publisher<'static>> {
+    session
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Block)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// `pong`: echoes every pair's pings, forever.
+fn pong(session: &zenoh::Session, keys: PairKeys) -> anyhow::Result<()> {
+    let mut subs = Vec::new();
+    for i in 0..keys.pairs {
+        let p = publisher(session, keys.key(i, "pong"))?;
+        subs.push(
+            session
+                .declare_subscriber(keys.key(i, "ping"))
+                .callback(move |s| {
+                    let _ = p.put(s.payload().clone()).wait();
                 })
                 .wait()
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            loop {
-                std::thread::sleep(Duration::from_secs(3600));
-            }
+                .map_err(|e| anyhow::anyhow!("{e}"))?,
+        );
+    }
+    loop {
+        std::thread::sleep(Duration::from_secs(3600));
+    }
+}
+
+/// `listen`: a passive subscriber on every ping and pong, forever.
+fn listen(session: &zenoh::Session, keys: PairKeys) -> anyhow::Result<()> {
+    let _sub = session
+        .declare_subscriber(format!("{}/**", keys.prefix))
+        .callback(|s| {
+            std::hint::black_box(s.payload().len());
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    loop {
+        std::thread::sleep(Duration::from_secs(3600));
+    }
+}
+
+/// The ping side's ends of the pairs: a publisher per pair, and the pong receipts (each
+/// pong callback stamps its pair's receipt and reports the pair on `rx`).
+struct Pinger {
+    pubs: Vec<Publisher<'static>>,
+    got: Arc<Mutex<Vec<Option<Instant>>>>,
+    rx: mpsc::Receiver<usize>,
+    _subs: Vec<Subscriber<()>>,
+}
+
+/// `ping`: waits for every pair to answer, times the rounds, prints the round trips.
+fn ping(session: &zenoh::Session, keys: PairKeys, args: PingArgs) -> anyhow::Result<()> {
+    let pinger = Pinger::declare(session, keys)?;
+    let payload = vec![0xA5u8; args.size];
+    pinger.wait_ready(&payload)?;
+    let mut rtts = pinger.time_rounds(&payload, args)?;
+    if args.raw {
+        for r in &rtts {
+            println!("{:.1}", *r as f64 / 1e3);
         }
-        Cmd::Ping {
-            size,
-            count,
-            warmup,
-            interval_us,
-            raw,
-        } => {
-            // each pong callback stamps its pair's receipt and reports the pair
-            let got: Arc<Mutex<Vec<Option<Instant>>>> = Arc::new(Mutex::new(vec![None; pairs]));
-            let (tx, rx) = mpsc::sync_channel::<usize>(pairs.max(16));
-            let mut subs = Vec::new();
-            let mut pubs = Vec::new();
-            for i in 0..pairs {
-                let (tx, got) = (tx.clone(), got.clone());
-                subs.push(
-                    session
-                        .declare_subscriber(key(i, "pong"))
-                        .callback(move |_| {
-                            let now = Instant::now();
-                            got.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(now);
-                            let _ = tx.try_send(i);
-                        })
-                        .wait()
-                        .map_err(|e| anyhow::anyhow!("{e}"))?,
-                );
-                pubs.push(publisher(key(i, "ping"))?);
-            }
-            let payload = vec![0xA5u8; size];
-            // wait until every pair answers
-            let start = Instant::now();
-            let mut ready = vec![false; pairs];
-            while ready.iter().any(|r| !r) {
-                for (i, p) in pubs.iter().enumerate() {
-                    if !ready[i] {
-                        p.put(payload.clone())
-                            .wait()
-                            .map_err(|e| anyhow::anyhow!("{e}"))?;
-                    }
-                }
-                while let Ok(i) = rx.recv_timeout(Duration::from_millis(100)) {
-                    ready[i] = true;
-                }
-                if start.elapsed() > Duration::from_secs(30) {
-                    anyhow::bail!("no pong within 30 s on some of the {pairs} pairs");
-                }
-            }
-            let mut rtts = Vec::with_capacity(count * pairs);
-            // pings at fixed instants t0 + k·interval, as a plant's ticks are
-            let t0 = Instant::now();
-            for round in 0..warmup + count {
-                if interval_us > 0 {
-                    let due = t0 + Duration::from_micros(interval_us * round as u64);
-                    node_runtime::node::sleep_until_precise(due);
-                }
-                got.lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .iter_mut()
-                    .for_each(|g| *g = None);
-                let mut sent = Vec::with_capacity(pairs);
-                for p in &pubs {
-                    sent.push(Instant::now());
-                    p.put(payload.clone())
+        return Ok(());
+    }
+    rtts.sort_unstable();
+    print_summary(&rtts, keys.pairs, args)
+}
+
+impl Pinger {
+    fn declare(session: &zenoh::Session, keys: PairKeys) -> anyhow::Result<Self> {
+        let pairs = keys.pairs;
+        let got: Arc<Mutex<Vec<Option<Instant>>>> = Arc::new(Mutex::new(vec![None; pairs]));
+        let (tx, rx) = mpsc::sync_channel::<usize>(pairs.max(16));
+        let mut subs = Vec::new();
+        let mut pubs = Vec::new();
+        for i in 0..pairs {
+            let (tx, got) = (tx.clone(), got.clone());
+            subs.push(
+                session
+                    .declare_subscriber(keys.key(i, "pong"))
+                    .callback(move |_| {
+                        let now = Instant::now();
+                        got.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(now);
+                        let _ = tx.try_send(i);
+                    })
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("{e}"))?,
+            );
+            pubs.push(publisher(session, keys.key(i, "ping"))?);
+        }
+        Ok(Self {
+            pubs,
+            got,
+            rx,
+            _subs: subs,
+        })
+    }
+
+    /// Pings every pair that has not answered yet until all have (30 s at most).
+    fn wait_ready(&self, payload: &[u8]) -> anyhow::Result<()> {
+        let pairs = self.pubs.len();
+        let start = Instant::now();
+        let mut ready = vec![false; pairs];
+        while ready.iter().any(|r| !r) {
+            for (i, p) in self.pubs.iter().enumerate() {
+                if !ready[i] {
+                    p.put(payload.to_vec())
                         .wait()
                         .map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
-                for _ in 0..pairs {
-                    rx.recv_timeout(Duration::from_secs(5))
-                        .map_err(|_| anyhow::anyhow!("pong lost"))?;
-                }
-                if round >= warmup {
-                    let got = got.lock().unwrap_or_else(|e| e.into_inner());
-                    for (g, t) in got.iter().zip(&sent) {
-                        if let Some(g) = g {
-                            rtts.push(g.duration_since(*t).as_nanos() as u64);
-                        }
+            }
+            while let Ok(i) = self.rx.recv_timeout(Duration::from_millis(100)) {
+                ready[i] = true;
+            }
+            if start.elapsed() > Duration::from_secs(30) {
+                anyhow::bail!("no pong within 30 s on some of the {pairs} pairs");
+            }
+        }
+        Ok(())
+    }
+
+    /// The warm-up and the timed rounds, at fixed instants t0 + k·interval as a plant's
+    /// ticks are: the round trips (ns) of the timed ones.
+    fn time_rounds(&self, payload: &[u8], args: PingArgs) -> anyhow::Result<Vec<u64>> {
+        let pairs = self.pubs.len();
+        let mut rtts = Vec::with_capacity(args.count * pairs);
+        let t0 = Instant::now();
+        for round in 0..args.warmup + args.count {
+            if args.interval_us > 0 {
+                let due = t0 + Duration::from_micros(args.interval_us * round as u64);
+                node_runtime::node::sleep_until_precise(due);
+            }
+            let sent = self.one_round(payload)?;
+            if round >= args.warmup {
+                let got = self.got.lock().unwrap_or_else(|e| e.into_inner());
+                for (g, t) in got.iter().zip(&sent) {
+                    if let Some(g) = g {
+                        rtts.push(g.duration_since(*t).as_nanos() as u64);
                     }
                 }
             }
-            if raw {
-                for r in &rtts {
-                    println!("{:.1}", *r as f64 / 1e3);
-                }
-                return Ok(());
-            }
-            rtts.sort_unstable();
-            if rtts.is_empty() {
-                anyhow::bail!("no round trip timed");
-            }
-            let p = |q: f64| rtts[((rtts.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
-            // the share of round trips longer than the period: what a loop at this period
-            // would miss over bare Zenoh (every round trip timed, none censored)
-            let over = rtts.iter().filter(|r| **r > interval_us * 1000).count();
-            let miss_share = if interval_us > 0 {
-                over as f64 / rtts.len() as f64
-            } else {
-                0.0
-            };
-            println!(
-                "{{\"size\":{size},\"pairs\":{pairs},\"count\":{count},\"interval_us\":{interval_us},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1},\"miss_share\":{miss_share}}}",
-                p(0.5),
-                p(0.99),
-                p(0.999),
-                p(1.0)
-            );
-            Ok(())
         }
+        Ok(rtts)
     }
+
+    /// One ping per pair, then every pong (5 s at most each): when each ping was sent.
+    fn one_round(&self, payload: &[u8]) -> anyhow::Result<Vec<Instant>> {
+        self.got
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter_mut()
+            .for_each(|g| *g = None);
+        let mut sent = Vec::with_capacity(self.pubs.len());
+        for p in &self.pubs {
+            sent.push(Instant::now());
+            p.put(payload.to_vec())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+        for _ in 0..self.pubs.len() {
+            self.rx
+                .recv_timeout(Duration::from_secs(5))
+                .map_err(|_| anyhow::anyhow!("pong lost"))?;
+        }
+        Ok(sent)
+    }
+}
+
+/// The JSON summary line of the sorted round trips `rtts` (ns).
+fn print_summary(rtts: &[u64], pairs: usize, args: PingArgs) -> anyhow::Result<()> {
+    let PingArgs {
+        size,
+        count,
+        interval_us,
+        ..
+    } = args;
+    if rtts.is_empty() {
+        anyhow::bail!("no round trip timed");
+    }
+    let p = |q: f64| rtts[((rtts.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
+    // the share of round trips longer than the period: what a loop at this period
+    // would miss over bare Zenoh (every round trip timed, none censored)
+    let over = rtts.iter().filter(|r| **r > interval_us * 1000).count();
+    let miss_share = if interval_us > 0 {
+        over as f64 / rtts.len() as f64
+    } else {
+        0.0
+    };
+    println!(
+        "{{\"size\":{size},\"pairs\":{pairs},\"count\":{count},\"interval_us\":{interval_us},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1},\"miss_share\":{miss_share}}}",
+        p(0.5),
+        p(0.99),
+        p(0.999),
+        p(1.0)
+    );
+    Ok(())
 }
