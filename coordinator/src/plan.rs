@@ -70,106 +70,135 @@ pub fn plan(fleet: &Fleet, o: &PlanOptions) -> Result<BTreeMap<String, Vec<Proce
         .deploy
         .as_ref()
         .ok_or_else(|| PlanError::NoDeploy(fleet.source.clone()))?;
-    let name = fleet.name().to_string();
-    let host_of = |h: &Option<String>| h.clone().or(d.default_host.clone()).unwrap_or_default();
-    let mut out: BTreeMap<String, Vec<Process>> =
-        d.hosts.keys().map(|h| (h.clone(), Vec::new())).collect();
-    let (port, coord_addr) = (d.router_port, d.hosts[&d.coordinator_host].clone());
-    let scheme = if o.tls_dir.is_some() { "quic" } else { "tcp" };
-    // how a node of `role` reaches the fleet from its host
-    let zenoh = |role: &str| -> Vec<String> {
-        match (d.topology, &o.tls_dir) {
-            (Topology::Routers, Some(dir)) => vec![
-                "-c".into(),
-                format!("{dir}/{role}.json5"),
-                "-e".into(),
-                format!("quic/localhost:{port}"),
-                "--cfg".into(),
-                "connect/timeout_ms:{client:60000}".into(),
-            ],
-            (Topology::Routers, None) => vec![
-                "-m".into(),
-                "client".into(),
-                "-e".into(),
-                format!("tcp/127.0.0.1:{port}"),
-                "--no-multicast-scouting".into(),
-                "--cfg".into(),
-                "connect/timeout_ms:{client:60000}".into(),
-            ],
-            (Topology::Peers, Some(dir)) => vec!["-c".into(), format!("{dir}/{role}.json5")],
-            (Topology::Peers, None) => vec![],
-        }
-    };
-    for (host, procs) in out.iter_mut() {
+    let mut out = BTreeMap::new();
+    for host in d.hosts.keys() {
+        let mut procs = Vec::new();
         if d.topology == Topology::Routers {
-            let mut argv = vec!["zenoh-router".to_string()];
-            if let Some(dir) = &o.tls_dir {
-                argv.extend(["-c".into(), format!("{dir}/router.json5")]);
-            } else {
-                argv.push("--no-multicast-scouting".into());
-            }
-            argv.extend(["-l".into(), format!("{scheme}/0.0.0.0:{port}")]);
-            if *host != d.coordinator_host {
-                argv.extend(["-e".into(), format!("{scheme}/{coord_addr}:{port}")]);
-            }
-            procs.push(Process {
-                role: "router",
-                argv,
-            });
+            procs.push(router(d, o, host));
         }
-        let in_plant = |id: &str| fleet.robots.iter().any(|c| c.id == id && c.in_plant());
         for (role, bin) in [("plant", "plant-sim"), ("controller", "controller")] {
-            let ids: Vec<&str> = fleet
-                .manifest
-                .robots
-                .iter()
-                .filter(|r| {
-                    let h = if role == "plant" {
-                        &r.plant_host
-                    } else {
-                        &r.controller_host
-                    };
-                    host_of(h) == *host
-                })
-                // a law in its plant's process needs no controller process
-                .filter(|r| role == "plant" || !in_plant(&r.id))
-                .map(|r| r.id.as_str())
-                .collect();
-            if ids.is_empty() {
-                continue;
-            }
-            let mut argv = vec![
-                bin.to_string(),
-                "--fleet".into(),
-                name.clone(),
-                "--robots".into(),
-                ids.join(","),
-            ];
-            if o.one_shot {
-                argv.push("--exit-on-stop".into());
-            }
-            // a plant-sim running laws needs the rights of both (the plant-controller role)
-            let runs_laws = role == "plant" && ids.iter().any(|id| in_plant(id));
-            argv.extend(zenoh(if runs_laws { "plant-controller" } else { role }));
-            procs.push(Process { role: bin, argv });
+            procs.extend(node(fleet, d, o, host, role, bin));
         }
         if *host == d.coordinator_host {
-            let mut argv = vec![
-                "coordinator".to_string(),
-                "run".into(),
-                o.manifest_path.clone(),
-                "--no-spawn".into(),
-                "--out".into(),
-                o.out.clone(),
-            ];
-            argv.extend(zenoh("coordinator"));
-            procs.push(Process {
-                role: "coordinator",
-                argv,
-            });
+            procs.push(coordinator(d, o));
         }
+        out.insert(host.clone(), procs);
     }
     Ok(out)
+}
+
+/// The Zenoh arguments by which a node of `role` reaches the fleet from its host.
+fn zenoh_args(d: &DeploySettings, o: &PlanOptions, role: &str) -> Vec<String> {
+    let port = d.router_port;
+    match (d.topology, &o.tls_dir) {
+        (Topology::Routers, Some(dir)) => vec![
+            "-c".into(),
+            format!("{dir}/{role}.json5"),
+            "-e".into(),
+            format!("quic/localhost:{port}"),
+            "--cfg".into(),
+            "connect/timeout_ms:{client:60000}".into(),
+        ],
+        (Topology::Routers, None) => vec![
+            "-m".into(),
+            "client".into(),
+            "-e".into(),
+            format!("tcp/127.0.0.1:{port}"),
+            "--no-multicast-scouting".into(),
+            "--cfg".into(),
+            "connect/timeout_ms:{client:60000}".into(),
+        ],
+        (Topology::Peers, Some(dir)) => vec!["-c".into(), format!("{dir}/{role}.json5")],
+        (Topology::Peers, None) => vec![],
+    }
+}
+
+/// The Zenoh router of `host` (routers topology); every other host's connects to the
+/// coordinator host's.
+fn router(d: &DeploySettings, o: &PlanOptions, host: &str) -> Process {
+    let (port, coord_addr) = (d.router_port, &d.hosts[&d.coordinator_host]);
+    let scheme = if o.tls_dir.is_some() { "quic" } else { "tcp" };
+    let mut argv = vec!["zenoh-router".to_string()];
+    if let Some(dir) = &o.tls_dir {
+        argv.extend(["-c".into(), format!("{dir}/router.json5")]);
+    } else {
+        argv.push("--no-multicast-scouting".into());
+    }
+    argv.extend(["-l".into(), format!("{scheme}/0.0.0.0:{port}")]);
+    if host != d.coordinator_host {
+        argv.extend(["-e".into(), format!("{scheme}/{coord_addr}:{port}")]);
+    }
+    Process {
+        role: "router",
+        argv,
+    }
+}
+
+/// The `bin` node (`role` plant or controller) of `host`, for the robots it hosts there;
+/// `None` when it hosts none.
+fn node(
+    fleet: &Fleet,
+    d: &DeploySettings,
+    o: &PlanOptions,
+    host: &str,
+    role: &str,
+    bin: &'static str,
+) -> Option<Process> {
+    let in_plant = |id: &str| fleet.robots.iter().any(|c| c.id == id && c.in_plant());
+    let ids: Vec<&str> = fleet
+        .manifest
+        .robots
+        .iter()
+        .filter(|r| {
+            let h = if role == "plant" {
+                &r.plant_host
+            } else {
+                &r.controller_host
+            };
+            expected_host(d, h).unwrap_or_default() == host
+        })
+        // a law in its plant's process needs no controller process
+        .filter(|r| role == "plant" || !in_plant(&r.id))
+        .map(|r| r.id.as_str())
+        .collect();
+    if ids.is_empty() {
+        return None;
+    }
+    let mut argv = vec![
+        bin.to_string(),
+        "--fleet".into(),
+        fleet.name().to_string(),
+        "--robots".into(),
+        ids.join(","),
+    ];
+    if o.one_shot {
+        argv.push("--exit-on-stop".into());
+    }
+    // a plant-sim running laws needs the rights of both (the plant-controller role)
+    let runs_laws = role == "plant" && ids.iter().any(|id| in_plant(id));
+    argv.extend(zenoh_args(
+        d,
+        o,
+        if runs_laws { "plant-controller" } else { role },
+    ));
+    Some(Process { role: bin, argv })
+}
+
+/// The coordinator, on the coordinator host, attaching to the nodes the plan starts.
+fn coordinator(d: &DeploySettings, o: &PlanOptions) -> Process {
+    let mut argv = vec![
+        "coordinator".to_string(),
+        "run".into(),
+        o.manifest_path.clone(),
+        "--no-spawn".into(),
+        "--out".into(),
+        o.out.clone(),
+    ];
+    argv.extend(zenoh_args(d, o, "coordinator"));
+    Process {
+        role: "coordinator",
+        argv,
+    }
 }
 
 /// Where a node of a host is expected, for messages naming missing nodes.
