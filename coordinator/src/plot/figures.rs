@@ -50,76 +50,103 @@ impl Figure for RobotFigure<'_> {
         };
 
         let x = time_range(&[&s.t]);
-        let name = who(s);
         if let Some(area) = time_area {
             let panels = area.split_evenly((rows as usize, n));
             for axis in 0..n {
-                let mut row = 0;
-                let panel = |r: usize| panels.get(r * n + axis);
-                if let Some(p) = panel(row) {
-                    funnel_panel(
-                        p,
-                        &format!("{name} — axis {axis}: e_x within ±ρ_x"),
-                        x,
-                        &axis_series(&s.t, &s.e_x, axis, |v| v),
-                        &axis_series(&s.t, &s.rho_x, axis, |v| v),
-                        &s.events,
-                        "e_x",
-                        "±ρ_x",
-                    )?;
-                }
-                row += 1;
-                if two_stage(s) {
-                    if let Some(p) = panel(row) {
-                        funnel_panel(
-                            p,
-                            &format!("{name} — axis {axis}: e_v within ±ρ_v"),
-                            x,
-                            &axis_series(&s.t, &s.e_v, axis, |v| v),
-                            &axis_series(&s.t, &s.rho_v, axis, |v| v),
-                            &s.events,
-                            "e_v",
-                            "±ρ_v",
-                        )?;
-                    }
-                    row += 1;
-                }
-                if let Some(p) = panel(row) {
-                    bound_panel(
-                        p,
-                        &format!("{name} — axis {axis}: u within ±ū"),
-                        x,
-                        &axis_series(&s.t, &s.u, axis, |v| v),
-                        s.u_bar.get(axis).copied(),
-                        &s.events,
-                    )?;
-                }
+                let column: Vec<_> = (0..rows as usize)
+                    .filter_map(|r| panels.get(r * n + axis))
+                    .collect();
+                self.draw_axis(&column, axis, x)?;
             }
         }
-
         if let Some(area) = task_area {
-            let with_err = has_task_ref(s);
-            let (left, right) = if with_err {
-                let (l, r) = area.split_horizontally(TASK_W);
-                (l, Some(r))
-            } else {
-                (area, None)
-            };
-            task_panel(
-                &left,
-                &format!("{name} — task space: trajectory vs reference"),
-                &[("trajectory", &s.task, TRAJ)],
-                &s.task_ref,
+            self.draw_task(area, x)?;
+        }
+        Ok(())
+    }
+}
+
+impl RobotFigure<'_> {
+    /// One axis's column of time panels, top to bottom: e_x in its funnel, e_v in its
+    /// funnel (two-stage robots), u within its bound.
+    fn draw_axis<DB: DrawingBackend>(
+        &self,
+        column: &[&DrawingArea<DB, Shift>],
+        axis: usize,
+        x: (f64, f64),
+    ) -> Result<(), String> {
+        let (s, name) = (self.s, who(self.s));
+        let mut row = 0;
+        let panel = |r: usize| column.get(r).copied();
+        if let Some(p) = panel(row) {
+            funnel_panel(
+                p,
+                &format!("{name} — axis {axis}: e_x within ±ρ_x"),
+                x,
+                &axis_series(&s.t, &s.e_x, axis, |v| v),
+                &axis_series(&s.t, &s.rho_x, axis, |v| v),
+                &s.events,
+                "e_x",
+                "±ρ_x",
             )?;
-            if let Some(right) = right {
-                task_error_panel(
-                    &right,
-                    &format!("{name} — task-space tracking error"),
+        }
+        row += 1;
+        if two_stage(s) {
+            if let Some(p) = panel(row) {
+                funnel_panel(
+                    p,
+                    &format!("{name} — axis {axis}: e_v within ±ρ_v"),
                     x,
-                    &[("‖p − p_ref‖", &task_error_series(s), SIGNAL)],
+                    &axis_series(&s.t, &s.e_v, axis, |v| v),
+                    &axis_series(&s.t, &s.rho_v, axis, |v| v),
                     &s.events,
+                    "e_v",
+                    "±ρ_v",
                 )?;
             }
+            row += 1;
+        }
+        if let Some(p) = panel(row) {
+            bound_panel(
+                p,
+                &format!("{name} — axis {axis}: u within ±ū"),
+                x,
+                &axis_series(&s.t, &s.u, axis, |v| v),
+                s.u_bar.get(axis).copied(),
+                &s.events,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The task-space trajectory against its reference, and beside it the tracking error
+    /// when there is a reference.
+    fn draw_task<DB: DrawingBackend>(
+        &self,
+        area: DrawingArea<DB, Shift>,
+        x: (f64, f64),
+    ) -> Result<(), String> {
+        let (s, name) = (self.s, who(self.s));
+        let (left, right) = if has_task_ref(s) {
+            let (l, r) = area.split_horizontally(TASK_W);
+            (l, Some(r))
+        } else {
+            (area, None)
+        };
+        task_panel(
+            &left,
+            &format!("{name} — task space: trajectory vs reference"),
+            &[("trajectory", &s.task, TRAJ)],
+            &s.task_ref,
+        )?;
+        if let Some(right) = right {
+            task_error_panel(
+                &right,
+                &format!("{name} — task-space tracking error"),
+                x,
+                &[("‖p − p_ref‖", &task_error_series(s), SIGNAL)],
+                &s.events,
+            )?;
         }
         Ok(())
     }
