@@ -8,7 +8,7 @@ use protocol::keys;
 use protocol::{CmdMsg, EventMsg, RobotConfig, StateMsg, TelemetryMsg};
 
 use crate::record::schema::Kind;
-use crate::record::Recording;
+use crate::record::{RecordedMessage, Recording};
 use crate::series::RobotSeries;
 use crate::summary::{RobotStats, RobotTracker};
 
@@ -79,21 +79,7 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
         .get(meta::FLEET)
         .and_then(|m| m.get("run_id"))
         .and_then(|s| s.parse().ok());
-    let mut trackers: BTreeMap<String, RobotTracker> = BTreeMap::new();
-    for (id, json) in robots {
-        let cfg: RobotConfig = serde_json::from_str(json).map_err(|e| AnalyzeError::BadConfig {
-            path: path.clone(),
-            robot: id.clone(),
-            message: e.to_string(),
-        })?;
-        let mut t = RobotTracker::new(&cfg).ok_or_else(|| AnalyzeError::BadConfig {
-            path: path.clone(),
-            robot: id.clone(),
-            message: "cannot build its law".into(),
-        })?;
-        t.keep_series();
-        trackers.insert(id.clone(), t);
-    }
+    let mut trackers = trackers(&path, robots)?;
     let mut recorded_events = Vec::new();
     let mut undecodable = 0u64;
     for m in &rec.messages {
@@ -104,40 +90,8 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
             continue;
         };
         let robot = key.robot().unwrap_or_default();
-        let ok = match kind {
-            Kind::State => serde_json::from_slice::<StateMsg>(&m.data).map(|s| {
-                if run_id.is_none_or(|r| r == s.run_id) {
-                    if let Some(t) = trackers.get_mut(robot) {
-                        t.check_stale(m.publish_time);
-                        t.on_state(&s, m.publish_time);
-                    }
-                }
-            }),
-            Kind::Cmd => serde_json::from_slice::<CmdMsg>(&m.data).map(|c| {
-                if run_id.is_none_or(|r| r == c.run_id) {
-                    if let Some(t) = trackers.get_mut(robot) {
-                        t.on_cmd(&c);
-                    }
-                }
-            }),
-            Kind::Telemetry => serde_json::from_slice::<TelemetryMsg>(&m.data).map(|tm| {
-                if let Some(t) = trackers.get_mut(robot) {
-                    t.on_telemetry(&tm);
-                }
-            }),
-            Kind::Event => serde_json::from_slice::<EventMsg>(&m.data).map(|e| {
-                if e.t_end.is_some() && e.robot.is_some() {
-                    recorded_events.push(e);
-                }
-            }),
-            // read_recording has split every batch into per-robot messages already
-            Kind::RefSample
-            | Kind::Run
-            | Kind::StateBatch
-            | Kind::CmdBatch
-            | Kind::TelemetryBatch => Ok(()),
-        };
-        if ok.is_err() {
+        let tracker = trackers.get_mut(robot);
+        if feed(tracker, &mut recorded_events, kind, m, run_id).is_err() {
             undecodable += 1;
         }
     }
@@ -158,4 +112,70 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
         truncated: rec.truncated.clone(),
         undecodable,
     })
+}
+
+/// A tracker (keeping its series) per robot of the recording's `ppc.robots` configs.
+fn trackers(
+    path: &str,
+    robots: &BTreeMap<String, String>,
+) -> Result<BTreeMap<String, RobotTracker>, AnalyzeError> {
+    let mut trackers = BTreeMap::new();
+    for (id, json) in robots {
+        let cfg: RobotConfig = serde_json::from_str(json).map_err(|e| AnalyzeError::BadConfig {
+            path: path.to_string(),
+            robot: id.clone(),
+            message: e.to_string(),
+        })?;
+        let mut t = RobotTracker::new(&cfg).ok_or_else(|| AnalyzeError::BadConfig {
+            path: path.to_string(),
+            robot: id.clone(),
+            message: "cannot build its law".into(),
+        })?;
+        t.keep_series();
+        trackers.insert(id.clone(), t);
+    }
+    Ok(trackers)
+}
+
+/// Feeds one recorded message of type `kind` to its robot's tracker (states and commands
+/// of run `run_id` only, when known), or keeps it as a recorded event; `Err` when it does
+/// not decode.
+fn feed(
+    tracker: Option<&mut RobotTracker>,
+    recorded_events: &mut Vec<EventMsg>,
+    kind: Kind,
+    m: &RecordedMessage,
+    run_id: Option<u64>,
+) -> Result<(), serde_json::Error> {
+    match kind {
+        Kind::State => serde_json::from_slice::<StateMsg>(&m.data).map(|s| {
+            if run_id.is_none_or(|r| r == s.run_id) {
+                if let Some(t) = tracker {
+                    t.check_stale(m.publish_time);
+                    t.on_state(&s, m.publish_time);
+                }
+            }
+        }),
+        Kind::Cmd => serde_json::from_slice::<CmdMsg>(&m.data).map(|c| {
+            if run_id.is_none_or(|r| r == c.run_id) {
+                if let Some(t) = tracker {
+                    t.on_cmd(&c);
+                }
+            }
+        }),
+        Kind::Telemetry => serde_json::from_slice::<TelemetryMsg>(&m.data).map(|tm| {
+            if let Some(t) = tracker {
+                t.on_telemetry(&tm);
+            }
+        }),
+        Kind::Event => serde_json::from_slice::<EventMsg>(&m.data).map(|e| {
+            if e.t_end.is_some() && e.robot.is_some() {
+                recorded_events.push(e);
+            }
+        }),
+        // read_recording has split every batch into per-robot messages already
+        Kind::RefSample | Kind::Run | Kind::StateBatch | Kind::CmdBatch | Kind::TelemetryBatch => {
+            Ok(())
+        }
+    }
 }
