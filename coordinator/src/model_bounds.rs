@@ -160,47 +160,9 @@ pub fn table(bounds: &[RobotBounds], skipped: &[Skipped]) -> String {
     for r in bounds {
         let e = &r.estimated;
         for i in 0..e.m_lower.len() {
-            let flags: Vec<&str> = r
-                .optimistic
-                .iter()
-                .filter(|f| f.ends_with(&format!("[{i}]")))
-                .map(|f| f.split('[').next().unwrap_or(f))
-                .collect();
-            let _ = writeln!(
-                s,
-                "{:<12} {:>4} {:>10} / {:>8} {:>10} {:>10} / {:>8} {:>10} / {:>8}  {}",
-                r.robot,
-                i,
-                g(r.declared_m_lower[i]),
-                g(e.m_lower[i]),
-                g(e.m_lower_any[i]),
-                g(r.declared_m_i[i]),
-                g(e.m_i[i]),
-                g(r.declared_v_m[i]),
-                g(e.v_m[i]),
-                if flags.is_empty() {
-                    "ok".to_string()
-                } else {
-                    format!("OPTIMISTIC {}", flags.join(", "))
-                }
-            );
+            axis_row(&mut s, r, i);
         }
-        let verdict = match (&r.with_estimates, &r.no_report) {
-            (Some(f), _) if f.report.feasible => "feasible under the estimated bounds".to_string(),
-            (Some(f), _) => {
-                let axes: Vec<String> = f
-                    .report
-                    .failing_axes()
-                    .map(|a| a.axis.to_string())
-                    .collect();
-                format!(
-                    "INFEASIBLE under the estimated bounds (axes {})",
-                    axes.join(", ")
-                )
-            }
-            (None, Some(why)) => format!("no report under the estimates: {why}"),
-            (None, None) => String::new(),
-        };
+        let verdict = verdict(r);
         let _ = writeln!(
             s,
             "{:<12} {} model evaluations; {verdict}",
@@ -225,4 +187,53 @@ pub fn table(bounds: &[RobotBounds], skipped: &[Skipped]) -> String {
         );
     }
     s
+}
+
+/// One axis's row of [`table`]: declared / estimated per bound, and the optimistic flags.
+fn axis_row(s: &mut String, r: &RobotBounds, i: usize) {
+    let e = &r.estimated;
+    let flags: Vec<&str> = r
+        .optimistic
+        .iter()
+        .filter(|f| f.ends_with(&format!("[{i}]")))
+        .map(|f| f.split('[').next().unwrap_or(f))
+        .collect();
+    let _ = writeln!(
+        s,
+        "{:<12} {:>4} {:>10} / {:>8} {:>10} {:>10} / {:>8} {:>10} / {:>8}  {}",
+        r.robot,
+        i,
+        g(r.declared_m_lower[i]),
+        g(e.m_lower[i]),
+        g(e.m_lower_any[i]),
+        g(r.declared_m_i[i]),
+        g(e.m_i[i]),
+        g(r.declared_v_m[i]),
+        g(e.v_m[i]),
+        if flags.is_empty() {
+            "ok".to_string()
+        } else {
+            format!("OPTIMISTIC {}", flags.join(", "))
+        }
+    );
+}
+
+/// The feasibility verdict of [`table`] for a robot under its estimated bounds.
+fn verdict(r: &RobotBounds) -> String {
+    match (&r.with_estimates, &r.no_report) {
+        (Some(f), _) if f.report.feasible => "feasible under the estimated bounds".to_string(),
+        (Some(f), _) => {
+            let axes: Vec<String> = f
+                .report
+                .failing_axes()
+                .map(|a| a.axis.to_string())
+                .collect();
+            format!(
+                "INFEASIBLE under the estimated bounds (axes {})",
+                axes.join(", ")
+            )
+        }
+        (None, Some(why)) => format!("no report under the estimates: {why}"),
+        (None, None) => String::new(),
+    }
 }
