@@ -144,7 +144,7 @@ mod tests {
     }
 
     #[test]
-    fn batches_decode_once_into_their_messages_and_raw_payloads_by_their_key() {
+    fn batches_decode_once_into_their_messages() {
         let keys = FleetKeys::new("f").expect("fleet name");
         let batch = CmdBatchMsg {
             node: "c0".into(),
@@ -176,7 +176,11 @@ mod tests {
         )
         .expect("a batch key")
         .is_err());
+    }
 
+    #[test]
+    fn raw_payloads_decode_by_their_key_and_an_impostor_is_ignored() {
+        let keys = FleetKeys::new("f").expect("fleet name");
         let raw = Traffic::Raw {
             key: keys.cmd("a"),
             encoding: CmdMsg::encoding(),
@@ -201,6 +205,11 @@ mod tests {
             bytes: cmd("a", 7).encode(),
         };
         assert!(matches!(impostor.decoded(&keys), Ok(None)));
+    }
+
+    #[test]
+    fn a_non_finite_state_is_refused_raw_or_decoded() {
+        let keys = FleetKeys::new("f").expect("fleet name");
         let nan_state = StateMsg {
             robot: "a".into(),
             run_id: 1,
