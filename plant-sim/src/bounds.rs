@@ -371,6 +371,16 @@ fn draw_sample(rng: &mut SplitMix, region: &Region, s: usize, q: &mut [f64], v: 
     }
 }
 
+/// The range of coordinate `k` of a compass search: q_k for k < n, then v_(k−n).
+fn search_range(region: &Region, k: usize) -> (f64, f64) {
+    let n = region.q_min.len();
+    if k < n {
+        (region.q_min[k], region.q_max[k])
+    } else {
+        (-region.v_max[k - n], region.v_max[k - n])
+    }
+}
+
 /// Compass search for goal `g` from `start` within the region (over q, and v when the goal
 /// depends on it), with `budget` evaluations; the best cost found.
 fn compass_search(
@@ -382,20 +392,8 @@ fn compass_search(
 ) -> f64 {
     let n = start.q.len();
     let dims = if g.uses_v() { 2 * n } else { n };
-    let lo = |k: usize| {
-        if k < n {
-            region.q_min[k]
-        } else {
-            -region.v_max[k - n]
-        }
-    };
-    let hi = |k: usize| {
-        if k < n {
-            region.q_max[k]
-        } else {
-            region.v_max[k - n]
-        }
-    };
+    let lo = |k: usize| search_range(region, k).0;
+    let hi = |k: usize| search_range(region, k).1;
     let mut step: Vec<f64> = (0..dims).map(|k| 0.1 * (hi(k) - lo(k))).collect();
     let mut point: Vec<f64> = start.q.iter().chain(&start.v).copied().collect();
     let mut cost = start.cost;
