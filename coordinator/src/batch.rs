@@ -102,7 +102,7 @@ impl Traffic {
         else {
             // a state with NaN or infinite fields is refused like a malformed one
             if let Traffic::State(s) = &self {
-                if !state_is_finite(s) {
+                if !s.is_sane() {
                     return Err(non_finite(&s.robot));
                 }
             }
@@ -122,15 +122,10 @@ impl Traffic {
             _ => return Ok(None),
         };
         match r {
-            Ok(Some(Traffic::State(s))) if !state_is_finite(&s) => Err(non_finite(&s.robot)),
+            Ok(Some(Traffic::State(s))) if !s.is_sane() => Err(non_finite(&s.robot)),
             r => r.map_err(|e| (key, e)),
         }
     }
-}
-
-/// Whether a state's time, positions and velocities are all finite.
-pub fn state_is_finite(s: &StateMsg) -> bool {
-    s.t.is_finite() && s.x.iter().chain(&s.v).all(|v| v.is_finite())
 }
 
 #[cfg(test)]
@@ -149,7 +144,7 @@ mod tests {
     }
 
     #[test]
-    fn batches_decode_once_into_their_messages_and_raw_payloads_by_their_key() {
+    fn batches_decode_once_into_their_messages() {
         let keys = FleetKeys::new("f").expect("fleet name");
         let batch = CmdBatchMsg {
             node: "c0".into(),
@@ -181,7 +176,11 @@ mod tests {
         )
         .expect("a batch key")
         .is_err());
+    }
 
+    #[test]
+    fn raw_payloads_decode_by_their_key_and_an_impostor_is_ignored() {
+        let keys = FleetKeys::new("f").expect("fleet name");
         let raw = Traffic::Raw {
             key: keys.cmd("a"),
             encoding: CmdMsg::encoding(),
@@ -206,6 +205,11 @@ mod tests {
             bytes: cmd("a", 7).encode(),
         };
         assert!(matches!(impostor.decoded(&keys), Ok(None)));
+    }
+
+    #[test]
+    fn a_non_finite_state_is_refused_raw_or_decoded() {
+        let keys = FleetKeys::new("f").expect("fleet name");
         let nan_state = StateMsg {
             robot: "a".into(),
             run_id: 1,
