@@ -136,11 +136,7 @@ impl RobotLoop {
     /// Whether `s` is a state this robot can answer: its id, its dimension, finite values.
     pub fn accepts(&self, s: &StateMsg) -> bool {
         let n = self.cfg.dof();
-        s.robot == self.cfg.id
-            && s.x.len() == n
-            && s.v.len() == n
-            && s.t.is_finite()
-            && s.x.iter().chain(&s.v).all(|v| v.is_finite())
+        s.robot == self.cfg.id && s.x.len() == n && s.v.len() == n && s.is_sane()
     }
 
     /// The command for state `s` (the cached one for a repeated state, as a lockstep

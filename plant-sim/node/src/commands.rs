@@ -34,7 +34,7 @@ pub async fn cmd_subscriber(
     );
     subscribe_decoded(session, key.clone(), rejects, arrival, {
         move |(now, rx_ns), cmd: CmdMsg, rx| {
-            if cmd.robot != id || cmd.u.iter().any(|u| !u.is_finite()) {
+            if !cmd.is_sane_for(&id) {
                 return rx.refuse("wrong robot or non-finite command");
             }
             copy_to_tap(&tap, rx.sample, rx.bytes);
@@ -82,7 +82,7 @@ pub async fn batch_cmd_subscriber(
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             for cmd in batch.cmds {
                 match index.get(&cmd.robot) {
-                    Some(&i) if cmd.u.iter().all(|u| u.is_finite()) => {
+                    Some(&i) if cmd.is_sane() => {
                         if let Some(t) = rx_ns {
                             trace::mark_ns(i, cmd.seq, Stage::CmdRx, t);
                         }
