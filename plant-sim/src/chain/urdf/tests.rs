@@ -8,7 +8,7 @@ use proptest::prelude::*;
 use super::*;
 use crate::{ElModel, Scara2, Scara2Params};
 
-const TWO_LINK: &str = include_str!("../../../deploy/robots/two-link.urdf");
+const TWO_LINK: &str = include_str!("../../../../deploy/robots/two-link.urdf");
 const G: f64 = 9.81;
 
 fn scara(g: f64) -> Scara2 {
