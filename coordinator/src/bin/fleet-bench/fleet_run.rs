@@ -69,7 +69,14 @@ impl FleetRun<'_> {
     /// A node's command line (`z`: its Zenoh flags).
     pub fn node_args(&self, bin: &str, z: Vec<String>) -> Vec<String> {
         let mut v = [
-            vec!["--fleet".to_string(), "bench".into()],
+            // a node never outlives its run's coordinator by more than this (fleet-bench
+            // killed mid-run leaves no node behind)
+            vec![
+                "--fleet".to_string(),
+                "bench".into(),
+                "--orphan-timeout".into(),
+                "30".into(),
+            ],
             self.a.rt_args(),
             z,
         ]
