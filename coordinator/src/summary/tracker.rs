@@ -1,85 +1,12 @@
-//! Per-robot run statistics, computed by the coordinator from what the plants report (state)
-//! and what the controllers send (commands), never from the controllers' own telemetry:
-//! a shadow copy of the robot's law re-evaluates e_x, ρ_x, e_v, ρ_v from the state and the
-//! reference the coordinator evaluates itself.
-
-use std::fmt::Write as _;
+//! [`RobotTracker`]: one robot's statistics, accumulated state by state through a shadow
+//! copy of its law, with the runtime monitors.
 
 use controller::reference::Trajectory;
 use controller::{Law, LawOutput, Measurement};
 use protocol::{CmdMsg, EventMsg, Mode, RobotConfig, StateMsg, TelemetryMsg};
 
+use super::{RobotStats, DEADLINE_HOLD_TICKS, MAX_SERIES};
 use crate::monitor::{kinds, EdgeMonitor};
-use serde::{Deserialize, Serialize};
-
-/// The statistics of one robot over the ticks the coordinator saw.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RobotStats {
-    /// Robot id.
-    pub robot: String,
-    /// States seen.
-    pub ticks_seen: u64,
-    /// First and last tick seen.
-    pub first_seq: Option<u64>,
-    /// Last tick seen.
-    pub last_seq: Option<u64>,
-    /// RMS of e_x per axis.
-    pub rms_e_x: Vec<f64>,
-    /// max |e_x|/ρ_x over ticks and axes.
-    pub worst_ex_ratio: f64,
-    /// max |e_v|/ρ_v (0 for single-stage laws).
-    pub worst_ev_ratio: f64,
-    /// max |u|/ū over the commands seen.
-    pub worst_u_ratio: f64,
-    /// Ticks with |e_x| ≥ ρ_x on some axis.
-    pub ticks_outside_x: u64,
-    /// Ticks with |e_v| ≥ ρ_v on some axis.
-    pub ticks_outside_v: u64,
-    /// Time outside the x funnel (s).
-    pub time_outside_x: f64,
-    /// Time outside the v funnel (s).
-    pub time_outside_v: f64,
-    /// Share of commands with some |u_i| ≥ 0.999 ū_i.
-    pub saturation_share: f64,
-    /// Deadline misses reported by the plant.
-    pub deadline_misses: u64,
-    /// Actuator clamps reported by the plant.
-    pub clamps: u64,
-    /// State→command round trip p50 (µs), realtime and lockstep.
-    pub rtt_p50_us: Option<f64>,
-    /// p99 (µs).
-    pub rtt_p99_us: Option<f64>,
-    /// max (µs).
-    pub rtt_max_us: Option<f64>,
-    /// Commands that came only after the state following their own was published (each a
-    /// deadline miss; their round trips are in the percentiles above).
-    #[serde(default)]
-    pub late_cmds: u64,
-    /// How late the plant's tick thread woke, p99 over the run (µs; realtime).
-    #[serde(default)]
-    pub tick_late_p99_us: Option<f64>,
-    /// max (µs).
-    #[serde(default)]
-    pub tick_late_max_us: Option<f64>,
-    /// Where the robot's law ran (`separate` or `in-plant`).
-    #[serde(default)]
-    pub controller: protocol::manifest::ControllerPlacement,
-    /// Commands seen.
-    pub cmds_seen: u64,
-    /// The last tick a command was seen for.
-    pub last_cmd_seq: Option<u64>,
-    /// Telemetry messages seen.
-    pub telemetry_seen: u64,
-    /// Monitor intervals (events) by kind.
-    pub events: std::collections::BTreeMap<String, u64>,
-}
-
-/// A deadline-miss interval ends this many ticks after the last miss (so a run missing
-/// every few ticks reports one interval, not one per miss).
-pub const DEADLINE_HOLD_TICKS: u64 = 100;
-
-/// Points kept per robot for the plots; beyond it the series is thinned by two.
-pub const MAX_SERIES: usize = 40_000;
 
 /// Accumulates one robot's statistics.
 #[derive(Debug)]
@@ -465,40 +392,6 @@ impl RobotTracker {
     }
 }
 
-/// Latency percentiles (µs) of a set of durations in ns.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Percentiles {
-    /// Samples.
-    pub count: usize,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Maximum.
-    pub max_us: f64,
-}
-
-impl Percentiles {
-    /// Nearest-rank percentiles; `None` for no samples.
-    pub fn of(ns: &[u64]) -> Option<Percentiles> {
-        if ns.is_empty() {
-            return None;
-        }
-        let mut v = ns.to_vec();
-        v.sort_unstable();
-        let pct = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] as f64 / 1e3;
-        Some(Percentiles {
-            count: v.len(),
-            p50_us: pct(0.5),
-            p99_us: pct(0.99),
-            p999_us: pct(0.999),
-            max_us: pct(1.0),
-        })
-    }
-}
-
 /// Task-space point of configuration `x`: forward kinematics for the SCARA, (x, y) for the
 /// mobile robot.
 fn task_point(plant: &protocol::PlantParams, x: &[f64]) -> [f64; 2] {
@@ -514,45 +407,6 @@ fn task_point(plant: &protocol::PlantParams, x: &[f64]) -> [f64; 2] {
             [x[0], x.get(1).copied().unwrap_or(0.0)]
         }
     }
-}
-
-/// The per-robot summary table.
-pub fn table(stats: &[RobotStats]) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{:<12} {:>7} {:>22} {:>10} {:>10} {:>10} {:>9} {:>9} {:>7} {:>9}",
-        "robot",
-        "ticks",
-        "RMS e_x",
-        "max|e|/rx",
-        "max|e|/rv",
-        "max|u|/u",
-        "out x(s)",
-        "out v(s)",
-        "misses",
-        "rtt p99"
-    );
-    for r in stats {
-        let rms: Vec<String> = r.rms_e_x.iter().map(|e| format!("{e:.2e}")).collect();
-        let _ = writeln!(
-            s,
-            "{:<12} {:>7} {:>22} {:>10.4} {:>10.4} {:>10.4} {:>9.3} {:>9.3} {:>7} {:>9}",
-            r.robot,
-            r.ticks_seen,
-            rms.join(","),
-            r.worst_ex_ratio,
-            r.worst_ev_ratio,
-            r.worst_u_ratio,
-            r.time_outside_x,
-            r.time_outside_v,
-            r.deadline_misses,
-            r.rtt_p99_us
-                .map(|v| format!("{v:.0}us"))
-                .unwrap_or_else(|| "-".into())
-        );
-    }
-    s
 }
 
 /// max_i |e_i|/ρ_i (0 for no axes).
@@ -643,31 +497,4 @@ fn monitor_a_r(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A lockstep re-send of a state is answered again with the same command: each tick's
-    /// command is counted once, and the saturation share is over distinct ticks.
-    #[test]
-    fn a_repeated_command_is_counted_once() {
-        let fleet = crate::fleet::Fleet::default_fleet().expect("embedded fleet");
-        let cfg = &fleet.robots[0];
-        let mut tr = RobotTracker::new(cfg).expect("tracker");
-        let cmd = |seq: u64, u: f64| CmdMsg {
-            robot: cfg.id.clone(),
-            run_id: 1,
-            seq,
-            t: seq as f64 * cfg.run.dt,
-            u: vec![u; cfg.dof()],
-        };
-        let at_bound = tr.u_bar[0];
-        tr.on_cmd(&cmd(0, 0.0));
-        tr.on_cmd(&cmd(1, at_bound));
-        tr.on_cmd(&cmd(1, at_bound)); // the re-send's answer
-        tr.on_cmd(&cmd(3, 0.0));
-        tr.on_cmd(&cmd(2, 0.0)); // reordered, not repeated
-        assert_eq!(tr.stats.cmds_seen, 4);
-        assert_eq!(tr.stats.last_cmd_seq, Some(3));
-        assert!((tr.saturation_now() - 0.25).abs() < 1e-12);
-    }
-}
+mod tests;
