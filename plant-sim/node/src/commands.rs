@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use node_runtime::subscribe::subscribe_decoded;
 use node_runtime::trace::{self, Stage};
+use node_runtime::ZenohCodec;
 use protocol::{CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig};
 use zenoh::pubsub::Subscriber;
 
@@ -32,12 +33,18 @@ pub async fn cmd_subscriber(
         keys.cmd(&c.id),
         tap.clone(),
     );
+    // one key, one encoding: the tap's copies share them instead of allocating both per command
+    let to = TapKey::copy(&key, &CmdMsg::encoding());
     subscribe_decoded(session, key.clone(), rejects, arrival, {
         move |(now, rx_ns), cmd: CmdMsg, rx| {
             if !cmd.is_sane_for(&id) {
                 return rx.refuse("wrong robot or non-finite command");
             }
-            copy_to_tap(&tap, rx.sample, rx.bytes);
+            tap.send(Item {
+                to: to.clone(),
+                kind: Kind::Cmd,
+                bytes: rx.bytes.to_vec(),
+            });
             let seq = cmd.seq;
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             if accept(&mut slots[i], cmd, now) {
