@@ -182,15 +182,20 @@ mod tests {
         );
     }
 
-    #[test]
-    fn off_a_terminal_a_line_is_printed_once_per_percent() {
+    /// The demo fleet's run settings and a fresh tracker per robot.
+    fn demo() -> (RunSettings, BTreeMap<String, RobotTracker>) {
         let fleet = crate::fleet::Fleet::default_fleet().expect("demo fleet");
-        let run = fleet.manifest.run.clone();
-        let trackers: BTreeMap<String, RobotTracker> = fleet
+        let trackers = fleet
             .robots
             .iter()
             .filter_map(|c| RobotTracker::new(c).map(|t| (c.id.clone(), t)))
             .collect();
+        (fleet.manifest.run.clone(), trackers)
+    }
+
+    #[test]
+    fn off_a_terminal_a_line_is_printed_once_per_percent() {
+        let (run, trackers) = demo();
         let mut v = LiveView::new(false);
         let p = Progress { pct: 10, t: 1.0 };
         let line = v.render(p, &run, &trackers).expect("first line");
@@ -203,13 +208,7 @@ mod tests {
 
     #[test]
     fn a_terminal_view_moves_up_over_what_it_drew_unless_printed_over() {
-        let fleet = crate::fleet::Fleet::default_fleet().expect("demo fleet");
-        let run = fleet.manifest.run.clone();
-        let trackers: BTreeMap<String, RobotTracker> = fleet
-            .robots
-            .iter()
-            .filter_map(|c| RobotTracker::new(c).map(|t| (c.id.clone(), t)))
-            .collect();
+        let (run, trackers) = demo();
         let mut v = LiveView::new(true);
         let p = Progress { pct: 10, t: 1.0 };
         let first = v.render(p, &run, &trackers).expect("view");
