@@ -13,6 +13,8 @@
 //!   velocity-input robots.
 //! * [`feasibility`]: the conditions feas1 and feas2 as a per-axis report with margins and
 //!   derived limits (largest d̄, smallest τ̄ and v̄, fastest reference).
+//! * [`sampled`]: the sampled-data condition beside them (beyond the paper): when the
+//!   loop at period dt stops contracting as ρ shrinks, the largest dt and smallest q that hold.
 //! * [`reference`](mod@reference): reference trajectories (circle, figure-eight, sinusoids, SCARA IK).
 //! * [`build`]: the law and feasibility report of a robot's resolved manifest config.
 //! * [`error`]: parameter errors that name the field, and step faults.
@@ -26,6 +28,7 @@ pub mod funnel;
 pub mod law;
 pub mod reference;
 pub mod robot_loop;
+pub mod sampled;
 pub mod transform;
 
 pub use error::{ParamError, StepFault};

@@ -121,6 +121,14 @@ impl Fleet {
         self.manifest.run = run;
     }
 
+    /// The remedy of the sampled-data condition: every funnel floor q that lets its sampled
+    /// loop stop contracting within the run raised to the q_min that keeps it contractive
+    /// (times [`crate::sampled::FLOOR_MARGIN`]), in the configs served to the nodes and
+    /// recorded. Returns what was raised.
+    pub fn raise_sampled_floors(&mut self, late_ticks: u32) -> Vec<crate::sampled::RaisedFloor> {
+        crate::sampled::raise_floors(&mut self.robots, late_ticks, crate::sampled::FLOOR_MARGIN)
+    }
+
     /// The config of robot `id`.
     pub fn robot(&self, id: &str) -> Option<&RobotConfig> {
         self.robots.iter().find(|r| r.id == id)

@@ -12,6 +12,8 @@
 //! * [`histogram`]: constant-memory latency histograms (percentiles within 0.8 %).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
+//! * [`sampled`]: the sampled-data condition per robot (the velocity stage's gain from the
+//!   plant over the reference's tube) and its remedy, funnel floors raised to q_min.
 //! * [`model_bounds`]: m̲, m̲_i, V_M estimated from the plant models, against the manifest.
 //! * [`summary`]: per-robot run statistics from state and commands (a shadow law, not the
 //!   controllers' telemetry).
@@ -54,6 +56,7 @@ pub mod plot;
 pub mod preflight;
 pub mod record;
 pub mod run_summary;
+pub mod sampled;
 pub mod scenario;
 pub mod seq_window;
 pub mod series;

@@ -22,6 +22,11 @@ pub mod kinds {
     pub const STALE: &str = "stale";
     /// the plant counted deadline misses (realtime).
     pub const DEADLINE: &str = "deadline-miss";
+    /// the position stage's discrete gain dt·v̄·sup|Ψ'|/ρ_x reached its limit
+    /// (`crate::sampled`): the sampled loop no longer contracts.
+    pub const SAMPLED_X: &str = "sampled-limit-x";
+    /// the velocity stage's discrete gain dt·b·sup|Ψ'|/ρ_v reached its limit.
+    pub const SAMPLED_V: &str = "sampled-limit-v";
 }
 
 #[derive(Debug, Clone)]
@@ -63,6 +68,9 @@ fn describe(kind: &str) -> &'static str {
         }
         kinds::STALE => "no state received",
         kinds::DEADLINE => "commands missing their deadline",
+        kinds::SAMPLED_X | kinds::SAMPLED_V => {
+            "sampled loop past its contraction limit (dt*b*sup|dPsi|/rho >= limit): it chatters and may leave its funnel"
+        }
         _ => "condition",
     }
 }

@@ -66,10 +66,15 @@ pub fn verdicts(
                 .find(|f| f.robot == st.robot)
                 .is_some_and(|f| f.report.feasible);
             let budget = cfg.map(|c| c.run.miss_budget).unwrap_or(0.01);
-            let violated: Vec<&str> = [kinds::DISTURBANCE, kinds::A_R_EXCEEDED]
-                .into_iter()
-                .filter(|k| st.events.get(*k).copied().unwrap_or(0) > 0)
-                .collect();
+            let violated: Vec<&str> = [
+                kinds::DISTURBANCE,
+                kinds::A_R_EXCEEDED,
+                kinds::SAMPLED_X,
+                kinds::SAMPLED_V,
+            ]
+            .into_iter()
+            .filter(|k| st.events.get(*k).copied().unwrap_or(0) > 0)
+            .collect();
             let because = if !bounded {
                 Some("not the bounded law".to_string())
             } else if !feasible {

@@ -12,6 +12,8 @@
 //! * [`omni_dynamic`]: the omnidirectional robot in Euler–Lagrange form (force/torque input).
 //! * [`bounds`]: the model bounds of the feasibility conditions (m̲, m̲_i, V_M), estimated
 //!   from a model over its operating region.
+//! * [`input_gain`]: the velocity stage's input gain λ_max(T^{1/2} M⁻¹ T^{1/2}) for the
+//!   sampled-data condition.
 //! * [`cholesky`]: allocation-free Cholesky solve for forward dynamics.
 //! * [`integrator`]: fixed-step RK4 with zero-order hold on the input.
 //! * [`disturbance`]: evaluating the disturbance scenarios a manifest declares (sinusoid, step,
@@ -27,6 +29,7 @@ pub mod build;
 pub mod chain;
 pub mod cholesky;
 pub mod disturbance;
+pub mod input_gain;
 pub mod integrator;
 pub mod model;
 pub mod omni;

@@ -31,6 +31,8 @@ pub struct RobotTracker {
     last_miss_seq: Option<u64>,
     last_received_ns: Option<u64>,
     last_t: f64,
+    /// The sampled-data condition's gains per stage (`None`: baselines).
+    sampled: Option<SampledGains>,
     /// The edge-triggered monitors.
     pub monitor: EdgeMonitor,
     /// Time series kept for plots (when enabled with [`RobotTracker::keep_series`]).
@@ -68,6 +70,7 @@ impl RobotTracker {
             last_received_ns: None,
             last_t: 0.0,
             monitor: EdgeMonitor::new(&cfg.id),
+            sampled: SampledGains::of(cfg),
             series: None,
             cmd_u: Default::default(),
             seqs: Vec::new(),
@@ -209,6 +212,9 @@ impl RobotTracker {
         }
         let thin = self.seqs.len() >= MAX_SERIES;
         monitor_funnels(&mut self.monitor, out, s.t, &mut events);
+        if let Some(g) = &self.sampled {
+            g.monitor(&mut self.monitor, out, s.t, &mut events);
+        }
         if !out.e_v.is_empty() {
             let prev = &mut self.prev_v_r;
             monitor_a_r(&mut self.monitor, prev, &self.a_r, out, s, &mut events);
@@ -465,6 +471,52 @@ fn monitor_funnels(m: &mut EdgeMonitor, out: &LawOutput, t: f64, events: &mut Ve
     for i in 0..out.e_v.len() {
         let r = out.e_v[i].abs() / out.rho_v[i];
         events.extend(m.update(kinds::FUNNEL_V, Some(i), r >= 1.0, r, t));
+    }
+}
+
+/// What the `sampled-limit-x`/`-v` monitors need: g = dt·b·sup|Ψ'|/ρ(t) per axis against
+/// the gain limit, with ρ(t) the law's own.
+#[derive(Debug, Clone)]
+struct SampledGains {
+    /// dt · sup|Ψ'|.
+    dt_k: f64,
+    g_lim: f64,
+    b_x: Vec<f64>,
+    b_v: Vec<f64>,
+}
+
+impl SampledGains {
+    fn of(cfg: &RobotConfig) -> Option<Self> {
+        use controller::sampled::SampledStage;
+        let rs = crate::sampled::robot_sampled(cfg, 0)?;
+        let law = controller::build::law_for(cfg).ok()?;
+        let k = match &law {
+            Law::TwoStage(l) => l.transform().sup_dpsi(),
+            Law::SingleStage(l) => l.transform().sup_dpsi(),
+            _ => return None,
+        };
+        let b = |stage| {
+            let axes = rs.report.axes.iter().filter(move |a| a.stage == stage);
+            axes.map(|a| a.b).collect::<Vec<_>>()
+        };
+        Some(Self {
+            dt_k: cfg.run.dt * k,
+            g_lim: rs.report.gain_limit,
+            b_x: b(SampledStage::X),
+            b_v: b(SampledStage::V),
+        })
+    }
+
+    fn monitor(&self, m: &mut EdgeMonitor, out: &LawOutput, t: f64, events: &mut Vec<EventMsg>) {
+        for (kind, b, rho) in [
+            (kinds::SAMPLED_X, &self.b_x, &out.rho_x),
+            (kinds::SAMPLED_V, &self.b_v, &out.rho_v),
+        ] {
+            for (i, (b, rho)) in b.iter().zip(rho.iter()).enumerate() {
+                let g = self.dt_k * b / rho;
+                events.extend(m.update(kind, Some(i), g >= self.g_lim, g, t));
+            }
+        }
     }
 }
 

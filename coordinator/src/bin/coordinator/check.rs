@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use coordinator::feasibility::{fleet_feasibility, table};
 use coordinator::fleet::Fleet;
 use coordinator::model_bounds::{self, estimate_fleet};
+use coordinator::sampled::{self, fleet_sampled, RaisedFloor};
 use plant_sim::bounds::EstimateOptions;
 
 use crate::ExitCode;
@@ -25,6 +26,14 @@ pub struct CheckArgs {
     /// Random samples per robot for --estimate-bounds (before local refinement).
     #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(1..))]
     pub samples: u64,
+    /// For the sampled-data condition: ticks by which a command is applied late (0: the
+    /// tick it answers; 1 halves the gain the loop tolerates).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=100))]
+    pub late_ticks: u32,
+    /// Report the fleet with every funnel floor raised to the q_min that keeps its sampled
+    /// loop contractive for the run (what `run --sampled-floor` runs).
+    #[arg(long)]
+    pub sampled_floor: bool,
 }
 
 pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
@@ -32,7 +41,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         Some(p) => Fleet::load_file(p),
         None => Fleet::default_fleet(),
     };
-    let fleet = match fleet {
+    let mut fleet = match fleet {
         Ok(f) => f,
         Err(e) => {
             if args.json {
@@ -53,7 +62,14 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::Invalid);
         }
     };
+    let raised = if args.sampled_floor {
+        fleet.raise_sampled_floors(args.late_ticks)
+    } else {
+        Vec::new()
+    };
     let reports = fleet_feasibility(&fleet);
+    let sampled = fleet_sampled(&fleet.robots, args.late_ticks);
+    let sampled_holds = sampled.iter().all(|r| r.report.holds);
     let feasible = reports.iter().all(|r| r.report.feasible);
     let estimates = args.estimate_bounds.then(|| {
         estimate_fleet(
@@ -68,7 +84,8 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         .as_ref()
         .is_some_and(|(b, _)| b.iter().any(|r| !r.optimistic.is_empty()));
     if args.json {
-        let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports});
+        let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports,
+            "sampled": {"holds": sampled_holds, "robots": sampled, "raised": raised_json(&raised)}});
         if let Some((b, skipped)) = &estimates {
             doc["estimated_bounds"] =
                 serde_json::json!({"optimistic": optimistic, "robots": b, "skipped": skipped});
@@ -76,6 +93,9 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print!("{}", table(&reports));
+        println!();
+        print!("{}", raised_lines(&raised));
+        print!("{}", sampled::table(&sampled));
         if let Some((b, skipped)) = &estimates {
             println!();
             print!("{}", model_bounds::table(b, skipped));
@@ -83,9 +103,24 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(if !feasible {
         ExitCode::Infeasible
+    } else if !sampled_holds {
+        ExitCode::SampledLimit
     } else if optimistic {
         ExitCode::Optimistic
     } else {
         ExitCode::Ok
     })
+}
+
+fn raised_json(raised: &[RaisedFloor]) -> serde_json::Value {
+    raised
+        .iter()
+        .map(
+            |r| serde_json::json!({"robot": r.robot, "field": r.field, "from": r.from, "to": r.to}),
+        )
+        .collect()
+}
+
+fn raised_lines(raised: &[RaisedFloor]) -> String {
+    raised.iter().map(|r| format!("{r}\n")).collect()
 }

@@ -28,6 +28,9 @@ pub enum ExitCode {
     /// `run`: some robot broke its guarantee (funnels of a feasible robot, input bound,
     /// deadline budget, safe stop; [`coordinator::verdict`]).
     GuaranteeBroken = 5,
+    /// `check`: feasible in continuous time, but some robot's sampled loop stops contracting
+    /// within the run ([`coordinator::sampled`]).
+    SampledLimit = 6,
     /// Interrupted by a signal.
     Interrupted = 130,
 }
