@@ -23,6 +23,11 @@ pub struct RunOptions {
     pub time_mode: Option<protocol::Mode>,
     /// Override the manifest's duration (s).
     pub duration: Option<f64>,
+    /// Override the manifest's period dt (s).
+    pub dt: Option<f64>,
+    /// Raise every funnel floor that lets its sampled loop stop contracting within the run to
+    /// the sampling floor ([`crate::fleet::Fleet::raise_sampled_floors`]).
+    pub sampled_floor: bool,
     /// How long to wait for every node to be alive (s).
     pub alive_timeout: f64,
     /// Abort when no robot makes progress for this long (s).

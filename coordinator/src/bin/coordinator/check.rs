@@ -6,6 +6,7 @@ use coordinator::feasibility::{fleet_feasibility, table};
 use coordinator::fleet::Fleet;
 use coordinator::model_bounds::{self, estimate_fleet};
 use coordinator::sampled::{self, fleet_sampled, RaisedFloor};
+use coordinator::session::prepare::apply_overrides;
 use plant_sim::bounds::EstimateOptions;
 
 use crate::ExitCode;
@@ -34,6 +35,12 @@ pub struct CheckArgs {
     /// loop contractive for the run (what `run --sampled-floor` runs).
     #[arg(long)]
     pub sampled_floor: bool,
+    /// Check the run with this duration (s) instead of the manifest's.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Check the run at this period dt (s) instead of the manifest's.
+    #[arg(long)]
+    pub dt: Option<f64>,
 }
 
 pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
@@ -62,6 +69,10 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::Invalid);
         }
     };
+    if let Err(e) = apply_overrides(&mut fleet, None, args.duration, args.dt) {
+        eprintln!("{e}");
+        return Ok(ExitCode::Invalid);
+    }
     let raised = if args.sampled_floor {
         fleet.raise_sampled_floors(args.late_ticks)
     } else {

@@ -35,6 +35,14 @@ pub struct RunArgs {
     /// Override the manifest's duration (s).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Override the manifest's period dt (s).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Raise each funnel floor q that lets its sampled loop stop contracting within the run
+    /// to the floor that keeps it (1.1 × q_min of `check`'s sampled-data table); the raised
+    /// values are printed, served to the nodes and recorded.
+    #[arg(long)]
+    pub sampled_floor: bool,
     /// How long to wait for every node to be alive (s).
     #[arg(long, default_value_t = 60.0)]
     pub alive_timeout: f64,
@@ -90,6 +98,8 @@ impl From<RunArgs> for RunOptions {
             bin_dir: a.bin_dir,
             time_mode: a.time_mode.map(Mode::from),
             duration: a.duration,
+            dt: a.dt,
+            sampled_floor: a.sampled_floor,
             alive_timeout: a.alive_timeout,
             stall_timeout: a.stall_timeout,
             compression: a.compression.into(),
