@@ -109,47 +109,64 @@ fn scara_at_dt_max_stays_inside() {
     assert_eq!(first_exit(&trace, SampledStage::V), None);
 }
 
+/// The share of ticks in [t0, t1) at which some axis's command changes sign: ≈ 1 when
+/// the loop chatters (the period-2 orbit), ≈ 0 when it contracts.
+fn flip_share(trace: &Trace, t0: f64, t1: f64) -> f64 {
+    let rows: Vec<_> = trace.window(t0, t1).collect();
+    let flips = rows
+        .windows(2)
+        .filter(|p| p[0].u.iter().zip(&p[1].u).any(|(a, b)| a * b < 0.0))
+        .count();
+    flips as f64 / rows.len().saturating_sub(1).max(1) as f64
+}
+
+fn velocity_axis(rs: &RobotSampled) -> &controller::sampled::SampledAxis {
+    rs.report.axes.iter().find(|a| a.stage == SampledStage::V).unwrap()
+}
+
+/// The Panda (link inertias only) at 1 kHz: contraction is lost within the first second, and
+/// the run leaves ρ_v once ρ_v has fallen to the exit level dt·b·Ψ(1)/2 — at or below it,
+/// since b is the worst over the tube and the arm is not always there.
 #[test]
-#[ignore]
-fn panda_experiment() {
-    for (dt, dur) in [(1e-3, 10.0), (1e-4, 20.0)] {
-        let fleet = shipped("panda-nominal.toml", Some(dur), Some(dt));
-        let cfg = &fleet.robots[0];
-        let rs = robot_sampled(cfg, 0).unwrap();
-        let v = rs
-            .report
-            .axes
-            .iter()
-            .find(|a| a.stage == SampledStage::V)
-            .unwrap();
-        let t0 = std::time::Instant::now();
-        let trace = simulate_config(cfg).unwrap();
-        eprintln!("panda dt {dt}: b {:.1} t_c {:?} t_e {:?}; sim {:.1}s wall; first v exit {:?}, worst ev {:.3} ex {:.3}",
-            v.b, v.t_contraction_lost, v.t_exit_expected, t0.elapsed().as_secs_f64(), first_exit(&trace, SampledStage::V), trace.worst_ev_ratio(), trace.worst_ex_ratio());
-        // chatter: share of ticks where u flips sign on some axis, per 1 s window
-        let mut line = String::new();
-        for w in 0..(dur as usize) {
-            let rows: Vec<_> = trace.window(w as f64, w as f64 + 1.0).collect();
-            let flips = rows
-                .windows(2)
-                .filter(|p| p[0].u.iter().zip(&p[1].u).any(|(a, b)| a * b < 0.0))
-                .count();
-            let worst = rows
-                .iter()
-                .map(|r| {
-                    r.e_v
-                        .iter()
-                        .zip(&r.rho_v)
-                        .map(|(e, p)| e.abs() / p)
-                        .fold(0.0, f64::max)
-                })
-                .fold(0.0, f64::max);
-            line += &format!(
-                " [{w}s flips {:.2} ev {:.2}]",
-                flips as f64 / rows.len().max(1) as f64,
-                worst
-            );
-        }
-        eprintln!("{line}");
-    }
+fn panda_at_1_ms_leaves_rho_v_at_the_predicted_level() {
+    let fleet = shipped("panda-nominal.toml", Some(5.0), Some(1e-3));
+    let cfg = &fleet.robots[0];
+    let rs = robot_sampled(cfg, 0).unwrap();
+    let v = velocity_axis(&rs);
+    let tc = v.t_contraction_lost.unwrap();
+    assert!(!rs.report.holds && tc < 1.0, "{tc}");
+    let trace = simulate_config(cfg).unwrap();
+    let out = first_exit(&trace, SampledStage::V).expect("leaves rho_v");
+    let rho_exit = 1e-3 * v.b * 1.0 / 2.0; // sat-cubic: Psi(1) = 1
+    let rho_out = trace.window(out, out + 1e-9).next().unwrap().rho_v[0];
+    eprintln!("panda 1 ms: t_c {tc:.3} s, exit estimate {:.3} s, simulated exit {out:.3} s (rho_v {rho_out:.3} vs level {rho_exit:.3})", v.t_exit_expected.unwrap());
+    assert!(out > tc);
+    let level = rho_out / rho_exit;
+    assert!((0.85..=1.0).contains(&level), "left at rho_v = {level} x the exit level");
+    assert!(flip_share(&trace, 0.0, tc) < 0.01);
+}
+
+/// At 10 kHz (the shipped Panda period) the threshold moves to t_c ≈ 7 s: no chatter before
+/// it, bang-bang chatter (a sign change every tick) after it. The exit level sits within
+/// about 1 % of q_v here, so the chatter stays just inside ρ_v. Raising q_v to the floor
+/// removes the chatter over the whole run.
+#[test]
+fn panda_at_0_1_ms_chatters_from_its_threshold_and_the_floor_removes_it() {
+    let mut fleet = shipped("panda-nominal.toml", Some(20.0), Some(1e-4));
+    let rs = robot_sampled(&fleet.robots[0], 0).unwrap();
+    let tc = velocity_axis(&rs).t_contraction_lost.unwrap();
+    assert!(tc > 5.0 && tc < 10.0, "{tc}");
+    let trace = simulate_config(&fleet.robots[0]).unwrap();
+    let (before, after) = (flip_share(&trace, 0.0, tc), flip_share(&trace, tc + 2.0, 20.0));
+    eprintln!("panda 0.1 ms: t_c {tc:.2} s, sign changes {before:.4} before, {after:.3} after; worst |e_v|/rho_v {:.3}", trace.worst_ev_ratio());
+    assert!(before < 0.01 && after > 0.9);
+
+    let raised = fleet.raise_sampled_floors(0);
+    assert_eq!(raised.len(), 7);
+    let trace = simulate_config(&fleet.robots[0]).unwrap();
+    let share = flip_share(&trace, 0.5, 20.0);
+    eprintln!("panda 0.1 ms, q_v {:.3}: sign changes {share:.4}, worst |e_v|/rho_v {:.3}", raised[0].to, trace.worst_ev_ratio());
+    assert!(share < 0.01);
+    assert_eq!(first_exit(&trace, SampledStage::V), None);
+    assert_eq!(first_exit(&trace, SampledStage::X), None);
 }
