@@ -170,3 +170,26 @@ fn panda_at_0_1_ms_chatters_from_its_threshold_and_the_floor_removes_it() {
     assert_eq!(first_exit(&trace, SampledStage::V), None);
     assert_eq!(first_exit(&trace, SampledStage::X), None);
 }
+
+/// The dynamic omni robot (constant M): at 10 ms, above its dt_max of about 7 ms for the
+/// run, it starts to chatter at t_c; at 5 ms, below dt_max, it never does.
+#[test]
+fn dynamic_omni_chatters_past_dt_max_and_not_below_it() {
+    let fleet = shipped("omni-dynamic-nominal.toml", None, Some(0.01));
+    let rs = robot_sampled(&fleet.robots[0], 0).unwrap();
+    let v = velocity_axis(&rs);
+    let tc = v.t_contraction_lost.unwrap();
+    assert!(!rs.report.holds && tc > 5.0 && tc < 50.0, "{tc}");
+    let trace = simulate_config(&fleet.robots[0]).unwrap();
+    let (before, after) = (flip_share(&trace, 0.0, tc - 1.0), flip_share(&trace, tc + 5.0, 60.0));
+    eprintln!("omni-dyn 10 ms: t_c {tc:.2} s, dt_max {:.4}, sign changes {before:.4} before, {after:.3} after", v.dt_max);
+    assert!(before < 0.01 && after > 0.5, "{before} {after}");
+
+    let fleet = shipped("omni-dynamic-nominal.toml", None, Some(0.005));
+    assert!(robot_sampled(&fleet.robots[0], 0).unwrap().report.holds);
+    let trace = simulate_config(&fleet.robots[0]).unwrap();
+    let share = flip_share(&trace, 1.0, 60.0);
+    eprintln!("omni-dyn 5 ms: sign changes {share:.4}, worst |e_v|/rho_v {:.3}", trace.worst_ev_ratio());
+    assert!(share < 0.01);
+    assert_eq!(first_exit(&trace, SampledStage::V), None);
+}
