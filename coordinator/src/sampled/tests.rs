@@ -121,7 +121,11 @@ fn flip_share(trace: &Trace, t0: f64, t1: f64) -> f64 {
 }
 
 fn velocity_axis(rs: &RobotSampled) -> &controller::sampled::SampledAxis {
-    rs.report.axes.iter().find(|a| a.stage == SampledStage::V).unwrap()
+    rs.report
+        .axes
+        .iter()
+        .find(|a| a.stage == SampledStage::V)
+        .unwrap()
 }
 
 /// The Panda (link inertias only) at 1 kHz: contraction is lost within the first second, and
@@ -142,7 +146,10 @@ fn panda_at_1_ms_leaves_rho_v_at_the_predicted_level() {
     eprintln!("panda 1 ms: t_c {tc:.3} s, exit estimate {:.3} s, simulated exit {out:.3} s (rho_v {rho_out:.3} vs level {rho_exit:.3})", v.t_exit_expected.unwrap());
     assert!(out > tc);
     let level = rho_out / rho_exit;
-    assert!((0.85..=1.0).contains(&level), "left at rho_v = {level} x the exit level");
+    assert!(
+        (0.85..=1.0).contains(&level),
+        "left at rho_v = {level} x the exit level"
+    );
     assert!(flip_share(&trace, 0.0, tc) < 0.01);
 }
 
@@ -157,7 +164,10 @@ fn panda_at_0_1_ms_chatters_from_its_threshold_and_the_floor_removes_it() {
     let tc = velocity_axis(&rs).t_contraction_lost.unwrap();
     assert!(tc > 5.0 && tc < 10.0, "{tc}");
     let trace = simulate_config(&fleet.robots[0]).unwrap();
-    let (before, after) = (flip_share(&trace, 0.0, tc), flip_share(&trace, tc + 2.0, 20.0));
+    let (before, after) = (
+        flip_share(&trace, 0.0, tc),
+        flip_share(&trace, tc + 2.0, 20.0),
+    );
     eprintln!("panda 0.1 ms: t_c {tc:.2} s, sign changes {before:.4} before, {after:.3} after; worst |e_v|/rho_v {:.3}", trace.worst_ev_ratio());
     assert!(before < 0.01 && after > 0.9);
 
@@ -165,7 +175,11 @@ fn panda_at_0_1_ms_chatters_from_its_threshold_and_the_floor_removes_it() {
     assert_eq!(raised.len(), 7);
     let trace = simulate_config(&fleet.robots[0]).unwrap();
     let share = flip_share(&trace, 0.5, 20.0);
-    eprintln!("panda 0.1 ms, q_v {:.3}: sign changes {share:.4}, worst |e_v|/rho_v {:.3}", raised[0].to, trace.worst_ev_ratio());
+    eprintln!(
+        "panda 0.1 ms, q_v {:.3}: sign changes {share:.4}, worst |e_v|/rho_v {:.3}",
+        raised[0].to,
+        trace.worst_ev_ratio()
+    );
     assert!(share < 0.01);
     assert_eq!(first_exit(&trace, SampledStage::V), None);
     assert_eq!(first_exit(&trace, SampledStage::X), None);
@@ -181,7 +195,10 @@ fn dynamic_omni_chatters_past_dt_max_and_not_below_it() {
     let tc = v.t_contraction_lost.unwrap();
     assert!(!rs.report.holds && tc > 5.0 && tc < 50.0, "{tc}");
     let trace = simulate_config(&fleet.robots[0]).unwrap();
-    let (before, after) = (flip_share(&trace, 0.0, tc - 1.0), flip_share(&trace, tc + 5.0, 60.0));
+    let (before, after) = (
+        flip_share(&trace, 0.0, tc - 1.0),
+        flip_share(&trace, tc + 5.0, 60.0),
+    );
     eprintln!("omni-dyn 10 ms: t_c {tc:.2} s, dt_max {:.4}, sign changes {before:.4} before, {after:.3} after", v.dt_max);
     assert!(before < 0.01 && after > 0.5, "{before} {after}");
 
@@ -189,7 +206,10 @@ fn dynamic_omni_chatters_past_dt_max_and_not_below_it() {
     assert!(robot_sampled(&fleet.robots[0], 0).unwrap().report.holds);
     let trace = simulate_config(&fleet.robots[0]).unwrap();
     let share = flip_share(&trace, 1.0, 60.0);
-    eprintln!("omni-dyn 5 ms: sign changes {share:.4}, worst |e_v|/rho_v {:.3}", trace.worst_ev_ratio());
+    eprintln!(
+        "omni-dyn 5 ms: sign changes {share:.4}, worst |e_v|/rho_v {:.3}",
+        trace.worst_ev_ratio()
+    );
     assert!(share < 0.01);
     assert_eq!(first_exit(&trace, SampledStage::V), None);
 }
