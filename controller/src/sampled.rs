@@ -221,11 +221,33 @@ mod tests {
         assert!((gain_limit(2) - 0.618_033_988_749_895).abs() < 1e-12);
     }
 
+    /// Just below the limit the delayed integrator e_{k+1} = e_k − a e_{k−d} decays; just
+    /// above it, it grows.
+    #[test]
+    fn the_delayed_integrator_is_stable_exactly_below_the_limit() {
+        let run = |a: f64, d: usize| {
+            let mut e = vec![1.0; d + 1];
+            for _ in 0..50_000 {
+                let next = e[e.len() - 1] - a * e[e.len() - 1 - d];
+                if next.abs() > 1e6 {
+                    return f64::INFINITY;
+                }
+                e.push(next);
+            }
+            e[e.len() - 1].abs() + e[e.len() - 2].abs()
+        };
+        for d in 0..4 {
+            let lim = gain_limit(d as u32);
+            assert!(run(0.98 * lim, d) < 1e-6, "d = {d}");
+            assert!(run(1.02 * lim, d) > 1e3, "d = {d}");
+        }
+    }
+
     /// The closed-form figures agree with stepping the scalar map ε ← ε − aΨ(ε) itself.
     #[test]
     fn the_times_and_limits_solve_their_own_definitions() {
         let fv = scara_v();
-        let b = [40.0, 40.0];
+        let b = [60.0, 60.0];
         let inp = SampledInput {
             dt: 1e-3,
             late_ticks: 0,
@@ -243,14 +265,14 @@ mod tests {
         let tc = a.t_contraction_lost.unwrap();
         let te = a.t_exit_expected.unwrap();
         // at t_c the gain is exactly the limit; at t_e the exit gain is
-        let g = |t: f64| 1e-3 * 40.0 * 1.5 / fv.rho_axis(0, t);
+        let g = |t: f64| 1e-3 * 60.0 * 1.5 / fv.rho_axis(0, t);
         assert!((g(tc) - 2.0).abs() < 1e-9, "{}", g(tc));
         assert!((g(te) / 1.5 - 2.0).abs() < 1e-9);
         assert!(tc < te && te < 90.0);
         // dt_max makes g(T) the limit; q_min makes ρ(T) the contraction level
-        assert!((a.dt_max * 40.0 * 1.5 / fv.rho_axis(0, 90.0) - 2.0).abs() < 1e-9);
+        assert!((a.dt_max * 60.0 * 1.5 / fv.rho_axis(0, 90.0) - 2.0).abs() < 1e-9);
         let raised = Funnel::uniform("v", 2, 2.0, a.q_min, 0.1).unwrap();
-        let g_raised = 1e-3 * 40.0 * 1.5 / raised.rho_axis(0, 90.0);
+        let g_raised = 1e-3 * 60.0 * 1.5 / raised.rho_axis(0, 90.0);
         assert!((g_raised - 2.0).abs() < 1e-9);
         assert!(a.q_min > 0.02);
     }
@@ -298,7 +320,8 @@ mod tests {
         // g(∞) = 1e-3·6·1.5/0.02 = 0.45 < 2: never
         assert!(r.holds && r.axes[0].t_contraction_lost.is_none());
         assert!((r.axes[0].gain_at_end - 0.45).abs() < 1e-9);
-        assert_eq!(r.axes[0].q_min, 0.0);
+        // over an unbounded run the floor must reach the contraction level dt·b·sup|Ψ'|/2
+        assert!((r.axes[0].q_min - 0.0045).abs() < 1e-12);
         // one late tick: limit 1, still fine; a wider dt is not
         assert!(r.axes[0].dt_max > 4e-3);
     }
