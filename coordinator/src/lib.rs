@@ -21,6 +21,8 @@
 //!   wake-ups, Zenoh round trips) and which period would.
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
 //! * [`scenario`]: the paper's runs as ready-made configurations.
+//! * [`start_funnel`]: the premise |e(0)| < ρ(0) at t = 0, per robot, axis and stage
+//!   (`check` and `run` refuse a start outside its funnel unless `--allow-outside-funnel`).
 //! * [`seq_window`]: ticks already seen (commands counted once per tick).
 //! * [`plan`]: `coordinator plan`: per host, the processes of a multi-host run and their
 //!   systemd unit instances.
@@ -59,5 +61,6 @@ pub mod seq_window;
 pub mod series;
 pub mod session;
 pub mod sim;
+pub mod start_funnel;
 pub mod summary;
 pub mod verdict;

@@ -21,4 +21,10 @@ pub struct RobotSeries {
     pub task_ref: Vec<[f64; 2]>,
     /// event intervals to shade: (t_start, t_end, kind)
     pub events: Vec<(f64, f64, String)>,
+    /// the plant's ground-truth disturbance d(t) per tick (length n), as its states report
+    /// it; inner vectors are EMPTY for a robot without a scripted disturbance: then skip
+    /// its panels
+    pub d: Vec<Vec<f64>>,
+    /// the declared bound d̄ per axis (`bounds.d_bar`)
+    pub d_bar: Vec<f64>,
 }

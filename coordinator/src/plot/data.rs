@@ -216,6 +216,11 @@ pub(super) fn two_stage(s: &RobotSeries) -> bool {
     s.e_v.iter().any(|row| !row.is_empty())
 }
 
+/// Whether the series carries a disturbance (a robot with a scripted one).
+pub(super) fn has_disturbance(s: &RobotSeries) -> bool {
+    s.d.iter().any(|row| !row.is_empty())
+}
+
 pub(super) fn has_task(s: &RobotSeries) -> bool {
     s.task.iter().any(|p| finite((p[0], p[1])))
 }

@@ -11,8 +11,8 @@ impl RobotFigure<'_> {
     pub(super) fn time_rows(&self) -> u32 {
         match (axis_count(self.s), two_stage(self.s)) {
             (0, _) => 0,
-            (_, true) => 3,
-            (_, false) => 2,
+            (_, true) => 3 + u32::from(has_disturbance(self.s)),
+            (_, false) => 2 + u32::from(has_disturbance(self.s)),
         }
     }
 }
@@ -68,7 +68,8 @@ impl Figure for RobotFigure<'_> {
 
 impl RobotFigure<'_> {
     /// One axis's column of time panels, top to bottom: e_x in its funnel, e_v in its
-    /// funnel (two-stage robots), u within its bound.
+    /// funnel (two-stage robots), u within its bound, the disturbance d against the declared
+    /// ±d̄ (robots with a scripted disturbance).
     fn draw_axis<DB: DrawingBackend>(
         &self,
         column: &[&DrawingArea<DB, Shift>],
@@ -114,7 +115,22 @@ impl RobotFigure<'_> {
                 &axis_series(&s.t, &s.u, axis, |v| v),
                 s.u_bar.get(axis).copied(),
                 &s.events,
+                ("u", "±ū"),
             )?;
+        }
+        row += 1;
+        if has_disturbance(s) {
+            if let Some(p) = panel(row) {
+                bound_panel(
+                    p,
+                    &format!("{name} — axis {axis}: disturbance d against ±d̄ (declared)"),
+                    x,
+                    &axis_series(&s.t, &s.d, axis, |v| v),
+                    s.d_bar.get(axis).copied(),
+                    &s.events,
+                    ("d", "±d̄"),
+                )?;
+            }
         }
         Ok(())
     }

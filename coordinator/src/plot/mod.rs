@@ -1,7 +1,8 @@
 //! Plots of a recorded run, as PNG and SVG files (drawn with `plotters`).
 //!
 //! * [`plot_robot`]: one figure per robot: per axis, `e_x` inside its funnel `±ρ_x`, `e_v`
-//!   inside `±ρ_v` (two-stage robots only) and the command `u` against its bound `±ū`; then the
+//!   inside `±ρ_v` (two-stage robots only), the command `u` against its bound `±ū` and, for a
+//!   robot with a scripted disturbance, d(t) against the declared `±d̄`; then the
 //!   task-space trajectory against its reference and the task-space tracking error. Event
 //!   intervals are shaded light red on every time axis.
 //! * [`plot_compare`]: the same robot in two runs: per axis `|e_x|/ρ_x` of both runs on the same
@@ -75,7 +76,7 @@ pub enum PlotError {
 
 /// Draws `dir/<robot>.png` and `dir/<robot>.svg` (same content): one column per axis with rows
 /// (1) e_x between −ρ_x and +ρ_x, (2) e_v between ±ρ_v (omitted when e_v is empty),
-/// (3) u between ±ū; plus a task-space panel with the trajectory against its reference.
+/// (3) u between ±ū, (4) the disturbance d against ±d̄ (omitted when d is empty); plus a task-space panel with the trajectory against its reference.
 /// Event intervals are shaded (light red) on the time-axis panels. Returns the paths written.
 ///
 /// The directory is created if missing. The task-space row (trajectory, and the tracking error

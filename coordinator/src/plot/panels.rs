@@ -1,5 +1,5 @@
 //! The panels a figure is made of: a chart with its axes, lines, bounds, shaded event
-//! intervals, a funnel panel (e inside ±ρ), a bound panel (u inside ±ū), the task-space
+//! intervals, a funnel panel (e inside ±ρ), a bound panel (u inside ±ū, d against ±d̄), the task-space
 //! trajectory and its error.
 
 use super::*;
@@ -174,7 +174,8 @@ pub(super) fn funnel_panel<DB: DrawingBackend>(
     draw_legend(&mut chart, &legend)
 }
 
-/// Command `u` against the constant bound `±ū` (dashed), with events shaded.
+/// A signal (the command `u`, the disturbance `d`) against its constant bound (`±ū`, `±d̄`;
+/// dashed), with events shaded; `labels` = (signal, bound).
 pub(super) fn bound_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     caption: &str,
@@ -182,6 +183,7 @@ pub(super) fn bound_panel<DB: DrawingBackend>(
     u: &[(f64, f64)],
     u_bar: Option<f64>,
     events: &[(f64, f64, String)],
+    labels: (&str, &str),
 ) -> Result<(), String> {
     let sig = downsample(u, MAX_POINTS);
     let bound = u_bar.filter(|b| b.is_finite()).map(f64::abs);
@@ -193,17 +195,17 @@ pub(super) fn bound_panel<DB: DrawingBackend>(
     }
     let lines = 1 + usize::from(bound.is_some()) + usize::from(has_events(events, x));
     let y = with_legend_room(area, caption, ext, 0.08, lines);
-    let mut chart = build_chart(area, caption, x, y, "t (s)", "u")?;
+    let mut chart = build_chart(area, caption, x, y, "t (s)", labels.0)?;
 
     let mut legend = Legend::default();
     shade_events(&mut chart, events, x, y, &mut legend)?;
     if let Some(b) = bound {
         let style = BOUND.stroke_width(2);
-        draw_hline(&mut chart, x, b, style, Some("±ū"), &mut legend)?;
+        draw_hline(&mut chart, x, b, style, Some(labels.1), &mut legend)?;
         draw_hline(&mut chart, x, -b, style, None, &mut legend)?;
     }
     let style = SIGNAL.stroke_width(1);
-    draw_lines(&mut chart, &sig, style, Some("u"), &mut legend)?;
+    draw_lines(&mut chart, &sig, style, Some(labels.0), &mut legend)?;
     draw_legend(&mut chart, &legend)
 }
 

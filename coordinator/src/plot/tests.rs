@@ -143,6 +143,62 @@ fn plot_robot_single_stage_omits_velocity_row() {
     );
 }
 
+/// With a recorded disturbance the figure gains a row per axis: d(t) against the declared
+/// ±d̄ (here a 1.5 sinusoid with a 4.0 step beyond d̄ = 2 on axis 0 and a 0.5 one on axis 1).
+#[test]
+fn plot_robot_draws_the_disturbance_against_its_bound() {
+    let dir = TempDir::new("disturbance");
+    let mut s = synthetic("scara-d", 5000, true, 0.0);
+    s.d_bar = vec![2.0, 0.5];
+    s.d =
+        s.t.iter()
+            .map(|&t| {
+                let jerk = if (2.0..2.2).contains(&t) { 4.0 } else { 0.0 };
+                vec![1.5 * t.sin() + jerk, 0.5 * t.cos()]
+            })
+            .collect();
+    let paths = plot_robot(&s, &dir.0).unwrap();
+    check_pair(
+        &paths,
+        "scara-d",
+        (FIG_W, TITLE_H + 4 * ROW_H + TASK_H),
+        &[
+            "axis 0: disturbance d against ±d̄ (declared)",
+            "axis 1: disturbance d against ±d̄ (declared)",
+            "±d̄",
+        ],
+    );
+    // the panel's series is the recorded d, its bound the declared d̄
+    let d0 = axis_series(&s.t, &s.d, 0, |v| v);
+    assert_eq!(d0.len(), s.t.len());
+    assert_eq!(d0[2100], (s.t[2100], 1.5 * s.t[2100].sin() + 4.0));
+    let single = synthetic("omni-d", 5000, false, 0.0);
+    let with_d = RobotSeries {
+        d: vec![vec![0.001, -0.001]; 5000],
+        d_bar: vec![0.005, 0.005],
+        ..single.clone()
+    };
+    let paths = plot_robot(&with_d, &dir.0).unwrap();
+    check_pair(
+        &paths,
+        "omni-d",
+        (FIG_W, TITLE_H + 3 * ROW_H + TASK_H),
+        &["disturbance d"],
+    );
+    // no disturbance recorded (empty rows): no panel
+    let without = RobotSeries {
+        robot: "omni-q".into(),
+        d: vec![Vec::new(); 5000],
+        ..single
+    };
+    let paths = plot_robot(&without, &dir.0).unwrap();
+    let svg = std::fs::read_to_string(&paths[1]).unwrap();
+    assert!(
+        !svg.contains("disturbance d"),
+        "disturbance panel without data"
+    );
+}
+
 #[test]
 fn plot_compare_writes_both_runs() {
     let dir = TempDir::new("compare");

@@ -188,6 +188,7 @@ impl RunSession {
     /// the plots into `out`; the exit the verdicts call for.
     pub fn report(&self, run_id: u64, f: &Finished) -> Result<RunExit, RunError> {
         println!("{}", summary_table(&f.stats));
+        println!("{}", crate::summary::q_level::table(&f.stats));
         let ticks = self.fleet.manifest.run.ticks();
         let verdicts = crate::verdict::verdicts(&f.stats, &self.fleet.robots, &self.feas, ticks);
         println!("{}", crate::verdict::table(&verdicts));

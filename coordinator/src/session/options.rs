@@ -17,6 +17,9 @@ pub struct RunOptions {
     pub out: Option<PathBuf>,
     /// Refuse to start when a robot is infeasible.
     pub strict: bool,
+    /// Start even when some initial error is outside its funnel (|e(0)| ≥ ρ(0)), with a
+    /// warning; by default such a run is refused ([`crate::start_funnel`]).
+    pub allow_outside_funnel: bool,
     /// Where the controller and plant-sim binaries are (none: next to this executable).
     pub bin_dir: Option<PathBuf>,
     /// Override the manifest's time mode.

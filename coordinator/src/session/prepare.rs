@@ -1,5 +1,6 @@
 //! Step 0, preparing: the fleet loaded with the command line's overrides, its feasibility
-//! report printed, a strict run refused when a robot is infeasible, the output folder made.
+//! report printed, a strict run refused when a robot is infeasible, a start outside its
+//! funnel refused (unless allowed), the output folder made.
 
 use node_runtime::node::Shutdown;
 use protocol::Mode;
@@ -33,7 +34,8 @@ pub fn apply_overrides(
 
 impl RunSession {
     /// The session of a run, or the exit of a run refused before it starts (an invalid
-    /// manifest, printed; an infeasible robot with `strict`).
+    /// manifest, printed; an infeasible robot with `strict`; a start outside its funnel without
+    /// `allow_outside_funnel`).
     pub fn prepare(
         opts: RunOptions,
         shutdown: Shutdown,
@@ -54,6 +56,9 @@ impl RunSession {
         eprint!("{}", feasibility_table(&feas));
         if opts.strict && feas.iter().any(|f| !f.report.feasible) {
             eprintln!("--strict: refusing to start with infeasible robots");
+            return Ok(Err(RunExit::Infeasible));
+        }
+        if crate::start_funnel::refuse_start(&fleet, opts.allow_outside_funnel) {
             return Ok(Err(RunExit::Infeasible));
         }
         if let Some(dir) = &opts.out {

@@ -7,6 +7,7 @@
 //! * [`RobotStats`]: what a run reports per robot (in `summary.json`);
 //! * [`RobotTracker`] (`tracker`): accumulates them, state by state;
 //! * [`Percentiles`] (`percentiles`): round-trip percentiles;
+//! * [`QLevel`] (`q_level`): the time the error first enters |e_i| ≤ q_i on every axis;
 //! * [`table`] (`table`): the table `coordinator run` prints.
 
 use serde::{Deserialize, Serialize};
@@ -71,6 +72,12 @@ pub struct RobotStats {
     pub telemetry_seen: u64,
     /// Monitor intervals (events) by kind.
     pub events: std::collections::BTreeMap<String, u64>,
+    /// When |e_x,i| ≤ q_x,i first held on every axis, and from when it held to the end.
+    #[serde(default)]
+    pub q_level_x: QLevel,
+    /// The same for e_v against q_v (laws with a velocity stage; `None` otherwise).
+    #[serde(default)]
+    pub q_level_v: Option<QLevel>,
 }
 
 /// A deadline-miss interval ends this many ticks after the last miss (so a run missing
@@ -81,9 +88,11 @@ pub const DEADLINE_HOLD_TICKS: u64 = 100;
 pub const MAX_SERIES: usize = 40_000;
 
 mod percentiles;
+pub mod q_level;
 mod table;
 mod tracker;
 
 pub use percentiles::Percentiles;
+pub use q_level::QLevel;
 pub use table::table;
 pub use tracker::RobotTracker;

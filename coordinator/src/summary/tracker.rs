@@ -39,6 +39,8 @@ pub struct RobotTracker {
     seqs: Vec<u64>,
     /// The ticks whose command was already counted.
     cmd_seqs: crate::seq_window::SeqWindow,
+    /// q_x, and q_v of a law with a velocity stage (the time to the q-level).
+    q: (Vec<f64>, Option<Vec<f64>>),
     /// The statistics so far.
     pub stats: RobotStats,
 }
@@ -59,6 +61,7 @@ impl RobotTracker {
             // no ā_r assumption to monitor (single-stage law, baselines)
             (None, _) => vec![f64::INFINITY; n],
         };
+        let q = super::q_level::widths(cfg);
         Some(Self {
             a_r,
             d_bar: cfg.bounds.d_bar.clone(),
@@ -109,7 +112,10 @@ impl RobotTracker {
                 last_cmd_seq: None,
                 telemetry_seen: 0,
                 events: Default::default(),
+                q_level_x: Default::default(),
+                q_level_v: q.1.as_ref().map(|_| Default::default()),
             },
+            q,
             cfg: cfg.clone(),
         })
     }
@@ -135,6 +141,7 @@ impl RobotTracker {
             retain(&mut ser.rho_v, &keep);
             retain(&mut ser.task, &keep);
             retain(&mut ser.task_ref, &keep);
+            retain(&mut ser.d, &keep);
         }
         retain(&mut self.seqs, &keep);
         self.cmd_u.retain(|k, _| k.is_multiple_of(stride));
@@ -146,6 +153,7 @@ impl RobotTracker {
             robot: self.cfg.id.clone(),
             kind: format!("{:?}", self.cfg.kind).to_lowercase(),
             u_bar: self.u_bar.clone(),
+            d_bar: self.d_bar.clone(),
             ..Default::default()
         });
     }
@@ -202,6 +210,7 @@ impl RobotTracker {
             .law
             .step(s.t, &Measurement { x: &s.x, v: &s.v }, &self.x_ref);
         account_errors(&mut self.stats, &mut self.sum_sq, out, self.cfg.run.dt);
+        account_q_level(&mut self.stats, &self.q, s.t, out);
         if s.seq.is_multiple_of(self.series_stride) {
             if let Some(ser) = self.series.as_mut() {
                 push_series(ser, &mut self.seqs, &self.cfg, &self.x_ref, s, out);
@@ -437,6 +446,14 @@ fn account_errors(st: &mut RobotStats, sum_sq: &mut [f64], out: &LawOutput, dt: 
     }
 }
 
+/// One tick's errors against the q-level of each stage.
+fn account_q_level(st: &mut RobotStats, q: &(Vec<f64>, Option<Vec<f64>>), t: f64, out: &LawOutput) {
+    st.q_level_x.update(t, out.e_x.as_slice(), &q.0);
+    if let (Some(lv), Some(q_v)) = (st.q_level_v.as_mut(), q.1.as_ref()) {
+        lv.update(t, out.e_v.as_slice(), q_v);
+    }
+}
+
 /// One tick of the plot series (the tick's seq into `seqs`).
 fn push_series(
     ser: &mut crate::series::RobotSeries,
@@ -453,6 +470,10 @@ fn push_series(
     ser.rho_v.push(out.rho_v.as_slice().to_vec());
     ser.task.push(task_point(&cfg.plant, &s.x));
     ser.task_ref.push(task_point(&cfg.plant, x_ref));
+    ser.d.push(match cfg.disturbance {
+        protocol::Disturbance::None => Vec::new(),
+        _ => s.d.clone(),
+    });
     seqs.push(s.seq);
 }
 

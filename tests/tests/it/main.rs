@@ -12,4 +12,5 @@ mod recording;
 mod reliability;
 mod scale;
 mod security;
+mod start;
 mod topology;

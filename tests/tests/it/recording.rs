@@ -311,6 +311,8 @@ fn analyze_recomputes_the_live_summary_from_the_file() {
         "rtt_p50_us",
         "rtt_p99_us",
         "events",
+        "q_level_x",
+        "q_level_v",
     ];
     for lr in live["robots"].as_array().unwrap() {
         let id = lr["robot"].as_str().unwrap();

@@ -60,6 +60,7 @@ pub fn analyze_cmd(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
             a.run_id.map(|r| r.to_string()).unwrap_or_default()
         );
         print!("{}", table(&a.robots));
+        print!("{}", coordinator::summary::q_level::table(&a.robots));
         if let (Some(b), Some(p)) = (&b, &args.compare) {
             println!(
                 "\n{} (fleet {}, run {})",

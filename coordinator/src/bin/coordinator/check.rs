@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use coordinator::feasibility::{fleet_feasibility, table};
 use coordinator::fleet::Fleet;
 use coordinator::model_bounds::{self, estimate_fleet};
+use coordinator::start_funnel::{self, RobotStart};
 use plant_sim::bounds::EstimateOptions;
 
 use crate::ExitCode;
@@ -25,6 +26,20 @@ pub struct CheckArgs {
     /// Random samples per robot for --estimate-bounds (before local refinement).
     #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(1..))]
     pub samples: u64,
+    /// Warn about, instead of failing on (exit 3), a robot whose initial error is outside its
+    /// funnel (|e(0)| ≥ ρ(0) on some axis and stage).
+    #[arg(long)]
+    pub allow_outside_funnel: bool,
+}
+
+/// The start report in the JSON document: every robot's e(0) and ρ(0) per axis and stage.
+fn start_json(starts: &[RobotStart], allow: bool) -> serde_json::Value {
+    serde_json::json!({
+        "inside": start_funnel::all_inside(starts),
+        "allow_outside_funnel": allow,
+        "outside": start_funnel::outside_lines(starts),
+        "robots": starts,
+    })
 }
 
 pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
@@ -55,6 +70,8 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     };
     let reports = fleet_feasibility(&fleet);
     let feasible = reports.iter().all(|r| r.report.feasible);
+    let starts = start_funnel::fleet_start(&fleet);
+    let start_refused = !start_funnel::all_inside(&starts) && !args.allow_outside_funnel;
     let estimates = args.estimate_bounds.then(|| {
         estimate_fleet(
             &fleet.robots,
@@ -69,6 +86,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         .is_some_and(|(b, _)| b.iter().any(|r| !r.optimistic.is_empty()));
     if args.json {
         let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports});
+        doc["start"] = start_json(&starts, args.allow_outside_funnel);
         if let Some((b, skipped)) = &estimates {
             doc["estimated_bounds"] =
                 serde_json::json!({"optimistic": optimistic, "robots": b, "skipped": skipped});
@@ -76,12 +94,16 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print!("{}", table(&reports));
+        print!("{}", start_funnel::table(&starts));
+        if let Some(l) = start_funnel::verdict_line(&starts, args.allow_outside_funnel) {
+            println!("{l}");
+        }
         if let Some((b, skipped)) = &estimates {
             println!();
             print!("{}", model_bounds::table(b, skipped));
         }
     }
-    Ok(if !feasible {
+    Ok(if !feasible || start_refused {
         ExitCode::Infeasible
     } else if optimistic {
         ExitCode::Optimistic

@@ -20,7 +20,8 @@ pub enum ExitCode {
     Failed = 1,
     /// The manifest is invalid.
     Invalid = 2,
-    /// Some robot is infeasible (`check`, or `run --strict`).
+    /// Some robot is infeasible (`check`, or `run --strict`), or starts outside its funnel,
+    /// |e(0)| ≥ ρ(0) (`check`, `run`; not with `--allow-outside-funnel`).
     Infeasible = 3,
     /// `check --estimate-bounds`: feasible as declared, but some declared model bound is
     /// more optimistic than the plant model allows.
@@ -47,7 +48,8 @@ struct Cli {
 enum Cmd {
     /// Run a fleet: serve configs, spawn (or wait for) the nodes, start, watch, summarise.
     Run(run::RunArgs),
-    /// Validate a manifest and print its feasibility report; exit 0 feasible, 3 infeasible, 2 invalid,
+    /// Validate a manifest and print its feasibility report and start check; exit 0 feasible,
+    /// 3 infeasible or a start outside its funnel, 2 invalid,
     /// 4 declared bounds optimistic (with --estimate-bounds).
     Check(check::CheckArgs),
     /// The paper's comparison table: bounded PPC vs classic PPC, PID and MPC, in process.

@@ -26,6 +26,10 @@ pub struct RunArgs {
     /// Refuse to start when a robot is infeasible.
     #[arg(long)]
     pub strict: bool,
+    /// Start even when some robot's initial error is outside its funnel (|e(0)| ≥ ρ(0) on
+    /// some axis, position or velocity stage), with a warning; refused (exit 3) without it.
+    #[arg(long)]
+    pub allow_outside_funnel: bool,
     /// Where the controller and plant-sim binaries are (default: next to this one).
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
@@ -87,6 +91,7 @@ impl From<RunArgs> for RunOptions {
             no_spawn: a.no_spawn,
             out: a.out,
             strict: a.strict,
+            allow_outside_funnel: a.allow_outside_funnel,
             bin_dir: a.bin_dir,
             time_mode: a.time_mode.map(Mode::from),
             duration: a.duration,
