@@ -7,6 +7,7 @@ use coordinator::fleet::Fleet;
 use coordinator::model_bounds::{self, estimate_fleet};
 use coordinator::sampled::{self, fleet_sampled, RaisedFloor};
 use coordinator::session::prepare::apply_overrides;
+use coordinator::start_funnel::{self, RobotStart};
 use plant_sim::bounds::EstimateOptions;
 
 use crate::ExitCode;
@@ -41,6 +42,20 @@ pub struct CheckArgs {
     /// Check the run at this period dt (s) instead of the manifest's.
     #[arg(long)]
     pub dt: Option<f64>,
+    /// Warn about, instead of failing on (exit 3), a robot whose initial error is outside its
+    /// funnel (|e(0)| ≥ ρ(0) on some axis and stage).
+    #[arg(long)]
+    pub allow_outside_funnel: bool,
+}
+
+/// The start report in the JSON document: every robot's e(0) and ρ(0) per axis and stage.
+fn start_json(starts: &[RobotStart], allow: bool) -> serde_json::Value {
+    serde_json::json!({
+        "inside": start_funnel::all_inside(starts),
+        "allow_outside_funnel": allow,
+        "outside": start_funnel::outside_lines(starts),
+        "robots": starts,
+    })
 }
 
 pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
@@ -82,6 +97,8 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     let sampled = fleet_sampled(&fleet.robots, args.late_ticks);
     let sampled_holds = sampled.iter().all(|r| r.report.holds);
     let feasible = reports.iter().all(|r| r.report.feasible);
+    let starts = start_funnel::fleet_start(&fleet);
+    let start_refused = !start_funnel::all_inside(&starts) && !args.allow_outside_funnel;
     let estimates = args.estimate_bounds.then(|| {
         estimate_fleet(
             &fleet.robots,
@@ -97,6 +114,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     if args.json {
         let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports,
             "sampled": {"holds": sampled_holds, "robots": sampled, "raised": raised_json(&raised)}});
+        doc["start"] = start_json(&starts, args.allow_outside_funnel);
         if let Some((b, skipped)) = &estimates {
             doc["estimated_bounds"] =
                 serde_json::json!({"optimistic": optimistic, "robots": b, "skipped": skipped});
@@ -107,12 +125,17 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         println!();
         print!("{}", raised_lines(&raised));
         print!("{}", sampled::table(&sampled));
+        println!();
+        print!("{}", start_funnel::table(&starts));
+        if let Some(l) = start_funnel::verdict_line(&starts, args.allow_outside_funnel) {
+            println!("{l}");
+        }
         if let Some((b, skipped)) = &estimates {
             println!();
             print!("{}", model_bounds::table(b, skipped));
         }
     }
-    Ok(if !feasible {
+    Ok(if !feasible || start_refused {
         ExitCode::Infeasible
     } else if !sampled_holds {
         ExitCode::SampledLimit
