@@ -64,7 +64,8 @@ pub struct AxisFeasibility {
     pub stage1: Condition,
     /// Stage II (feas2): τ̄ ≥ (V_M + m̲_i d̄ + μ_v(p_v − q_v) + ā_r)/m̲. `None` for the single-stage law.
     pub stage2: Option<Condition>,
-    /// The largest disturbance bound d̄ both conditions tolerate (negative: none).
+    /// The largest disturbance bound d̄ both conditions tolerate (negative: none; −∞, JSON
+    /// null, when feas1, which d̄ cannot help, fails on a two-stage axis).
     pub d_bar_max: f64,
     /// The smallest τ̄ satisfying feas2 at the declared d̄ (two-stage only).
     pub tau_bar_min: Option<f64>,
@@ -79,6 +80,63 @@ pub struct AxisFeasibility {
     pub a_r_rigorous: f64,
     /// Whether feas2 also holds with the rigorous ā_r.
     pub stage2_rigorous_pass: Option<bool>,
+    /// The manifest's scripted disturbance on this axis against d̄ (Assumption 2), once
+    /// [`FeasibilityReport::check_scripted_disturbance`] has been given it; `None` before.
+    #[serde(default)]
+    pub scripted_disturbance: Option<ScriptedDisturbance>,
+}
+
+impl AxisFeasibility {
+    /// feas1, feas2 (when there is one) and the scripted disturbance (when checked) hold.
+    pub fn holds(&self) -> bool {
+        self.stage1.pass
+            && self.stage2.map(|c| c.pass).unwrap_or(true)
+            && self
+                .scripted_disturbance
+                .as_ref()
+                .map(|d| d.within)
+                .unwrap_or(true)
+    }
+}
+
+/// What the disturbance d of a plant acts on, and so which d̄ bounds it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DisturbanceEnters {
+    /// The generalized force of an EL plant, M ẍ + V + G = τ + d (joint torque for an arm):
+    /// the d̄ of feas2.
+    GeneralizedForce,
+    /// The velocity of a velocity-input plant, ẋ = R(θ) u + d, world frame: the d̄ of the
+    /// single-stage Stage I.
+    WorldVelocity,
+}
+
+/// A scripted disturbance's bound on one axis, compared with the declared d̄_i that the
+/// conditions assume (Assumption 2: |d_i(t)| ≤ d̄_i for all t).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScriptedDisturbance {
+    /// What d acts on.
+    pub enters: DisturbanceEnters,
+    /// sup over the run of the bound on |d_i(t)| (the terms acting together).
+    pub bound: f64,
+    /// The declared d̄_i.
+    pub d_bar: f64,
+    /// The bound stays within d̄_i over the whole run (equal is within).
+    pub within: bool,
+    /// Where the bound first exceeds d̄_i (`None` when it never does).
+    pub excess: Option<DisturbanceExcess>,
+}
+
+/// The first time a scripted disturbance's bound exceeds d̄_i.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DisturbanceExcess {
+    /// Run time (s) at which it starts.
+    pub t: f64,
+    /// The bound on |d_i| from then on (until a term stops).
+    pub bound: f64,
+    /// The terms starting to act then, named as in the manifest:
+    /// `disturbance.terms[1] (impulse)`.
+    pub terms: Vec<String>,
 }
 
 /// The per-axis report for one robot.
@@ -95,9 +153,17 @@ pub struct FeasibilityReport {
 impl FeasibilityReport {
     /// Axes whose conditions fail.
     pub fn failing_axes(&self) -> impl Iterator<Item = &AxisFeasibility> {
-        self.axes
-            .iter()
-            .filter(|a| !a.stage1.pass || a.stage2.map(|c| !c.pass).unwrap_or(false))
+        self.axes.iter().filter(|a| !a.holds())
+    }
+
+    /// Records the scripted disturbance's bound on each axis (`per_axis[i]` for axis i) and
+    /// makes the report infeasible where it exceeds d̄: the conditions assume |d| ≤ d̄, so a
+    /// scenario that scripts more voids them. Axes beyond `per_axis` are left unchecked.
+    pub fn check_scripted_disturbance(&mut self, per_axis: Vec<ScriptedDisturbance>) {
+        for (a, d) in self.axes.iter_mut().zip(per_axis) {
+            a.scripted_disturbance = Some(d);
+        }
+        self.feasible = self.axes.iter().all(AxisFeasibility::holds);
     }
 }
 
@@ -201,13 +267,7 @@ pub fn two_stage_report(
         let stage1 = Condition::new(v_bar, cx + v_r_bar + p_v);
         let need = |a_r: f64| (v_m + m_i * d_bar + cv + a_r) / m;
         let stage2 = Condition::new(tau_bar, need(a_r));
-        let d_bar_max = if m_i > 0.0 {
-            (m * tau_bar - v_m - cv - a_r) / m_i
-        } else if stage2.pass {
-            f64::INFINITY
-        } else {
-            f64::NEG_INFINITY
-        };
+        let d_bar_max = two_stage_d_bar_max(stage1.pass, m * tau_bar - v_m - cv - a_r, m_i);
         axes.push(AxisFeasibility {
             axis: i,
             stage1,
@@ -219,11 +279,10 @@ pub fn two_stage_report(
             a_r,
             a_r_rigorous,
             stage2_rigorous_pass: Some(tau_bar >= need(a_r_rigorous)),
+            scripted_disturbance: None,
         });
     }
-    let feasible = axes
-        .iter()
-        .all(|a| a.stage1.pass && a.stage2.map(|c| c.pass).unwrap_or(true));
+    let feasible = axes.iter().all(AxisFeasibility::holds);
     Ok(FeasibilityReport {
         axes,
         a_r_source: if inp.a_r.is_some() {
@@ -233,6 +292,22 @@ pub fn two_stage_report(
         },
         feasible,
     })
+}
+
+/// feas2 solved for d̄: d̄_max = (m̲τ̄ − V_M − μ_v(p_v − q_v) − ā_r)/m̲_i, given feas2's
+/// room `room` = m̲τ̄ − V_M − μ_v(p_v − q_v) − ā_r. feas1 does not contain d̄, so when it
+/// fails no d̄ is tolerated: −∞ (JSON null). With m̲_i = 0 the disturbance does not reach
+/// feas2: any d̄ (∞, JSON null) when the room is ≥ 0, none otherwise.
+fn two_stage_d_bar_max(stage1_pass: bool, room: f64, m_i: f64) -> f64 {
+    if !stage1_pass {
+        f64::NEG_INFINITY
+    } else if m_i > 0.0 {
+        room / m_i
+    } else if room >= 0.0 {
+        f64::INFINITY
+    } else {
+        f64::NEG_INFINITY
+    }
 }
 
 /// The single-stage condition v̄ ⪰ μ_x(p_x − q_x) + v̄_r + d̄, per axis, with d̄ the bound on
@@ -261,10 +336,11 @@ pub fn single_stage_report(
                 a_r: 0.0,
                 a_r_rigorous: 0.0,
                 stage2_rigorous_pass: None,
+                scripted_disturbance: None,
             }
         })
         .collect();
-    let feasible = axes.iter().all(|a| a.stage1.pass);
+    let feasible = axes.iter().all(AxisFeasibility::holds);
     Ok(FeasibilityReport {
         axes,
         a_r_source: ArSource::Declared,
@@ -372,6 +448,70 @@ mod tests {
         assert!(!bad.axes[0].stage1.pass);
         assert!((bad.axes[0].stage1.margin + 0.018).abs() < 1e-12);
         assert_eq!(bad.failing_axes().count(), 2);
+    }
+
+    /// feas1 holds no d̄: when it fails on a two-stage axis, d̄_max is −∞ there however much
+    /// room feas2 has, and the axis next to it keeps feas2's figure.
+    #[test]
+    fn d_bar_max_is_none_when_stage1_fails() {
+        let p = paper();
+        let ok = report(&p, 6.0, 2.0, 3.0, Some(6.0));
+        assert!(ok.axes[0].stage1.pass && ok.axes[0].d_bar_max > 2.0);
+        // v̄ = 5 < 5.018: feas1 fails; feas2's own room would still allow d̄ > 0
+        let bad = report(&p, 5.0, 2.0, 3.0, Some(6.0));
+        let a = &bad.axes[0];
+        assert!(!a.stage1.pass && a.stage2.unwrap().pass, "{a:?}");
+        assert_eq!(a.d_bar_max, f64::NEG_INFINITY);
+        let room = 1.5 * 10.0 - 5.0 - p.fv.max_contraction(0) - 6.0;
+        assert!(
+            room / 1.6 > 2.0,
+            "feas2 alone would tolerate {}",
+            room / 1.6
+        );
+        // one axis failing feas1 leaves the other's figure
+        let r = two_stage_report(&TwoStageFeasibilityInput {
+            rho_x: &p.fx,
+            rho_v: &p.fv,
+            v_bar: &[6.0, 5.0],
+            tau_bar: &[10.0; 2],
+            psi: BoundedTransform::Tanh { k: 5.0 },
+            bounds: &p.bounds,
+            d_bar: &[2.0; 2],
+            v_r_bar: &[3.0; 2],
+            a_r: Some(&[6.0; 2]),
+        })
+        .unwrap();
+        assert!((r.axes[0].d_bar_max - room / 1.6).abs() < 1e-12);
+        assert_eq!(r.axes[1].d_bar_max, f64::NEG_INFINITY);
+        assert_eq!(two_stage_d_bar_max(true, 1.0, 0.0), f64::INFINITY);
+        assert_eq!(two_stage_d_bar_max(true, -1.0, 0.0), f64::NEG_INFINITY);
+        assert_eq!(two_stage_d_bar_max(false, 1.0, 0.0), f64::NEG_INFINITY);
+    }
+
+    fn scripted(bound: f64, d_bar: f64) -> ScriptedDisturbance {
+        ScriptedDisturbance {
+            enters: DisturbanceEnters::GeneralizedForce,
+            bound,
+            d_bar,
+            within: bound <= d_bar,
+            excess: None,
+        }
+    }
+
+    /// A scripted disturbance above d̄ on one axis makes that axis, and the report, fail;
+    /// one within d̄ leaves a feasible report feasible.
+    #[test]
+    fn a_scripted_disturbance_above_d_bar_fails_its_axis() {
+        let p = paper();
+        let mut r = report(&p, 6.0, 2.0, 1.0, Some(6.0));
+        assert!(r.feasible);
+        r.check_scripted_disturbance(vec![scripted(2.0, 2.0), scripted(2.0, 2.0)]);
+        assert!(r.feasible && r.failing_axes().count() == 0);
+        r.check_scripted_disturbance(vec![scripted(2.0, 2.0), scripted(17.0, 2.0)]);
+        assert!(!r.feasible);
+        let failing: Vec<usize> = r.failing_axes().map(|a| a.axis).collect();
+        assert_eq!(failing, [1]);
+        assert!(r.axes[0].holds() && !r.axes[1].holds());
     }
 
     #[test]
