@@ -2,7 +2,9 @@
 
 use std::fmt::Write as _;
 
+use controller::feasibility::{DisturbanceEnters, DisturbanceExcess, ScriptedDisturbance};
 use controller::FeasibilityReport;
+use plant_sim::disturbance::{envelope_peak, first_excess, TermBound};
 use serde::{Deserialize, Serialize};
 
 use crate::fleet::Fleet;
@@ -38,13 +40,45 @@ pub fn robot_feasibility(cfg: &protocol::RobotConfig) -> Option<RobotFeasibility
         }
         (None, None) => (vec![0.0; cfg.dof()], false),
     };
-    let report = controller::build::feasibility_for(cfg, &v_r_bar).ok()?;
+    let mut report = controller::build::feasibility_for(cfg, &v_r_bar).ok()?;
+    report.check_scripted_disturbance(scripted_disturbance(cfg));
     Some(RobotFeasibility {
         robot: cfg.id.clone(),
         v_r_bar,
         v_r_measured: measured,
         report,
     })
+}
+
+/// The manifest's scripted disturbance of `cfg` against its declared d̄, per axis, over the
+/// run [0, duration]. plant-sim adds d to the generalized force of a torque-input plant
+/// (M v̇ = τ + d − V − G, so the d̄ of feas2) and to the world-frame velocity of the kinematic
+/// omni robot (ẋ = R(θ)u + d, the d̄ of its single-stage Stage I), so d_i is compared with
+/// d̄_i on the same axis in both cases.
+pub fn scripted_disturbance(cfg: &protocol::RobotConfig) -> Vec<ScriptedDisturbance> {
+    let enters = if cfg.kind.torque_input() {
+        DisturbanceEnters::GeneralizedForce
+    } else {
+        DisturbanceEnters::WorldVelocity
+    };
+    let horizon = cfg.run.duration;
+    (0..cfg.dof())
+        .map(|i| {
+            let d_bar = cfg.bounds.d_bar.get(i).copied().unwrap_or(0.0);
+            let excess = first_excess(&cfg.disturbance, i, d_bar, horizon);
+            ScriptedDisturbance {
+                enters,
+                bound: envelope_peak(&cfg.disturbance, i, horizon).0,
+                d_bar,
+                within: excess.is_none(),
+                excess: excess.map(|e| DisturbanceExcess {
+                    t: e.t,
+                    bound: e.bound,
+                    terms: e.terms.iter().map(TermBound::name).collect(),
+                }),
+            }
+        })
+        .collect()
 }
 
 fn f(v: f64) -> String {
@@ -74,7 +108,7 @@ pub fn table(reports: &[RobotFeasibility]) -> String {
     );
     for r in reports {
         for a in &r.report.axes {
-            let ok = a.stage1.pass && a.stage2.map(|c| c.pass).unwrap_or(true);
+            let ok = a.holds();
             let _ = writeln!(
                 s,
                 "{:<12} {:>4} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}  {}",
@@ -100,6 +134,7 @@ pub fn table(reports: &[RobotFeasibility]) -> String {
             );
         }
     }
+    s.push_str(&disturbance_table(reports));
     let bad: Vec<_> = reports
         .iter()
         .filter(|r| !r.report.feasible)
@@ -117,6 +152,68 @@ pub fn table(reports: &[RobotFeasibility]) -> String {
             "!!! INFEASIBLE: {} — the funnel guarantee does not hold for them",
             bad.join(", ")
         );
+    }
+    s
+}
+
+fn joined(v: impl Iterator<Item = f64>) -> String {
+    v.map(f).collect::<Vec<_>>().join(", ")
+}
+
+/// A robot's checked scripted disturbance per axis, `None` when it scripts none.
+fn scripted(r: &RobotFeasibility) -> Option<Vec<&ScriptedDisturbance>> {
+    let d: Vec<&ScriptedDisturbance> = r
+        .report
+        .axes
+        .iter()
+        .filter_map(|a| a.scripted_disturbance.as_ref())
+        .collect();
+    d.iter().any(|d| d.bound > 0.0).then_some(d)
+}
+
+/// The scripted disturbances against d̄ (Assumption 2), one line per robot that scripts one,
+/// and one more per axis where the bound exceeds d̄: from when, and which terms.
+pub fn disturbance_table(reports: &[RobotFeasibility]) -> String {
+    let mut s = String::new();
+    let rows: Vec<_> = reports
+        .iter()
+        .filter_map(|r| Some((r, scripted(r)?)))
+        .collect();
+    if rows.is_empty() {
+        return s;
+    }
+    let _ = writeln!(
+        s,
+        "scripted disturbance: sup |d_i(t)| over the run against the declared d_bar"
+    );
+    for (r, d) in rows {
+        let within = d.iter().all(|d| d.within);
+        let _ = writeln!(
+            s,
+            "{:<12} {:<18} bound {:<22} d_bar {:<22} {}",
+            r.robot,
+            match d[0].enters {
+                DisturbanceEnters::GeneralizedForce => "generalized force",
+                DisturbanceEnters::WorldVelocity => "velocity (world)",
+            },
+            joined(d.iter().map(|d| d.bound)),
+            joined(d.iter().map(|d| d.d_bar)),
+            if within { "within" } else { "INFEASIBLE" }
+        );
+        for (axis, e) in d
+            .iter()
+            .enumerate()
+            .filter_map(|(i, d)| Some((i, d.excess.as_ref()?)))
+        {
+            let _ = writeln!(
+                s,
+                "{:<12} axis {axis}: above d_bar from t = {} s, when {} starts (bound {})",
+                "",
+                f(e.t),
+                e.terms.join(" + "),
+                f(e.bound)
+            );
+        }
     }
     s
 }

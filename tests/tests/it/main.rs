@@ -2,6 +2,7 @@
 
 mod baselines;
 mod control_core;
+mod feasibility;
 mod fleet;
 mod harness;
 mod hostile;
