@@ -108,14 +108,21 @@ fn paper(robot: &str, disturbed: bool) -> Option<[f64; 3]> {
         .map(|(_, n, d)| if disturbed { *d } else { *n })
 }
 
-/// The Markdown table of two cases (nominal, disturbed), with the paper's mobile-robot
-/// numbers beside ours when `with_paper`.
-pub fn markdown(
-    title: &str,
-    nominal: &[CompareRow],
-    disturbed: &[CompareRow],
-    with_paper: bool,
-) -> String {
+/// One case of a comparison: its label in the table, its rows, and whether the paper's
+/// disturbed column (rather than its nominal one) stands beside it.
+#[derive(Debug, Clone, Copy)]
+pub struct CompareCase<'a> {
+    /// The case's label (`nominal`, `disturbed, beyond v̄`, …).
+    pub label: &'a str,
+    /// Its rows, one per law.
+    pub rows: &'a [CompareRow],
+    /// The paper's disturbed column goes beside it (else its nominal one).
+    pub paper_disturbed: bool,
+}
+
+/// The Markdown table of the cases, with the paper's mobile-robot numbers beside ours when
+/// `with_paper`.
+pub fn markdown(title: &str, cases: &[CompareCase<'_>], with_paper: bool) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "### {title}\n");
     let _ = writeln!(
@@ -124,8 +131,9 @@ pub fn markdown(
         p = if with_paper { " (ours / paper)" } else { "" }
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
-    for (case, rows, dist) in [("nominal", nominal, false), ("disturbed", disturbed, true)] {
-        for r in rows {
+    for c in cases {
+        let (case, dist) = (c.label, c.paper_disturbed);
+        for r in c.rows {
             let p = if with_paper {
                 paper(&r.robot, dist)
             } else {

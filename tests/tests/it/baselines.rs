@@ -58,6 +58,41 @@ fn omni_baselines_track_nominal_and_only_the_bounded_laws_respect_the_bound_when
     }
 }
 
+/// The disturbed case within the feasible range: `check` calls the bounded law feasible for
+/// it (its scripted disturbance within d̄, d̄ within d̄_max), and the bounded law keeps what
+/// the report promises: inside ρ_x the whole run, never demanding more than ū. The push
+/// beyond v̄ is reported infeasible for the same law.
+#[test]
+fn omni_bounded_law_keeps_its_funnel_under_the_feasible_push() {
+    let load = |m: &str| {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../deploy/fleets")
+            .join(m);
+        Fleet::load_file(&path).expect("comparison manifest loads")
+    };
+    let report = |m: &str| {
+        let fleet = load(m);
+        let cfg = fleet.robots.iter().find(|r| r.id == "ppc-bounded").unwrap();
+        coordinator::feasibility::robot_feasibility(cfg).expect("a report")
+    };
+    let feasible = report("compare-omni-disturbed-feasible.toml");
+    assert!(feasible.report.feasible, "{feasible:?}");
+    for a in &feasible.report.axes {
+        let d = a.scripted_disturbance.as_ref().unwrap();
+        assert!(d.within, "{a:?}");
+        if a.axis < 2 {
+            assert!(d.bound > 0.005, "the push adds to the drift on x, y: {a:?}");
+        }
+        assert!(d.d_bar <= a.d_bar_max, "{a:?}");
+    }
+    assert!(!report("compare-omni-disturbed.toml").report.feasible);
+    let rows = rows("compare-omni-disturbed-feasible.toml");
+    let bounded = get(&rows, "ppc-bounded");
+    assert!(bounded.worst_ex_ratio < 1.0, "{bounded:?}");
+    assert!(bounded.worst_u_ratio <= 1.0 + 1e-12, "{bounded:?}");
+    assert_eq!(bounded.ticks_over_bound, 0);
+}
+
 #[test]
 fn scara_baselines_track_nominal_and_exceed_the_bound_under_the_jerk() {
     let nominal = rows("compare-scara-nominal.toml");
