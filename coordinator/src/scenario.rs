@@ -25,7 +25,8 @@ pub struct Setup {
 pub trait TrajectoryDebug: Trajectory + std::fmt::Debug + Send + Sync {}
 impl<T: Trajectory + std::fmt::Debug + Send + Sync> TrajectoryDebug for T {}
 
-/// The paper's SCARA circle: centre (1.2, 0) m, radius 0.3 m, ω = 0.5 rad/s, elbow up.
+/// The SCARA's circle: centre (1.2, 0) m, radius 0.3 m, ω = 0.5 rad/s, elbow up — this
+/// project's choice (the paper says "circular trajectory" and gives no centre, radius or speed).
 pub fn scara_circle() -> TaskPath {
     TaskPath::Circle {
         center: [1.2, 0.0],
@@ -35,7 +36,8 @@ pub fn scara_circle() -> TaskPath {
     }
 }
 
-/// The paper's SCARA run with transform `psi` and disturbance `d`, at period `dt`.
+/// The SCARA with the paper's limits and funnels on [`scara_circle`], transform `psi` and
+/// disturbance `d`, at period `dt`.
 pub fn paper_scara(psi: BoundedTransform, d: Disturbance, dt: f64) -> Setup {
     let params = Scara2Params::default();
     let reference = ScaraIk::new(scara_circle(), params.l, params.l, Elbow::Up)
@@ -61,7 +63,8 @@ pub fn paper_scara(psi: BoundedTransform, d: Disturbance, dt: f64) -> Setup {
     }
 }
 
-/// The paper's sinusoidal disturbance on the SCARA: d_i = 2 sin(t) N·m.
+/// The SCARA's sinusoidal disturbance d = (2 sin t, 2 cos t) N·m: amplitude at the paper's
+/// d̄ = 2 N·m; the paper shows a sinusoid but gives no amplitude or frequency (ours).
 pub fn paper_scara_disturbance() -> Disturbance {
     Disturbance::Sinusoid {
         amplitude: vec![2.0],
