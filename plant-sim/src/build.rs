@@ -1,8 +1,9 @@
 //! The plant of a robot's resolved configuration.
 
-use protocol::{PlantParams, RobotConfig};
+use protocol::manifest::PerAxis;
+use protocol::{PandaArm, PlantParams, RobotConfig};
 
-use crate::chain::chain_from_urdf;
+use crate::chain::{chain_from_urdf, SerialChain};
 use crate::{ModelError, OmniDynamic, OmniKinematic, Plant, PlantModel, Scara2};
 
 /// The model of `cfg`'s plant.
@@ -22,8 +23,13 @@ pub fn model_for(cfg: &RobotConfig) -> Result<PlantModel, ModelError> {
                     "must be finite and >= 0",
                 ));
             }
-            let mut arm = crate::chain::panda(p.friction, p.viscous)
+            let limits = match p.arm {
+                PandaArm::Fer => &crate::chain::FER_LIMITS,
+                PandaArm::Fr3LimitsOnFerDynamics => &crate::chain::FR3_LIMITS,
+            };
+            let mut arm = crate::chain::panda_with_limits(p.friction, p.viscous, limits)
                 .map_err(|e| ModelError::new("panda", f64::NAN, e.to_string()))?;
+            with_armature(&mut arm, &p.armature, "panda.armature", "the Panda")?;
             arm.set_gravity_compensation(p.gravity_compensated);
             PlantModel::El(Box::new(arm))
         }
@@ -40,10 +46,38 @@ pub fn model_for(cfg: &RobotConfig) -> Result<PlantModel, ModelError> {
                     format!("{} has {} movable joints", u.path, arm.links().len()),
                 ));
             }
+            with_armature(&mut arm, &u.armature, "urdf.armature", &u.path)?;
             arm.set_gravity_compensation(u.gravity_compensated);
             PlantModel::El(Box::new(arm))
         }
     })
+}
+
+/// Sets a chain's motor inertia from the manifest's `armature` (one value, or one per
+/// joint); errors name `field` and the arm (`what`).
+fn with_armature(
+    arm: &mut SerialChain,
+    armature: &PerAxis,
+    field: &str,
+    what: &str,
+) -> Result<(), ModelError> {
+    let n = arm.links().len();
+    let a = armature.resolve(n).ok_or_else(|| {
+        ModelError::new(
+            field,
+            armature.len() as f64,
+            format!("values given; {what} has {n} joints (give one value or {n})"),
+        )
+    })?;
+    if let Some(i) = a.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+        return Err(ModelError::new(
+            format!("{field}[{i}]"),
+            a[i],
+            "motor inertia (kg·m²) must be finite and >= 0",
+        ));
+    }
+    arm.set_armature(&a)
+        .map_err(|e| ModelError::new(field, f64::NAN, e.to_string()))
 }
 
 /// A plant at t = 0 in `cfg`'s initial state (x0 must be resolved; v0 defaults to 0).

@@ -29,6 +29,11 @@ pub trait ElModel: Send + Sync + std::fmt::Debug {
     fn q_range(&self) -> Option<(&[f64], &[f64])> {
         None
     }
+    /// Joint velocity limits, when the model has them (the hardware's, e.g. Franka's
+    /// published q̇ max); reported by `coordinator check`, never enforced.
+    fn qd_limit(&self) -> Option<&[f64]> {
+        None
+    }
     /// Attaches a point-mass payload (link, mass, position in the link frame); `false` when
     /// the model has no links to attach it to.
     fn set_payload(&mut self, _payload: Option<(usize, f64, [f64; 3])>) -> bool {

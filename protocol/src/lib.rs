@@ -46,7 +46,7 @@ pub use messages::{
     TelemetryBatchMsg, TelemetryMsg, JOINT_RANGE_EVENT, SAFE_STOP_EVENT,
 };
 pub use plant_params::{
-    OmniDynamicParams, OmniParams, PandaParams, PayloadChange, PlantParams, Scara2Params,
+    OmniDynamicParams, OmniParams, PandaArm, PandaParams, PayloadChange, PlantParams, Scara2Params,
     UrdfParams,
 };
 pub use published::{PublishedMsg, PutCounts};

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::manifest::PerAxis;
+
 /// Parameters of the two-link SCARA arm (two uniform rods of mass m and length l).
 ///
 /// The default is a true SCARA: g = 0, because the arm moves in the horizontal plane and
@@ -82,6 +84,11 @@ impl Default for OmniDynamicParams {
     }
 }
 
+/// No motor inertia: link inertias only (the default, so existing results are unchanged).
+fn no_armature() -> PerAxis {
+    PerAxis::Scalar(0.0)
+}
+
 fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
 }
@@ -98,6 +105,10 @@ pub struct UrdfParams {
     /// The actuators add G(q) to the command (as a gravity-compensating torque interface).
     #[serde(default)]
     pub gravity_compensated: bool,
+    /// Reflected motor inertia per movable joint, I_a (kg·m²; kg on a prismatic joint),
+    /// added to M(q)'s diagonal: one value for every joint or one per joint, ≥ 0; default 0.
+    #[serde(default = "no_armature")]
+    pub armature: PerAxis,
     /// Movable joints: filled in by the coordinator when it reads the file.
     #[serde(default)]
     pub dof: usize,
@@ -122,10 +133,31 @@ pub struct PayloadChange {
     pub at: f64,
 }
 
+/// Which Franka arm's limits a `panda` robot has. Both use the FER's dynamics (Gaz et al.
+/// 2019, identified on an FER); no identified FR3 dynamics are published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PandaArm {
+    /// Franka Emika Robot (Panda): franka_ros `joint_limits.yaml`.
+    #[default]
+    Fer,
+    /// Franka Research 3 joint position, velocity and torque limits (Franka's published
+    /// "limits for Franka Research 3") on the FER's dynamics: `fr3-limits-on-fer-dynamics`.
+    #[serde(rename = "fr3-limits-on-fer-dynamics")]
+    Fr3LimitsOnFerDynamics,
+}
+
 /// Parameters of the simulated Franka Emika Panda.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PandaParams {
+    /// Whose joint limits: `fer` (default) or `fr3-limits-on-fer-dynamics`.
+    pub arm: PandaArm,
+    /// Reflected motor inertia per joint, I_a (kg·m²), added to M(q)'s diagonal: one value
+    /// for all 7 joints or one per joint, ≥ 0. Default 0 (link inertias only). Franka
+    /// publishes no per-joint value; MuJoCo Menagerie's Panda sets 0.1 on every joint, a
+    /// modelling choice of that model (docs/models.md).
+    pub armature: PerAxis,
     /// Gaz et al. sigmoid joint friction on.
     pub friction: bool,
     /// Extra viscous friction on every joint (N·m·s/rad).
@@ -143,6 +175,8 @@ impl Default for PandaParams {
             viscous: 0.0,
             gravity_compensated: true,
             payload: None,
+            arm: PandaArm::Fer,
+            armature: no_armature(),
         }
     }
 }

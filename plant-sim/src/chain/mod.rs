@@ -5,14 +5,22 @@
 //! * M(q) by the composite-rigid-body algorithm ([`SerialChain::crba`], O(n²)); the
 //!   Newton–Euler "unit vector" method ([`SerialChain::mass_matrix_by_rnea`], O(n³)) is kept as
 //!   an independent check;
-//! * forward dynamics through the crate's in-place Cholesky solve (via [`crate::ElModel`]).
+//! * forward dynamics through the crate's in-place Cholesky solve (via [`crate::ElModel`]);
+//! * motor inertia (armature): the reflected rotor inertia I_a,i of each joint's motor and
+//!   gearbox, added to M(q)'s diagonal — M(q) = M_links(q) + diag(I_a) — in both CRBA and
+//!   Newton–Euler (τ_i gains I_a,i q̈_i), so every consumer of M (forward dynamics, bounds
+//!   estimation, energy) sees it ([`SerialChain::set_armature`]). This is the rotor model
+//!   MuJoCo's `armature` uses: the rotor's gyroscopic coupling with the links is neglected.
 //!
 //! Fixed-size stack buffers (at most [`MAX_DOF`] joints): no heap allocation per evaluation.
 
 mod panda;
 mod urdf;
 
-pub use panda::{panda, PANDA_QD_MAX, PANDA_Q_MAX, PANDA_Q_MIN, PANDA_TAU_MAX};
+pub use panda::{
+    panda, panda_with_limits, ArmLimits, FER_LIMITS, FR3_LIMITS, FR3_QD_MAX, FR3_Q_MAX, FR3_Q_MIN,
+    FR3_TAU_MAX, PANDA_QD_MAX, PANDA_Q_MAX, PANDA_Q_MIN, PANDA_TAU_MAX,
+};
 pub use urdf::{chain_from_urdf, UrdfError};
 
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
@@ -139,6 +147,10 @@ pub struct SerialChain {
     q_max: Vec<f64>,
     compensate_gravity: bool,
     payload: Option<(usize, f64, Vector3<f64>)>,
+    /// Reflected motor inertia per joint (kg·m², or kg for a prismatic joint), ≥ 0.
+    armature: Vec<f64>,
+    /// Joint velocity limits (rad/s or m/s), when known; reported, never enforced.
+    qd_max: Option<Vec<f64>>,
 }
 
 /// Why a chain cannot be built.
@@ -214,7 +226,59 @@ impl SerialChain {
             q_max,
             compensate_gravity: false,
             payload: None,
+            armature: vec![0.0; n],
+            qd_max: None,
         })
+    }
+
+    /// Sets the reflected motor inertia I_a of each joint (kg·m² for a revolute joint, kg for
+    /// a prismatic one): M(q) becomes M_links(q) + diag(I_a). One value per joint, finite
+    /// and ≥ 0; the default is 0 on every joint (link inertias only).
+    pub fn set_armature(&mut self, armature: &[f64]) -> Result<(), ChainError> {
+        let n = self.links.len();
+        if armature.len() != n {
+            return Err(ChainError::Limits {
+                field: "armature",
+                message: format!("has {} values for {n} joints", armature.len()),
+            });
+        }
+        if let Some(i) = armature.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
+            return Err(ChainError::Limits {
+                field: "armature",
+                message: format!(
+                    "joint {} ({}): {} must be finite and >= 0",
+                    i,
+                    self.links[i].name,
+                    armature[i]
+                ),
+            });
+        }
+        self.armature = armature.to_vec();
+        Ok(())
+    }
+
+    /// The reflected motor inertia per joint.
+    pub fn armature(&self) -> &[f64] {
+        &self.armature
+    }
+
+    /// Sets (or clears) the joint velocity limits: one value per joint, > 0 (∞ where a joint
+    /// has none). Reported (`coordinator check` compares v̄ with them), never enforced.
+    pub fn set_velocity_limit(&mut self, qd_max: Option<Vec<f64>>) -> Result<(), ChainError> {
+        if let Some(v) = &qd_max {
+            if v.len() != self.links.len() || v.iter().any(|x| x.is_nan() || *x <= 0.0) {
+                return Err(ChainError::Limits {
+                    field: "qd_max",
+                    message: format!(
+                        "{} values for {} joints, each must be > 0",
+                        v.len(),
+                        self.links.len()
+                    ),
+                });
+            }
+        }
+        self.qd_max = qd_max;
+        Ok(())
     }
 
     /// Replaces the gravity vector (base frame).
@@ -261,7 +325,7 @@ impl SerialChain {
     }
 
     /// Recursive Newton–Euler: τ = M(q) q̈ + V(q, q̇) + (G(q) if `gravity`) — friction not
-    /// included. Writes τ into `tau`.
+    /// included; M includes the armature (τ_i += I_a,i q̈_i). Writes τ into `tau`.
     pub fn rnea(&self, q: &[f64], qd: &[f64], qdd: &[f64], gravity: bool, tau: &mut [f64]) {
         let n = self.links.len();
         let z = Vector3::z();
@@ -323,7 +387,7 @@ impl SerialChain {
             tau[i] = match self.links[i].kind {
                 JointKind::Revolute => ni.dot(&z),
                 JointKind::Prismatic => fi.dot(&z),
-            };
+            } + self.armature[i] * qdd[i];
             f_next = fi;
             n_next = ni;
         }
@@ -338,7 +402,8 @@ impl SerialChain {
     /// * the spatial force that a unit rate of joint i causes on that composite body —
     ///   revolute: (n, f) = (J_c z, z × h_c); prismatic: (h_c × z, m_c z) —
     ///   projected on joint i gives M_ii and, carried to each parent frame
-    ///   (f ← R f, n ← R n + p × R f), on joint j < i gives M_ji = M_ij.
+    ///   (f ← R f, n ← R n + p × R f), on joint j < i gives M_ji = M_ij;
+    /// * plus the armature on the diagonal: M_ii += I_a,i.
     pub fn crba(&self, q: &[f64], m: &mut DMatrix<f64>) {
         let n = self.links.len();
         let z = Vector3::z();
@@ -380,7 +445,7 @@ impl SerialChain {
                 JointKind::Revolute => (jc[i] * z, z.cross(&hc[i])),
                 JointKind::Prismatic => (hc[i].cross(&z), mc[i] * z),
             };
-            m[(i, i)] = project(i, &nn, &ff);
+            m[(i, i)] = project(i, &nn, &ff) + self.armature[i];
             for j in (0..i).rev() {
                 let (r, p) = (rots[j + 1], ps[j + 1]);
                 ff = r * ff;
@@ -461,6 +526,10 @@ impl ElModel for SerialChain {
 
     fn q_range(&self) -> Option<(&[f64], &[f64])> {
         Some((&self.q_min, &self.q_max))
+    }
+
+    fn qd_limit(&self) -> Option<&[f64]> {
+        self.qd_max.as_deref()
     }
 
     fn set_payload(&mut self, payload: Option<(usize, f64, [f64; 3])>) -> bool {

@@ -20,6 +20,49 @@ pub const PANDA_QD_MAX: [f64; 7] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61
 /// Joint torque limits (N·m).
 pub const PANDA_TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
 
+/// Franka Research 3 joint position lower limits (rad): Franka's published "limits for
+/// Franka Research 3" (FCI documentation, control parameters), as listed in
+/// `shared/reference/robot-models.md`.
+pub const FR3_Q_MIN: [f64; 7] = [
+    -2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159,
+];
+/// FR3 joint position upper limits (rad), same source.
+pub const FR3_Q_MAX: [f64; 7] = [2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159];
+/// FR3 joint velocity limits (rad/s), same source. (The FR3's q̇ limits also shrink near the
+/// position limits — libfranka's `computeUpperLimitsJointVelocity`; these are the maxima.)
+pub const FR3_QD_MAX: [f64; 7] = [2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26];
+/// FR3 joint torque limits (N·m), same source (equal to the FER's).
+pub const FR3_TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
+
+/// One arm's joint limits: positions, velocities, torques.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmLimits {
+    /// q min (rad).
+    pub q_min: [f64; 7],
+    /// q max (rad).
+    pub q_max: [f64; 7],
+    /// q̇ max (rad/s).
+    pub qd_max: [f64; 7],
+    /// τ max (N·m).
+    pub tau_max: [f64; 7],
+}
+
+/// The FER's limits (franka_ros `joint_limits.yaml`).
+pub const FER_LIMITS: ArmLimits = ArmLimits {
+    q_min: PANDA_Q_MIN,
+    q_max: PANDA_Q_MAX,
+    qd_max: PANDA_QD_MAX,
+    tau_max: PANDA_TAU_MAX,
+};
+
+/// The FR3's published limits.
+pub const FR3_LIMITS: ArmLimits = ArmLimits {
+    q_min: FR3_Q_MIN,
+    q_max: FR3_Q_MAX,
+    qd_max: FR3_QD_MAX,
+    tau_max: FR3_TAU_MAX,
+};
+
 /// (a, d, α) per joint, modified DH; θ offsets are 0.
 const MDH: [(f64, f64, f64); 7] = [
     (0.0, 0.333, 0.0),
@@ -130,9 +173,20 @@ const FRICTION: [(f64, f64, f64); 7] = [
     (0.56489, 10.336, 0.0035526),
 ];
 
-/// The Panda under gravity g = (0, 0, −9.81) m/s², with friction when `friction` is set
-/// (plus `viscous` N·m·s/rad on every joint) and the actuators' torque limits.
+/// The Panda (FER) under gravity g = (0, 0, −9.81) m/s², with friction when `friction` is
+/// set (plus `viscous` N·m·s/rad on every joint) and the FER's limits; no armature.
 pub fn panda(friction: bool, viscous: f64) -> Result<SerialChain, ChainError> {
+    panda_with_limits(friction, viscous, &FER_LIMITS)
+}
+
+/// The FER's dynamics (kinematics, Gaz et al. inertials and friction) with `limits`: the
+/// FER's own ([`FER_LIMITS`]) or the FR3's ([`FR3_LIMITS`], "FR3 limits on FER dynamics":
+/// no identified FR3 dynamics are published).
+pub fn panda_with_limits(
+    friction: bool,
+    viscous: f64,
+    limits: &ArmLimits,
+) -> Result<SerialChain, ChainError> {
     let links = (0..7)
         .map(|i| {
             let (a, d, alpha) = MDH[i];
@@ -163,11 +217,13 @@ pub fn panda(friction: bool, viscous: f64) -> Result<SerialChain, ChainError> {
             l
         })
         .collect();
-    SerialChain::new(
+    let mut arm = SerialChain::new(
         links,
         Vector3::new(0.0, 0.0, -9.81),
-        PANDA_TAU_MAX.to_vec(),
-        PANDA_Q_MIN.to_vec(),
-        PANDA_Q_MAX.to_vec(),
-    )
+        limits.tau_max.to_vec(),
+        limits.q_min.to_vec(),
+        limits.q_max.to_vec(),
+    )?;
+    arm.set_velocity_limit(Some(limits.qd_max.to_vec()))?;
+    Ok(arm)
 }

@@ -244,3 +244,101 @@ fn payload_adds_its_weight_and_friction_opposes_motion() {
     assert_eq!(f.torque(0.0), 0.0);
     assert!(f.torque(1.0) > 0.0 && f.torque(-1.0) < 0.0);
 }
+
+fn armature_strategy() -> impl Strategy<Value = Vec<f64>> {
+    proptest::collection::vec(0.0f64..0.3, 7)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Motor inertia adds exactly diag(I_a) to M(q), in CRBA and in the Newton–Euler
+    /// unit-vector M alike (so the two stay equal).
+    #[test]
+    fn armature_adds_its_diagonal_to_the_mass_matrix(q in q_in_range(), a in armature_strategy()) {
+        let bare = arm();
+        let mut with = arm();
+        with.set_armature(&a).unwrap();
+        let expected = mass(&bare, &q) + DMatrix::from_diagonal(&DVector::from_column_slice(&a));
+        let got = mass(&with, &q);
+        prop_assert!((&got - &expected).abs().max() < 1e-12, "M {got} vs M₀ + diag(a) {expected}");
+        let mut by_rnea = DMatrix::zeros(7, 7);
+        with.mass_matrix_by_rnea(&q, &mut by_rnea);
+        prop_assert!((&by_rnea - &expected).abs().max() < 1e-12);
+    }
+}
+
+/// The simulated arm's acceleration under a torque is (M₀ + diag(I_a))⁻¹ (τ − G), with M₀
+/// the link-only mass matrix: the plant's forward dynamics sees the armature. A heavy
+/// armature slows the distal joints by much more than their own link inertia would.
+#[test]
+fn armature_changes_the_simulated_acceleration_accordingly() {
+    let q0 = [0.1, -0.6, 0.2, -2.0, 0.3, 1.5, 0.4];
+    let tau = [5.0, -3.0, 2.0, 4.0, 1.0, -1.0, 0.5];
+    let a = [0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.2];
+    let dt = 1e-6;
+    let accel = |c: &SerialChain| {
+        let mut p = Plant::new(
+            PlantModel::El(Box::new(c.clone())),
+            &q0,
+            &[0.0; 7],
+            dt,
+            1,
+            Disturbance::None,
+        )
+        .unwrap();
+        p.step(&tau).unwrap();
+        p.v().as_slice().iter().map(|v| v / dt).collect::<Vec<_>>()
+    };
+    let bare = arm();
+    let mut g = [0.0; 7];
+    bare.bias(&q0, &[0.0; 7], &mut g);
+    let mut m = mass(&bare, &q0) + DMatrix::from_diagonal(&DVector::from_column_slice(&a));
+    let mut expected: Vec<f64> = (0..7).map(|i| tau[i] - g[i]).collect();
+    cholesky_solve_in_place(&mut m, &mut expected).unwrap();
+    let mut with = arm();
+    with.set_armature(&a).unwrap();
+    let got = accel(&with);
+    let scale = expected.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+    for i in 0..7 {
+        assert!(
+            (got[i] - expected[i]).abs() < 1e-4 * scale,
+            "q̈[{i}] {} vs (M₀ + diag a)⁻¹(τ − G) {}",
+            got[i],
+            expected[i]
+        );
+    }
+    let without = accel(&bare);
+    assert!(
+        without[6].abs() > 5.0 * got[6].abs(),
+        "joint 7: {} without armature, {} with",
+        without[6],
+        got[6]
+    );
+}
+
+#[test]
+fn armature_is_refused_when_negative_or_of_the_wrong_length() {
+    let mut c = arm();
+    let e = c.set_armature(&[0.1; 6]).unwrap_err().to_string();
+    assert!(e.contains("armature") && e.contains("6 values"), "{e}");
+    let e = c
+        .set_armature(&[0.1, 0.1, -0.1, 0.1, 0.1, 0.1, 0.1])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("armature") && e.contains("panda_link3"), "{e}");
+    assert_eq!(c.armature(), &[0.0; 7]);
+}
+
+#[test]
+fn fer_and_fr3_limits_are_franka_s_published_ones() {
+    let fer = arm();
+    assert_eq!(fer.qd_limit(), Some(&PANDA_QD_MAX[..]));
+    let fr3 = panda_with_limits(false, 0.0, &FR3_LIMITS).unwrap();
+    assert_eq!(fr3.qd_limit(), Some(&FR3_QD_MAX[..]));
+    assert_eq!(fr3.tau_limit(), &FR3_TAU_MAX[..]);
+    assert_eq!(fr3.q_limits(), (&FR3_Q_MIN[..], &FR3_Q_MAX[..]));
+    // same dynamics
+    let q = [0.1, -0.6, 0.2, -2.0, 0.3, 1.5, 0.4];
+    assert_eq!(mass(&fer, &q), mass(&fr3, &q));
+}

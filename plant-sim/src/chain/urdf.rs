@@ -18,7 +18,10 @@
 //! * limits: `tau_max` = `<limit effort>` (must be finite and > 0 for every movable joint —
 //!   URDF's default is 0, so a missing effort is an error naming the joint), the position
 //!   range = `<limit lower upper>` for revolute and prismatic joints and (−∞, +∞) for
-//!   continuous ones. `<limit velocity>` is not used (a [`SerialChain`] has no velocity limit);
+//!   continuous ones; `<limit velocity>` becomes the chain's velocity limit (reported by
+//!   `coordinator check`, never enforced; 0 or missing = none, ∞);
+//! * motor inertia is not part of URDF: the manifest's `urdf.armature` sets it
+//!   ([`SerialChain::set_armature`]);
 //! * friction: `<dynamics damping>` becomes the viscous coefficient [`Friction::viscous`].
 //!
 //! **Not supported / ignored.**
@@ -386,6 +389,7 @@ impl<'a> Tree<'a> {
 struct JointLimits {
     align: Rotation3<f64>,
     effort: f64,
+    velocity: f64,
     lo: f64,
     hi: f64,
     damping: f64,
@@ -428,9 +432,15 @@ fn joint_limits(j: &urdf_rs::Joint) -> Result<JointLimits, UrdfError> {
     if !(damping.is_finite() && damping >= 0.0) {
         return Err(bad(format!("damping {damping} must be finite and >= 0")));
     }
+    let v = j.limit.velocity;
     Ok(JointLimits {
         align: align_z_to(&(axis / norm)),
         effort,
+        velocity: if v.is_finite() && v > 0.0 {
+            v
+        } else {
+            f64::INFINITY
+        },
         lo,
         hi,
         damping,
@@ -442,6 +452,7 @@ fn joint_limits(j: &urdf_rs::Joint) -> Result<JointLimits, UrdfError> {
 struct Bodies {
     out: Vec<Link>,
     tau_max: Vec<f64>,
+    qd_max: Vec<f64>,
     q_min: Vec<f64>,
     q_max: Vec<f64>,
 }
@@ -502,6 +513,7 @@ impl Bodies {
             },
         });
         self.tau_max.push(lim.effort);
+        self.qd_max.push(lim.velocity);
         self.q_min.push(lim.lo);
         self.q_max.push(lim.hi);
         Ok(pose)
@@ -555,10 +567,13 @@ fn chain_from_robot(
     let Bodies {
         out,
         tau_max,
+        qd_max,
         q_min,
         q_max,
     } = bodies;
-    Ok(SerialChain::new(out, gravity, tau_max, q_min, q_max)?)
+    let mut chain = SerialChain::new(out, gravity, tau_max, q_min, q_max)?;
+    chain.set_velocity_limit(Some(qd_max))?;
+    Ok(chain)
 }
 
 #[cfg(test)]
