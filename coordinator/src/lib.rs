@@ -12,6 +12,7 @@
 //! * [`histogram`]: constant-memory latency histograms (percentiles within 0.8 %).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
+//! * [`joint_limits`]: v̄ and τ̄ against each joint's velocity and torque limits.
 //! * [`model_bounds`]: m̲, m̲_i, V_M estimated from the plant models, against the manifest.
 //! * [`summary`]: per-robot run statistics from state and commands (a shadow law, not the
 //!   controllers' telemetry).
@@ -46,6 +47,7 @@ pub mod fleet;
 pub mod fuzzing;
 pub mod histogram;
 pub mod hops;
+pub mod joint_limits;
 pub mod live_view;
 pub mod model_bounds;
 pub mod monitor;

@@ -247,9 +247,7 @@ impl SerialChain {
                 field: "armature",
                 message: format!(
                     "joint {} ({}): {} must be finite and >= 0",
-                    i,
-                    self.links[i].name,
-                    armature[i]
+                    i, self.links[i].name, armature[i]
                 ),
             });
         }

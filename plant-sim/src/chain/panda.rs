@@ -23,9 +23,7 @@ pub const PANDA_TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
 /// Franka Research 3 joint position lower limits (rad): Franka's published "limits for
 /// Franka Research 3" (FCI documentation, control parameters), as listed in
 /// `shared/reference/robot-models.md`.
-pub const FR3_Q_MIN: [f64; 7] = [
-    -2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159,
-];
+pub const FR3_Q_MIN: [f64; 7] = [-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159];
 /// FR3 joint position upper limits (rad), same source.
 pub const FR3_Q_MAX: [f64; 7] = [2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159];
 /// FR3 joint velocity limits (rad/s), same source. (The FR3's q̇ limits also shrink near the

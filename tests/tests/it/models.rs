@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use coordinator::fleet::Fleet;
 use coordinator::sim::simulate_config;
@@ -164,4 +165,102 @@ fn plant_reports_joint_range_exits_as_events() {
     assert!(t(opened[1], "value") < -0.3);
     let counts: BTreeMap<String, u64> = run_summary(&out).robots[0].events.clone();
     assert_eq!(counts.get("joint-range"), Some(&2), "{counts:?}");
+}
+
+/// `coordinator check` flags a v̄ above a joint's velocity limit and a τ̄ above its torque
+/// limit, per robot and axis, naming the joint and the limit: the shipped Panda manifest's
+/// v̄ = 6 rad/s (the paper's) is above every FER joint velocity limit; a τ̄ above joint 7's
+/// 12 N·m makes the robot infeasible (exit 3); with the FR3's limits joint 5 allows 5.26 rad/s.
+#[test]
+fn check_flags_v_bar_and_tau_bar_above_the_joint_limits() {
+    let dir = TempDir::new("joint-limits");
+    let run_check = |name: &str, path: &std::path::Path| {
+        let mut c = Proc::start(
+            dir.path(),
+            name,
+            "coordinator",
+            &["check".into(), path.display().to_string()],
+        );
+        let code = c.wait_ok(Duration::from_secs(60)).code();
+        (code, c.stdout())
+    };
+    let shipped = deploy("fleets/panda-nominal.toml");
+    let (_, out) = run_check("check-shipped", &shipped);
+    for (axis, limit) in [(0, "2.175"), (3, "2.175"), (4, "2.61"), (6, "2.61")] {
+        let line = format!(
+            "panda-1 axis {axis} (joint {}): v_bar = 6 rad/s is above its velocity limit {limit} rad/s",
+            axis + 1
+        );
+        assert!(out.contains(&line), "{line:?} missing in:\n{out}");
+    }
+    let text = std::fs::read_to_string(&shipped).unwrap();
+    let over = text.replace(
+        "tau_bar = 8.0",
+        "tau_bar = [8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 12.5]",
+    );
+    assert_ne!(over, text);
+    let (code, out) = run_check("check-tau", &dir.write("tau.toml", &over));
+    assert_eq!(code, Some(3), "{out}");
+    assert!(
+        out.contains(
+            "panda-1 axis 6 (joint 7): tau_bar = 12.5 N·m is above its torque limit 12 N·m"
+        ),
+        "{out}"
+    );
+    let fr3 = text.replace(
+        "v_bar = 6.0",
+        "v_bar = [2.0, 2.0, 2.0, 2.0, 5.0, 4.0, 5.0]\npanda = { arm = \"fr3-limits-on-fer-dynamics\" }",
+    );
+    let (_, out) = run_check("check-fr3", &dir.write("fr3.toml", &fr3));
+    assert!(
+        !out.contains("JOINT LIMIT"),
+        "within the FR3's limits:\n{out}"
+    );
+    let (_, out) = run_check(
+        "check-fer",
+        &dir.write(
+            "fer.toml",
+            &fr3.replace("fr3-limits-on-fer-dynamics", "fer"),
+        ),
+    );
+    assert!(
+        out.contains(
+            "panda-1 axis 4 (joint 5): v_bar = 5 rad/s is above its velocity limit 2.61 rad/s"
+        ),
+        "{out}"
+    );
+}
+
+/// `panda.armature` (and `urdf.armature`) is checked while the manifest is validated: a
+/// wrong length or a negative value is refused, naming the robot and the field.
+#[test]
+fn armature_is_validated_naming_the_robot_and_field() {
+    let text = std::fs::read_to_string(deploy("fleets/panda-nominal.toml")).unwrap();
+    let with = |armature: &str| format!("{text}panda = {{ armature = {armature} }}\n");
+    let ok = Fleet::load_str("a.toml", &with("0.1")).expect("a scalar armature loads");
+    assert!(
+        matches!(&ok.robots[0].plant, protocol::PlantParams::Panda(p) if p.armature == protocol::manifest::PerAxis::Scalar(0.1))
+    );
+    Fleet::load_str("a.toml", &with("[0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05]"))
+        .expect("one value per joint loads");
+    let e = Fleet::load_str("a.toml", &with("[0.1, 0.1, 0.1]")).unwrap_err();
+    assert_eq!(
+        e.issues[0].path, "robots[0] (panda-1).panda.armature",
+        "{e}"
+    );
+    assert!(e.to_string().contains("the Panda has 7 joints"), "{e}");
+    let e = Fleet::load_str("a.toml", &with("[0.1, 0.1, -0.1, 0.1, 0.1, 0.1, 0.1]")).unwrap_err();
+    assert_eq!(
+        e.issues[0].path, "robots[0] (panda-1).panda.armature[2]",
+        "{e}"
+    );
+    let urdf = std::fs::read_to_string(deploy("fleets/urdf-two-link.toml"))
+        .unwrap()
+        .replace("urdf = { ", "urdf = { armature = [0.1, 0.1, 0.1], ");
+    let base = deploy("fleets");
+    let e = Fleet::load_str_in("u.toml", &urdf, Some(&base)).unwrap_err();
+    assert_eq!(
+        e.issues[0].path, "robots[0] (two-link).urdf.armature",
+        "{e}"
+    );
 }

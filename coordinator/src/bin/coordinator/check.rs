@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use coordinator::feasibility::{fleet_feasibility, table};
 use coordinator::fleet::Fleet;
+use coordinator::joint_limits::{self, fleet_limit_flags};
 use coordinator::model_bounds::{self, estimate_fleet};
 use plant_sim::bounds::EstimateOptions;
 
@@ -54,7 +55,9 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let reports = fleet_feasibility(&fleet);
-    let feasible = reports.iter().all(|r| r.report.feasible);
+    let limit_flags = fleet_limit_flags(&fleet.robots);
+    let feasible = reports.iter().all(|r| r.report.feasible)
+        && !limit_flags.iter().any(|f| f.breaks_feasibility());
     let estimates = args.estimate_bounds.then(|| {
         estimate_fleet(
             &fleet.robots,
@@ -68,7 +71,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         .as_ref()
         .is_some_and(|(b, _)| b.iter().any(|r| !r.optimistic.is_empty()));
     if args.json {
-        let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports});
+        let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports, "joint_limits": limit_flags});
         if let Some((b, skipped)) = &estimates {
             doc["estimated_bounds"] =
                 serde_json::json!({"optimistic": optimistic, "robots": b, "skipped": skipped});
@@ -76,6 +79,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print!("{}", table(&reports));
+        print!("{}", joint_limits::table(&limit_flags));
         if let Some((b, skipped)) = &estimates {
             println!();
             print!("{}", model_bounds::table(b, skipped));
