@@ -14,6 +14,7 @@
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
 //! * [`sampled`]: the sampled-data condition per robot (the velocity stage's gain from the
 //!   plant over the reference's tube) and its remedy, funnel floors raised to q_min.
+//! * [`joint_limits`]: v̄ and τ̄ against each joint's velocity and torque limits.
 //! * [`model_bounds`]: m̲, m̲_i, V_M estimated from the plant models, against the manifest.
 //! * [`summary`]: per-robot run statistics from state and commands (a shadow law, not the
 //!   controllers' telemetry).
@@ -50,6 +51,7 @@ pub mod fleet;
 pub mod fuzzing;
 pub mod histogram;
 pub mod hops;
+pub mod joint_limits;
 pub mod live_view;
 pub mod model_bounds;
 pub mod monitor;

@@ -120,6 +120,15 @@ fn flip_share(trace: &Trace, t0: f64, t1: f64) -> f64 {
     flips as f64 / rows.len().saturating_sub(1).max(1) as f64
 }
 
+/// The shipped Panda with link inertias only (armature 0), as it was before motor inertia.
+fn link_inertias_only(fleet: &mut Fleet) {
+    for r in &mut fleet.robots {
+        if let protocol::PlantParams::Panda(p) = &mut r.plant {
+            p.armature = protocol::manifest::PerAxis::Scalar(0.0);
+        }
+    }
+}
+
 fn velocity_axis(rs: &RobotSampled) -> &controller::sampled::SampledAxis {
     rs.report
         .axes
@@ -133,7 +142,8 @@ fn velocity_axis(rs: &RobotSampled) -> &controller::sampled::SampledAxis {
 /// since b is the worst over the tube and the arm is not always there.
 #[test]
 fn panda_at_1_ms_leaves_rho_v_at_the_predicted_level() {
-    let fleet = shipped("panda-nominal.toml", Some(5.0), Some(1e-3));
+    let mut fleet = shipped("panda-nominal.toml", Some(5.0), Some(1e-3));
+    link_inertias_only(&mut fleet);
     let cfg = &fleet.robots[0];
     let rs = robot_sampled(cfg, 0).unwrap();
     let v = velocity_axis(&rs);
@@ -160,6 +170,7 @@ fn panda_at_1_ms_leaves_rho_v_at_the_predicted_level() {
 #[test]
 fn panda_at_0_1_ms_chatters_from_its_threshold_and_the_floor_removes_it() {
     let mut fleet = shipped("panda-nominal.toml", Some(20.0), Some(1e-4));
+    link_inertias_only(&mut fleet);
     let rs = robot_sampled(&fleet.robots[0], 0).unwrap();
     let tc = velocity_axis(&rs).t_contraction_lost.unwrap();
     assert!(tc > 5.0 && tc < 10.0, "{tc}");
@@ -183,6 +194,24 @@ fn panda_at_0_1_ms_chatters_from_its_threshold_and_the_floor_removes_it() {
     assert!(share < 0.01);
     assert_eq!(first_exit(&trace, SampledStage::V), None);
     assert_eq!(first_exit(&trace, SampledStage::X), None);
+}
+
+/// The shipped Panda (motor inertia 0.1 kg·m² per joint) at 1 kHz: b falls by a factor of
+/// about 20 and the loop stays contractive for the whole run, without chatter.
+#[test]
+fn panda_with_motor_inertia_holds_at_1_ms() {
+    let fleet = shipped("panda-nominal.toml", Some(20.0), Some(1e-3));
+    let rs = robot_sampled(&fleet.robots[0], 0).unwrap();
+    let v = velocity_axis(&rs);
+    eprintln!(
+        "panda armature 0.1, 1 ms: b {:.1}, g(T) {:.3}, t_c {:?}",
+        v.b, v.gain_at_end, v.t_contraction_lost
+    );
+    assert!(rs.report.holds && v.t_contraction_lost.is_none());
+    let trace = simulate_config(&fleet.robots[0]).unwrap();
+    let share = flip_share(&trace, 0.5, 20.0);
+    assert!(share < 0.01, "{share}");
+    assert_eq!(first_exit(&trace, SampledStage::V), None);
 }
 
 /// The dynamic omni robot (constant M): at 10 ms, above its dt_max of about 7 ms for the

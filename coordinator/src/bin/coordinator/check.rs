@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use coordinator::feasibility::{fleet_feasibility, table};
 use coordinator::fleet::Fleet;
+use coordinator::joint_limits::{self, fleet_limit_flags};
 use coordinator::model_bounds::{self, estimate_fleet};
 use coordinator::sampled::{self, fleet_sampled, RaisedFloor};
 use coordinator::session::prepare::apply_overrides;
@@ -96,9 +97,11 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     let reports = fleet_feasibility(&fleet);
     let sampled = fleet_sampled(&fleet.robots, args.late_ticks);
     let sampled_holds = sampled.iter().all(|r| r.report.holds);
-    let feasible = reports.iter().all(|r| r.report.feasible);
     let starts = start_funnel::fleet_start(&fleet);
     let start_refused = !start_funnel::all_inside(&starts) && !args.allow_outside_funnel;
+    let limit_flags = fleet_limit_flags(&fleet.robots);
+    let feasible = reports.iter().all(|r| r.report.feasible)
+        && !limit_flags.iter().any(|f| f.breaks_feasibility());
     let estimates = args.estimate_bounds.then(|| {
         estimate_fleet(
             &fleet.robots,
@@ -115,6 +118,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports,
             "sampled": {"holds": sampled_holds, "robots": sampled, "raised": raised_json(&raised)}});
         doc["start"] = start_json(&starts, args.allow_outside_funnel);
+        doc["joint_limits"] = serde_json::to_value(&limit_flags)?;
         if let Some((b, skipped)) = &estimates {
             doc["estimated_bounds"] =
                 serde_json::json!({"optimistic": optimistic, "robots": b, "skipped": skipped});
@@ -130,6 +134,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
         if let Some(l) = start_funnel::verdict_line(&starts, args.allow_outside_funnel) {
             println!("{l}");
         }
+        print!("{}", joint_limits::table(&limit_flags));
         if let Some((b, skipped)) = &estimates {
             println!();
             print!("{}", model_bounds::table(b, skipped));
