@@ -207,10 +207,13 @@ fn check_flags_v_bar_and_tau_bar_above_the_joint_limits() {
         ),
         "{out}"
     );
-    let fr3 = text.replace(
-        "v_bar = 6.0",
-        "v_bar = [2.0, 2.0, 2.0, 2.0, 5.0, 4.0, 5.0]\npanda = { arm = \"fr3-limits-on-fer-dynamics\" }",
-    );
+    assert!(text.contains("panda = { armature = 0.1 }"));
+    let fr3 = text
+        .replace("v_bar = 6.0", "v_bar = [2.0, 2.0, 2.0, 2.0, 5.0, 4.0, 5.0]")
+        .replace(
+            "panda = { armature = 0.1 }",
+            "panda = { armature = 0.1, arm = \"fr3-limits-on-fer-dynamics\" }",
+        );
     let (_, out) = run_check("check-fr3", &dir.write("fr3.toml", &fr3));
     assert!(
         !out.contains("JOINT LIMIT"),
@@ -235,7 +238,17 @@ fn check_flags_v_bar_and_tau_bar_above_the_joint_limits() {
 /// wrong length or a negative value is refused, naming the robot and the field.
 #[test]
 fn armature_is_validated_naming_the_robot_and_field() {
-    let text = std::fs::read_to_string(deploy("fleets/panda-nominal.toml")).unwrap();
+    let shipped = std::fs::read_to_string(deploy("fleets/panda-nominal.toml")).unwrap();
+    // the shipped robot's own `panda = { … }` line, taken out so each case sets its own
+    let text: String = shipped
+        .lines()
+        .filter(|l| !l.starts_with("panda = "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(
+        text.len() < shipped.len(),
+        "the shipped manifest has a panda line"
+    );
     let with = |armature: &str| format!("{text}panda = {{ armature = {armature} }}\n");
     let ok = Fleet::load_str("a.toml", &with("0.1")).expect("a scalar armature loads");
     assert!(
