@@ -67,21 +67,7 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     let mut fleet = match fleet {
         Ok(f) => f,
         Err(e) => {
-            if args.json {
-                let issues: Vec<_> = e
-                    .issues
-                    .iter()
-                    .map(|i| serde_json::json!({"path": i.path, "message": i.message}))
-                    .collect();
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(
-                        &serde_json::json!({"valid": false, "source": e.source_name, "issues": issues})
-                    )?
-                );
-            } else {
-                eprint!("{e}");
-            }
+            print_invalid(&e, args.json)?;
             return Ok(ExitCode::Invalid);
         }
     };
@@ -94,61 +80,118 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     } else {
         Vec::new()
     };
-    let reports = fleet_feasibility(&fleet);
-    let sampled = fleet_sampled(&fleet.robots, args.late_ticks);
-    let sampled_holds = sampled.iter().all(|r| r.report.holds);
-    let starts = start_funnel::fleet_start(&fleet);
-    let start_refused = !start_funnel::all_inside(&starts) && !args.allow_outside_funnel;
-    let limit_flags = fleet_limit_flags(&fleet.robots);
-    let feasible = reports.iter().all(|r| r.report.feasible)
-        && !limit_flags.iter().any(|f| f.breaks_feasibility());
-    let estimates = args.estimate_bounds.then(|| {
-        estimate_fleet(
-            &fleet.robots,
-            EstimateOptions {
-                samples: args.samples as usize,
-                ..EstimateOptions::default()
-            },
-        )
-    });
-    let optimistic = estimates
-        .as_ref()
-        .is_some_and(|(b, _)| b.iter().any(|r| !r.optimistic.is_empty()));
+    let r = Reports::of(&fleet, &args, raised);
     if args.json {
-        let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(), "feasible": feasible, "robots": reports,
-            "sampled": {"holds": sampled_holds, "robots": sampled, "raised": raised_json(&raised)}});
-        doc["start"] = start_json(&starts, args.allow_outside_funnel);
-        doc["joint_limits"] = serde_json::to_value(&limit_flags)?;
-        if let Some((b, skipped)) = &estimates {
-            doc["estimated_bounds"] =
-                serde_json::json!({"optimistic": optimistic, "robots": b, "skipped": skipped});
-        }
+        println!("{}", serde_json::to_string_pretty(&r.json(&fleet, &args)?)?);
+    } else {
+        print!("{}", r.text(args.allow_outside_funnel));
+    }
+    Ok(r.exit_code(args.allow_outside_funnel))
+}
+
+/// An invalid manifest's issues, as text on stderr or as JSON.
+fn print_invalid(e: &protocol::manifest::ManifestError, json: bool) -> anyhow::Result<()> {
+    if json {
+        let issues: Vec<_> = e
+            .issues
+            .iter()
+            .map(|i| serde_json::json!({"path": i.path, "message": i.message}))
+            .collect();
+        let doc = serde_json::json!({"valid": false, "source": e.source_name, "issues": issues});
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        print!("{}", table(&reports));
-        println!();
-        print!("{}", raised_lines(&raised));
-        print!("{}", sampled::table(&sampled));
-        println!();
-        print!("{}", start_funnel::table(&starts));
-        if let Some(l) = start_funnel::verdict_line(&starts, args.allow_outside_funnel) {
-            println!("{l}");
-        }
-        print!("{}", joint_limits::table(&limit_flags));
-        if let Some((b, skipped)) = &estimates {
-            println!();
-            print!("{}", model_bounds::table(b, skipped));
+        eprint!("{e}");
+    }
+    Ok(())
+}
+
+/// Everything `check` reports on a valid fleet.
+struct Reports {
+    feasibility: Vec<coordinator::feasibility::RobotFeasibility>,
+    sampled: Vec<sampled::RobotSampled>,
+    raised: Vec<RaisedFloor>,
+    starts: Vec<RobotStart>,
+    limit_flags: Vec<coordinator::joint_limits::LimitFlag>,
+    estimates: Option<(Vec<model_bounds::RobotBounds>, Vec<model_bounds::Skipped>)>,
+}
+
+impl Reports {
+    fn of(fleet: &Fleet, args: &CheckArgs, raised: Vec<RaisedFloor>) -> Self {
+        let estimates = args.estimate_bounds.then(|| {
+            let opts = EstimateOptions {
+                samples: args.samples as usize,
+                ..EstimateOptions::default()
+            };
+            estimate_fleet(&fleet.robots, opts)
+        });
+        Reports {
+            feasibility: fleet_feasibility(fleet),
+            sampled: fleet_sampled(&fleet.robots, args.late_ticks),
+            raised,
+            starts: start_funnel::fleet_start(fleet),
+            limit_flags: fleet_limit_flags(&fleet.robots),
+            estimates,
         }
     }
-    Ok(if !feasible || start_refused {
-        ExitCode::Infeasible
-    } else if !sampled_holds {
-        ExitCode::SampledLimit
-    } else if optimistic {
-        ExitCode::Optimistic
-    } else {
-        ExitCode::Ok
-    })
+
+    fn feasible(&self) -> bool {
+        self.feasibility.iter().all(|r| r.report.feasible)
+            && !self.limit_flags.iter().any(|f| f.breaks_feasibility())
+    }
+
+    fn sampled_holds(&self) -> bool {
+        self.sampled.iter().all(|r| r.report.holds)
+    }
+
+    fn optimistic(&self) -> bool {
+        let est = self.estimates.as_ref();
+        est.is_some_and(|(b, _)| b.iter().any(|r| !r.optimistic.is_empty()))
+    }
+
+    fn exit_code(&self, allow_outside: bool) -> ExitCode {
+        let start_refused = !start_funnel::all_inside(&self.starts) && !allow_outside;
+        if !self.feasible() || start_refused {
+            ExitCode::Infeasible
+        } else if !self.sampled_holds() {
+            ExitCode::SampledLimit
+        } else if self.optimistic() {
+            ExitCode::Optimistic
+        } else {
+            ExitCode::Ok
+        }
+    }
+
+    fn json(&self, fleet: &Fleet, args: &CheckArgs) -> anyhow::Result<serde_json::Value> {
+        let mut doc = serde_json::json!({"valid": true, "fleet": fleet.name(),
+            "feasible": self.feasible(), "robots": self.feasibility,
+            "sampled": {"holds": self.sampled_holds(), "robots": self.sampled,
+                        "raised": raised_json(&self.raised)}});
+        doc["start"] = start_json(&self.starts, args.allow_outside_funnel);
+        doc["joint_limits"] = serde_json::to_value(&self.limit_flags)?;
+        if let Some((b, skipped)) = &self.estimates {
+            doc["estimated_bounds"] = serde_json::json!({"optimistic": self.optimistic(),
+                "robots": b, "skipped": skipped});
+        }
+        Ok(doc)
+    }
+
+    fn text(&self, allow_outside: bool) -> String {
+        let mut s = table(&self.feasibility);
+        s.push('\n');
+        s += &raised_lines(&self.raised);
+        s += &sampled::table(&self.sampled);
+        s.push('\n');
+        s += &start_funnel::table(&self.starts);
+        if let Some(l) = start_funnel::verdict_line(&self.starts, allow_outside) {
+            s += &format!("{l}\n");
+        }
+        s += &joint_limits::table(&self.limit_flags);
+        if let Some((b, skipped)) = &self.estimates {
+            s.push('\n');
+            s += &model_bounds::table(b, skipped);
+        }
+        s
+    }
 }
 
 fn raised_json(raised: &[RaisedFloor]) -> serde_json::Value {
