@@ -41,35 +41,12 @@ fn the_sampled_limit_opens_at_the_contraction_time() {
     let tc = crate::sampled::robot_sampled(cfg, 0)
         .and_then(|r| r.report.first_loss().and_then(|a| a.t_contraction_lost))
         .expect("loses contraction within 90 s");
-    let reference = controller::reference::reference_for(cfg).unwrap().unwrap();
     let mut tr = RobotTracker::new(cfg).expect("tracker");
+    let k_c = (tc / cfg.run.dt) as u64; // the last tick at or before t_c
     let mut opened = Vec::new();
-    for seq in [
-        0u64,
-        10_000,
-        40_000,
-        (tc * 1e3) as u64,
-        (tc * 1e3) as u64 + 2,
-    ] {
-        let t = seq as f64 * cfg.run.dt;
-        let (mut x, mut v) = (vec![0.0; 2], vec![0.0; 2]);
-        reference.eval(t, &mut x, &mut v);
-        let s = StateMsg {
-            robot: cfg.id.clone(),
-            run_id: 1,
-            seq,
-            t,
-            x,
-            v,
-            d: vec![0.0; 2],
-            u_applied: vec![0.0; 2],
-            deadline_misses: 0,
-            clamps: 0,
-            rtt_ns: 0,
-            late_rtt_ns: 0,
-            tick_late_ns: 0,
-        };
-        let evs = tr.on_state(&s, 0);
+    for seq in [0, 10_000, 40_000, k_c, k_c + 2] {
+        // the monitor reads ρ(t) alone: a state on the reference does
+        let evs = tr.on_state(&state(cfg, seq, 0.0, vec![0.0; 2]), 0);
         opened.extend(
             evs.into_iter()
                 .filter(|e| e.kind == kinds::SAMPLED_V)
