@@ -7,11 +7,12 @@
 //! ρ_v on every axis that radius is dt λ_max(M⁻¹) τ̄ sup|Ψ'| / ρ_v. This prints, over the
 //! reference x_ref(t) on [0, duration] (M at the reference: the funnels keep the arm near it),
 //! the largest λ_max(M⁻¹) and the largest radius at ρ_v = q_v (the funnel's floor, where the
-//! gain is largest). A line per robot: `robot lambda_max_minv=… gain_at_q_v=…`.
+//! gain is largest). A line per robot: `robot lambda_max_minv=… gain_at_q_v=…`. Both are
+//! `plant_sim::input_gain` over the reference, as `coordinator check`'s sampled-data table
+//! uses it over the reference's tube (docs/sampled.md).
 
 use anyhow::{bail, Context};
 use coordinator::fleet::Fleet;
-use nalgebra::{DMatrix, DVector};
 use plant_sim::PlantModel;
 use protocol::manifest::LawSpec;
 use protocol::RobotConfig;
@@ -55,20 +56,22 @@ fn robot_gain(cfg: &RobotConfig) -> anyhow::Result<(f64, f64)> {
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .sup_dpsi();
     let n = cfg.dof();
-    // D^{1/2}: the radius of M⁻¹D is the largest eigenvalue of D^{1/2} M⁻¹ D^{1/2}
-    let d_half =
-        DVector::from_iterator(n, (0..n).map(|i| (tau_bar[i] * sup / funnel_v.q[i]).sqrt()));
     let (mut x, mut v) = (vec![0.0; n], vec![0.0; n]);
-    let mut m = DMatrix::zeros(n, n);
-    let (mut lambda, mut radius) = (0.0f64, 0.0f64);
-    for k in 0..=SAMPLES {
-        let t = cfg.run.duration * k as f64 / SAMPLES as f64;
-        reference.eval(t, &mut x, &mut v);
-        model.mass_matrix(&x, &mut m);
-        let minv = m.clone().try_inverse().context("M(q) is singular")?;
-        lambda = lambda.max(minv.clone().symmetric_eigen().eigenvalues.max());
-        let scaled = DMatrix::from_diagonal(&d_half) * &minv * DMatrix::from_diagonal(&d_half);
-        radius = radius.max(scaled.symmetric_eigen().eigenvalues.max());
-    }
+    let configs: Vec<Vec<f64>> = (0..=SAMPLES)
+        .map(|k| {
+            reference.eval(cfg.run.duration * k as f64 / SAMPLES as f64, &mut x, &mut v);
+            x.clone()
+        })
+        .collect();
+    let over_reference = |weights: &[f64]| {
+        let qs = configs.iter().map(Vec::as_slice);
+        plant_sim::input_gain::max_input_gain(model.as_ref(), qs, weights)
+            .context("M(q) is singular on the reference")
+    };
+    // λ_max(M⁻¹) is the input gain with unit weights; the radius of M⁻¹D is the input gain
+    // with the weights D = τ̄ sup|Ψ'| / q_v
+    let lambda = over_reference(&vec![1.0; n])?;
+    let d: Vec<f64> = (0..n).map(|i| tau_bar[i] * sup / funnel_v.q[i]).collect();
+    let radius = over_reference(&d)?;
     Ok((lambda, cfg.run.dt * radius))
 }
