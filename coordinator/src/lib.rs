@@ -39,6 +39,8 @@
 //! * [`session`]: `coordinator run` as a library: a [`session::RunSession`] and its steps
 //!   (serve configs, spawn the nodes, wait for them, attach or start, pump, finish).
 //! * [`live_view`]: the run's live terminal view (progress bar, one line per robot).
+//! * [`replay`]: `coordinator replay` (a recording republished on Zenoh with its timing)
+//!   and `coordinator record` (a fleet this coordinator does not run, recorded from the wire).
 //!
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
 
@@ -58,6 +60,7 @@ pub mod monitor;
 pub mod plan;
 pub mod plot;
 pub mod preflight;
+pub mod replay;
 pub mod record;
 pub mod run_summary;
 pub mod sampled;

@@ -6,6 +6,7 @@ use std::path::Path;
 use node_runtime::zenoh_args::CommonArgs;
 use protocol::Mode;
 
+use super::node_logs::NodeLogs;
 use super::spawn::{bin_dir, free_port, spawn, Node};
 use super::{Pin, RunError, RunOptions};
 use crate::fleet::Fleet;
@@ -133,6 +134,10 @@ fn spawn_nodes(
     placement: Option<&Placement>,
 ) -> Result<Vec<Node>, RunError> {
     let dir = bin_dir(opts.bin_dir.as_deref())?;
+    let logs = NodeLogs::of(opts.out.as_deref(), &opts.node_log_sink);
+    if let NodeLogs::Files(d) = &logs {
+        eprintln!("the nodes' output: {}", d.join("<node>.log").display());
+    }
     let coord_ep = zargs
         .listen
         .first()
@@ -151,6 +156,7 @@ fn spawn_nodes(
         "plant-sim",
         "plant-sim",
         &na.args(&plant_ep, coord_ep.iter().cloned().collect()),
+        &logs,
     )?];
     if fleet.robots.iter().any(|r| !r.in_plant()) {
         let connect = coord_ep.iter().cloned().chain([plant_ep.clone()]).collect();
@@ -159,6 +165,7 @@ fn spawn_nodes(
             "controller",
             "controller",
             &na.args(&ctl_ep, connect),
+            &logs,
         )?);
     }
     Ok(nodes)

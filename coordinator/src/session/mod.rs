@@ -5,7 +5,8 @@
 //! 0. [`prepare`]: the fleet with the overrides, its feasibility report, `strict`.
 //! 1. [`serve`]: the Zenoh session, every robot's config, the status queryable
 //!    ([`status`]), the events and run publishers; the monitors' traffic ([`traffic`]).
-//! 2. [`launch`]: the realtime preflight, the CPU placement, the local nodes ([`spawn`]).
+//! 2. [`launch`]: the realtime preflight, the CPU placement, the local nodes ([`spawn`];
+//!    their output to files or forwarded, [`node_logs`]).
 //! 3. [`alive`]: waiting for every node's liveliness token ([`nodes`]).
 //! 4. [`start`]: attaching to a run in progress or starting one; the recorder
 //!    ([`recording`]) and the feasibility flags ([`events`]).
@@ -23,6 +24,7 @@ pub mod error;
 pub mod events;
 pub mod finish;
 pub mod launch;
+pub mod node_logs;
 pub mod nodes;
 pub mod options;
 pub mod plots;
@@ -111,9 +113,12 @@ impl RunSession {
             .await;
         }
         let grace = Duration::from_secs(5);
-        tokio::task::spawn_blocking(move || spawn::reap(&mut nodes, grace))
-            .await
-            .ok();
+        tokio::task::spawn_blocking(move || {
+            spawn::reap(&mut nodes, grace);
+            spawn::report_exits(&mut nodes);
+        })
+        .await
+        .ok();
         let (run_id, mut outcome) = result?;
         if let Outcome::Finished(f) = &mut outcome {
             f.tracker_lost = feed.lost();

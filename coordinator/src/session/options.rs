@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use node_runtime::zenoh_args::CommonArgs;
 
+use super::node_logs::NodeLogSink;
 use crate::record::Compression;
 
 /// The options of one run (`coordinator run`'s flags, without the flag parser).
@@ -55,6 +56,9 @@ pub struct RunOptions {
     pub no_plots: bool,
     /// Zenoh settings.
     pub zenoh: CommonArgs,
+    /// Where the spawned nodes' output lines go without `out` (prefixed with the node's
+    /// name; with `out` they go to `out/logs/<node>.log`).
+    pub node_log_sink: NodeLogSink,
 }
 
 /// What the verdict does at the end of a run.

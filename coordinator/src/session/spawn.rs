@@ -1,9 +1,12 @@
-//! Spawning the local controller and plant-sim processes of a run, and reaping them.
+//! Spawning the local controller and plant-sim processes of a run (their output to log
+//! files or forwarded, [`super::node_logs`]), and reaping them.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use super::node_logs::{report_exit, NodeLogs};
 use super::RunError;
 
 /// A free port on 127.0.0.1 for a spawned node's listener, outside the ephemeral range (so
@@ -26,10 +29,22 @@ pub fn bin_dir(explicit: Option<&Path>) -> Result<PathBuf, RunError> {
 pub struct Node {
     pub name: String,
     pub child: Child,
+    /// Its log file (with `--out`).
+    pub log: Option<PathBuf>,
+    /// The threads forwarding its output (without `--out`).
+    readers: Vec<JoinHandle<()>>,
+    /// Whether `reap` had to kill it.
+    killed: bool,
 }
 
-/// Starts `bin` from `dir` with `args`.
-pub fn spawn(dir: &Path, bin: &str, name: &str, args: &[String]) -> Result<Node, RunError> {
+/// Starts `bin` from `dir` with `args`, its output where `logs` says.
+pub fn spawn(
+    dir: &Path,
+    bin: &str,
+    name: &str,
+    args: &[String],
+    logs: &NodeLogs,
+) -> Result<Node, RunError> {
     let path = dir.join(bin);
     if !path.exists() {
         return Err(RunError::Failed(format!(
@@ -37,15 +52,29 @@ pub fn spawn(dir: &Path, bin: &str, name: &str, args: &[String]) -> Result<Node,
             path.display()
         )));
     }
-    let child = Command::new(&path)
+    let (stdout, stderr, log) = logs.stdio(name)?;
+    let mut cmd = Command::new(&path);
+    if logs.plain() {
+        cmd.env("NO_COLOR", "1");
+    }
+    let mut child = cmd
         .args(args)
         .stdin(Stdio::null())
+        .stdout(stdout)
+        .stderr(stderr)
         .spawn()
         .map_err(RunError::io(format!("starting {}", path.display())))?;
-    tracing::info!(node = name, pid = child.id(), "spawned");
+    let readers = logs.forward(name, &mut child);
+    match &log {
+        Some(p) => tracing::info!(node = name, pid = child.id(), log = %p.display(), "spawned"),
+        None => tracing::info!(node = name, pid = child.id(), "spawned"),
+    }
     Ok(Node {
         name: name.to_string(),
         child,
+        log,
+        readers,
+        killed: false,
     })
 }
 
@@ -68,6 +97,22 @@ pub fn reap(nodes: &mut [Node], grace: Duration) {
             tracing::warn!(node = %n.name, "did not exit, killing");
             let _ = n.child.kill();
             let _ = n.child.wait();
+            n.killed = true;
+        }
+        for r in n.readers.drain(..) {
+            let _ = r.join(); // its output is over: the pipes closed with the process
+        }
+    }
+}
+
+/// Tells the user about every reaped node that failed: its status and where its log is.
+pub fn report_exits(nodes: &mut [Node]) {
+    for n in nodes.iter_mut() {
+        let Ok(Some(status)) = n.child.try_wait() else {
+            continue;
+        };
+        if let Some(msg) = report_exit(&n.name, &status, n.killed, n.log.as_deref()) {
+            eprintln!("{msg}");
         }
     }
 }

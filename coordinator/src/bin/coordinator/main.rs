@@ -5,6 +5,7 @@ mod analyze_cmd;
 mod check;
 mod compare_cmd;
 mod plan_cmd;
+mod replay_cmd;
 mod run;
 mod run_values;
 
@@ -64,6 +65,12 @@ enum Cmd {
     /// Print, per host of the manifest's [deploy] section, the commands to start there (and
     /// write systemd unit instances with --systemd DIR).
     Plan(plan_cmd::PlanArgs),
+    /// Republish a recorded run on Zenoh with its original timing, under a fleet name of
+    /// its own (never on a live fleet's keys).
+    Replay(replay_cmd::ReplayArgs),
+    /// Record a fleet this coordinator does not run (a replay, or another coordinator's
+    /// run) into DIR/run.mcap and DIR/summary.json.
+    Record(replay_cmd::RecordArgs),
 }
 
 #[tokio::main]
@@ -79,6 +86,8 @@ async fn main() -> std::process::ExitCode {
         Cmd::Analyze(a) => analyze_cmd::analyze_cmd(a),
         Cmd::Recover(a) => analyze_cmd::recover_cmd(a),
         Cmd::Plan(a) => plan_cmd::plan_cmd(a),
+        Cmd::Replay(a) => replay_cmd::replay_cmd(a, shutdown).await,
+        Cmd::Record(a) => replay_cmd::record_cmd(a, shutdown).await,
     };
     match code {
         Ok(c) => std::process::ExitCode::from(c as u8),

@@ -117,6 +117,7 @@ impl From<RunArgs> for RunOptions {
             cpus: a.cpus,
             no_plots: a.no_plots,
             zenoh: a.zenoh,
+            node_log_sink: session::node_logs::NodeLogSink::default(),
         }
     }
 }
