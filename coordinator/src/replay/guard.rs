@@ -12,9 +12,16 @@ use super::ReplayError;
 
 /// What answers for fleet `keys` within `timeout`: its liveliness tokens (`plant/plant-12`,
 /// …) and `status` when the status queryable replied.
-pub async fn live_answers(session: &zenoh::Session, keys: &FleetKeys, timeout: Duration) -> Vec<String> {
+pub async fn live_answers(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    timeout: Duration,
+) -> Vec<String> {
     let (alive, status) = tokio::join!(
-        session.liveliness().get(keys.every_alive()).timeout(timeout),
+        session
+            .liveliness()
+            .get(keys.every_alive())
+            .timeout(timeout),
         session.get(keys.status()).timeout(timeout)
     );
     let mut what = Vec::new();

@@ -13,7 +13,7 @@
 //! * [`serve`]: the replayed fleet's config and status queryables and liveliness token.
 //! * [`play`]: the replay itself ([`replay`]).
 //! * [`sink`], [`record`]: `coordinator record` ([`record_fleet`]).
-//! * [`error`]: [`ReplayError`].
+//! * [`error`]: what fails ([`ReplayError`]).
 
 pub mod error;
 pub mod guard;

@@ -64,10 +64,16 @@ pub struct ReplayReport {
 }
 
 /// Replays `opts.file` as `opts` say, until its end or `shutdown`.
-pub async fn replay(opts: &ReplayOptions, shutdown: &Shutdown) -> Result<ReplayReport, ReplayError> {
+pub async fn replay(
+    opts: &ReplayOptions,
+    shutdown: &Shutdown,
+) -> Result<ReplayReport, ReplayError> {
     let recs = read_run(&opts.file)?;
     let recorded = fleet_of(&recs)?;
-    let name = opts.fleet.clone().unwrap_or_else(|| format!("{recorded}-replay"));
+    let name = opts
+        .fleet
+        .clone()
+        .unwrap_or_else(|| format!("{recorded}-replay"));
     let keys = FleetKeys::new(&name).map_err(|e| ReplayError::BadName {
         name: name.clone(),
         message: e.to_string(),

@@ -88,21 +88,35 @@ pub async fn record_fleet(
         .map_err(zerr("opening the Zenoh session"))?;
     let sink = Arc::new(Sink::default());
     let (subs, mut runs) = subscribe(&session, &keys, sink.clone()).await?;
-    eprintln!("record: subscribed to fleet {}; waiting for its run", opts.fleet);
+    eprintln!(
+        "record: subscribed to fleet {}; waiting for its run",
+        opts.fleet
+    );
     let Some(run) = wait_start(&session, &keys, &mut runs, opts.wait, shutdown).await else {
         return Ok(None);
     };
     let secs = 10.0;
-    let configs = fetch_configs(&session, &keys, None, Duration::from_secs_f64(secs), shutdown)
-        .await
-        .map_err(|_| ReplayError::NoConfigs {
-            fleet: opts.fleet.clone(),
-            secs,
-        })?;
+    let configs = fetch_configs(
+        &session,
+        &keys,
+        None,
+        Duration::from_secs_f64(secs),
+        shutdown,
+    )
+    .await
+    .map_err(|_| ReplayError::NoConfigs {
+        fleet: opts.fleet.clone(),
+        secs,
+    })?;
     let file = opts.out.join("run.mcap");
     let recorder = Recorder::start(&file, &opts.fleet, recorder_options(opts, &configs, run)?)?;
     sink.go_live(recorder.input());
-    eprintln!("record: recording run {} of fleet {} into {}", run.0, opts.fleet, file.display());
+    eprintln!(
+        "record: recording run {} of fleet {} into {}",
+        run.0,
+        opts.fleet,
+        file.display()
+    );
     let started = Instant::now();
     let ended = wait_end(&mut runs, run.0, opts.duration, shutdown).await;
     if ended == Ended::Stop {
@@ -213,10 +227,15 @@ fn recorder_options(
     configs: &[RobotConfig],
     (run_id, mode, _, _): Run,
 ) -> Result<RecorderOptions, ReplayError> {
-    let mode = mode.or(configs.first().map(|c| c.run.mode)).unwrap_or_default();
+    let mode = mode
+        .or(configs.first().map(|c| c.run.mode))
+        .unwrap_or_default();
     let fleet_meta: BTreeMap<String, String> = [
         ("name", opts.fleet.clone()),
-        ("source", format!("coordinator record --fleet {}", opts.fleet)),
+        (
+            "source",
+            format!("coordinator record --fleet {}", opts.fleet),
+        ),
         ("manifest", String::new()),
         ("run_id", run_id.to_string()),
         ("mode", format!("{mode:?}").to_lowercase()),
@@ -226,7 +245,12 @@ fn recorder_options(
     .collect();
     let robots = configs
         .iter()
-        .map(|c| (c.id.clone(), String::from_utf8_lossy(&protocol::WireMessage::encode(c)).to_string()))
+        .map(|c| {
+            (
+                c.id.clone(),
+                String::from_utf8_lossy(&protocol::WireMessage::encode(c)).to_string(),
+            )
+        })
         .collect();
     let feas: Vec<_> = configs
         .iter()
@@ -253,9 +277,9 @@ fn write_summary(
     wall_time_s: f64,
 ) -> Result<(), ReplayError> {
     let a = crate::session::plots::load(&rec.file)?;
-    let (cfg_mode, cfg_ticks, dt) = configs
-        .first()
-        .map_or((Mode::default(), 0, 0.0), |c| (c.run.mode, c.run.ticks(), c.run.dt));
+    let (cfg_mode, cfg_ticks, dt) = configs.first().map_or((Mode::default(), 0, 0.0), |c| {
+        (c.run.mode, c.run.ticks(), c.run.dt)
+    });
     let steps: u64 = a.robots.iter().map(|r| r.ticks_seen).sum();
     let summary = RunSummary {
         fleet: opts.fleet.clone(),

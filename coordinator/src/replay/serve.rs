@@ -72,8 +72,12 @@ pub async fn serve(
     configs: &BTreeMap<String, Vec<u8>>,
     board: Board,
 ) -> Result<Served, ReplayError> {
-    let configs: Arc<Vec<(String, Vec<u8>)>> =
-        Arc::new(configs.iter().map(|(id, j)| (keys.config(id), j.clone())).collect());
+    let configs: Arc<Vec<(String, Vec<u8>)>> = Arc::new(
+        configs
+            .iter()
+            .map(|(id, j)| (keys.config(id), j.clone()))
+            .collect(),
+    );
     let configs_q = session
         .declare_queryable(keys.every_config())
         .callback(move |query| {

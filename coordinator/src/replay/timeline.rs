@@ -8,8 +8,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use protocol::keys::{self, ROOT};
 use node_runtime::ZenohCodec;
+use protocol::keys::{self, ROOT};
 use protocol::{RobotConfig, RunMsg, WireMessage};
 
 use super::wire::{run_marker, to_wire, Wire};
@@ -133,15 +133,21 @@ pub fn plan(recs: &[Recording], to: &str, commands: bool) -> Result<Timeline, Re
     for m in recs.iter().flat_map(|r| &r.messages) {
         let kind = keys::parse(&fleet, &m.topic).and_then(Kind::of);
         let Some(kind) = kind else {
-            *tl.skipped.entry((m.topic.clone(), Skip::NotAFleetKey)).or_default() += 1;
+            *tl.skipped
+                .entry((m.topic.clone(), Skip::NotAFleetKey))
+                .or_default() += 1;
             continue;
         };
         if !commands && matches!(kind, Kind::Cmd | Kind::CmdBatch) {
-            *tl.skipped.entry((m.topic.clone(), Skip::Command)).or_default() += 1;
+            *tl.skipped
+                .entry((m.topic.clone(), Skip::Command))
+                .or_default() += 1;
             continue;
         }
         let Ok(wire) = to_wire(kind, &m.data) else {
-            *tl.skipped.entry((m.topic.clone(), Skip::Undecodable)).or_default() += 1;
+            *tl.skipped
+                .entry((m.topic.clone(), Skip::Undecodable))
+                .or_default() += 1;
             continue;
         };
         // run markers carry no run time: Start first, every Stop last
@@ -155,9 +161,20 @@ pub fn plan(recs: &[Recording], to: &str, commands: bool) -> Result<Timeline, Re
         };
         let at_ns = if rank == 1 { m.log_time } else { 0 };
         let key = rewrite(&fleet, to, &m.topic);
-        ranked.push((rank, Outgoing { key, kind, at_ns, wire }));
+        ranked.push((
+            rank,
+            Outgoing {
+                key,
+                kind,
+                at_ns,
+                wire,
+            },
+        ));
     }
-    let meta_run = first.metadata.get(meta::FLEET).and_then(|m| m.get("run_id"));
+    let meta_run = first
+        .metadata
+        .get(meta::FLEET)
+        .and_then(|m| m.get("run_id"));
     if let Some(id) = meta_run.and_then(|s| s.parse().ok()) {
         tl.run_id = id;
     }
@@ -194,9 +211,7 @@ fn stop(to: &str, run_id: u64) -> Outgoing {
 
 /// `ppc/<from>/rest` → `ppc/<to>/rest` (a key of fleet `from`, as `plan` checked).
 fn rewrite(from: &str, to: &str, key: &str) -> String {
-    let rest = key
-        .strip_prefix(&format!("{ROOT}/{from}/"))
-        .unwrap_or(key);
+    let rest = key.strip_prefix(&format!("{ROOT}/{from}/")).unwrap_or(key);
     format!("{ROOT}/{to}/{rest}")
 }
 
@@ -252,13 +267,21 @@ mod tests {
                 msg("ppc/f/robot/a/state", 1_000_000, state(0.001)),
                 msg("ppc/f/robot/a/cmd", 1_000_000, cmd),
                 msg("ppc/f/viz/a/tf", 1_000_000, serde_json::json!({})),
-                msg("ppc/f/robot/a/telemetry", 1_000_000, serde_json::json!({"robot": 1})),
+                msg(
+                    "ppc/f/robot/a/telemetry",
+                    1_000_000,
+                    serde_json::json!({"robot": 1}),
+                ),
                 msg("ppc/f/run", 0, stop),
             ],
             ..Recording::default()
         };
         let tl = plan(std::slice::from_ref(&rec), "f-replay", false).unwrap();
-        let order: Vec<(&str, u64)> = tl.messages.iter().map(|m| (m.key.as_str(), m.at_ns)).collect();
+        let order: Vec<(&str, u64)> = tl
+            .messages
+            .iter()
+            .map(|m| (m.key.as_str(), m.at_ns))
+            .collect();
         assert_eq!(
             order,
             [
@@ -287,7 +310,10 @@ mod tests {
         assert_eq!((last.key.as_str(), last.at_ns), ("ppc/h/run", 2_000_000));
         assert_eq!(run_marker_of(last), Some(RunMsg::Stop { run_id: 5 }));
         let with_cmds = plan(&[rec], "g", true).unwrap();
-        assert!(with_cmds.messages.iter().any(|m| m.key == "ppc/g/robot/a/cmd"));
+        assert!(with_cmds
+            .messages
+            .iter()
+            .any(|m| m.key == "ppc/g/robot/a/cmd"));
     }
 
     #[test]

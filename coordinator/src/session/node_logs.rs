@@ -97,8 +97,14 @@ impl NodeLogs {
         let NodeLogs::Forward(sink) = self else {
             return Vec::new();
         };
-        let out = child.stdout.take().map(|s| Box::new(s) as Box<dyn Read + Send>);
-        let err = child.stderr.take().map(|s| Box::new(s) as Box<dyn Read + Send>);
+        let out = child
+            .stdout
+            .take()
+            .map(|s| Box::new(s) as Box<dyn Read + Send>);
+        let err = child
+            .stderr
+            .take()
+            .map(|s| Box::new(s) as Box<dyn Read + Send>);
         [out, err]
             .into_iter()
             .flatten()
@@ -140,7 +146,12 @@ pub fn tail(path: &Path, n: usize) -> Vec<String> {
 /// What to tell the user about node `name`'s exit: nothing when it succeeded; otherwise its
 /// status, and where its output is (the log file and its last lines, or the prefixed lines
 /// above).
-pub fn report_exit(name: &str, status: &ExitStatus, killed: bool, log: Option<&Path>) -> Option<String> {
+pub fn report_exit(
+    name: &str,
+    status: &ExitStatus,
+    killed: bool,
+    log: Option<&Path>,
+) -> Option<String> {
     if status.success() {
         return None;
     }
@@ -172,7 +183,10 @@ mod tests {
         let g = got.clone();
         let sink = NodeLogSink::new(move |l| g.lock().unwrap().push(l.to_string()));
         forward_lines(&b"one\r\ntwo\n\xffthree"[..], "[plant-1] ", &sink);
-        assert_eq!(*got.lock().unwrap(), ["[plant-1] one", "[plant-1] two", "[plant-1] \u{fffd}three"]);
+        assert_eq!(
+            *got.lock().unwrap(),
+            ["[plant-1] one", "[plant-1] two", "[plant-1] \u{fffd}three"]
+        );
         let dir = std::env::temp_dir().join(format!("ppc-node-logs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let log = dir.join("plant-sim.log");
@@ -180,8 +194,14 @@ mod tests {
         std::fs::write(&log, text).unwrap();
         let failed = std::process::Command::new("false").status().unwrap();
         let r = report_exit("plant-sim", &failed, false, Some(&log)).unwrap();
-        assert!(r.contains("node plant-sim exited with") && r.contains(&log.display().to_string()), "{r}");
-        assert!(r.contains("line 14") && r.contains("line 5") && !r.contains("line 4\n"), "{r}");
+        assert!(
+            r.contains("node plant-sim exited with") && r.contains(&log.display().to_string()),
+            "{r}"
+        );
+        assert!(
+            r.contains("line 14") && r.contains("line 5") && !r.contains("line 4\n"),
+            "{r}"
+        );
         let ok = std::process::Command::new("true").status().unwrap();
         assert_eq!(report_exit("plant-sim", &ok, false, Some(&log)), None);
         let r = report_exit("controller", &failed, false, None).unwrap();

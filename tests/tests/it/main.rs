@@ -11,6 +11,7 @@ mod multihost;
 mod netns;
 mod recording;
 mod reliability;
+mod replay;
 mod scale;
 mod security;
 mod start;

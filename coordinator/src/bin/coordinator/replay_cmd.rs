@@ -64,7 +64,8 @@ pub struct RecordArgs {
 }
 
 fn secs(field: &str, s: f64) -> anyhow::Result<Duration> {
-    Duration::try_from_secs_f64(s).map_err(|_| anyhow::anyhow!("{field} {s}: not a duration in seconds"))
+    Duration::try_from_secs_f64(s)
+        .map_err(|_| anyhow::anyhow!("{field} {s}: not a duration in seconds"))
 }
 
 pub async fn replay_cmd(a: ReplayArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> {
@@ -93,18 +94,28 @@ pub async fn replay_cmd(a: ReplayArgs, shutdown: Shutdown) -> anyhow::Result<Exi
         eprintln!("  {kind:<16} {n:>9}");
     }
     for ((topic, why), n) in &r.skipped {
-        eprintln!("  skipped {n} on {topic} ({})", serde_json::to_string(why)?.trim_matches('"'));
+        eprintln!(
+            "  skipped {n} on {topic} ({})",
+            serde_json::to_string(why)?.trim_matches('"')
+        );
     }
     if r.added_stop {
         eprintln!("  the recording holds the run's Start only: the replay put its Stop at the end");
     }
     if r.unmatched > 0 {
-        eprintln!("  {} key(s) had no subscriber when the replay began", r.unmatched);
+        eprintln!(
+            "  {} key(s) had no subscriber when the replay began",
+            r.unmatched
+        );
     }
     if let Some(why) = &r.truncated {
         eprintln!("  the file ended early ({why}): replayed up to its last complete chunk");
     }
-    Ok(if r.interrupted { ExitCode::Interrupted } else { ExitCode::Ok })
+    Ok(if r.interrupted {
+        ExitCode::Interrupted
+    } else {
+        ExitCode::Ok
+    })
 }
 
 pub async fn record_cmd(a: RecordArgs, shutdown: Shutdown) -> anyhow::Result<ExitCode> {
@@ -137,7 +148,14 @@ pub async fn record_cmd(a: RecordArgs, shutdown: Shutdown) -> anyhow::Result<Exi
         opts.out.join("summary.json").display()
     );
     if r.dropped_early > 0 {
-        eprintln!("WARNING record: {} message(s) before the run started were dropped", r.dropped_early);
+        eprintln!(
+            "WARNING record: {} message(s) before the run started were dropped",
+            r.dropped_early
+        );
     }
-    Ok(if r.ended == Ended::Interrupted { ExitCode::Interrupted } else { ExitCode::Ok })
+    Ok(if r.ended == Ended::Interrupted {
+        ExitCode::Interrupted
+    } else {
+        ExitCode::Ok
+    })
 }

@@ -1,0 +1,443 @@
+//! Issue 16, items 4 and 5: `coordinator replay` of a lockstep recording (complete, commands
+//! included) recorded again by a second coordinator process (`coordinator record`), whose
+//! `analyze` gives the same per-robot figures; replay refusing a live fleet's keys; and the
+//! spawned nodes' output in `OUT/logs/<node>.log` or prefixed with the node's name.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use coordinator::record::reader::read_as_recorded;
+use node_runtime::ZenohCodec;
+use protocol::RunMsg;
+use zenoh::Wait;
+
+use crate::harness::*;
+
+/// A fleet of two arms and one mobile robot, lockstep, 1 s, with `[run] batch` when asked.
+fn manifest(name: &str, batch: bool) -> String {
+    let m = mixed_manifest(name, 2, 1, 1.0, "lockstep");
+    if batch {
+        m.replacen("[run]\n", "[run]\nbatch = true\n", 1)
+    } else {
+        m
+    }
+}
+
+/// Waits until `p`'s stderr contains `text`, failing with it after `START_TIMEOUT`.
+fn wait_for_stderr(p: &Proc, text: &str) {
+    let start = Instant::now();
+    while !p.stderr().contains(text) {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "{}: no {text:?} in\n{}",
+            p.name,
+            p.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// `coordinator analyze --json FILE`, parsed.
+fn analyze(dir: &Path, tag: &str, file: &Path) -> serde_json::Value {
+    let args = vec![
+        "analyze".into(),
+        "--json".into(),
+        file.display().to_string(),
+    ];
+    let mut p = Proc::start(dir, &format!("analyze-{tag}"), "coordinator", &args);
+    assert!(p.wait_ok(START_TIMEOUT).success(), "{}", p.stderr());
+    serde_json::from_str(&p.stdout()).unwrap_or_else(|e| panic!("{tag}: {e}\n{}", p.stdout()))
+}
+
+/// Asserts `a` and `b` equal, numbers to 1e-12 (relative beyond 1), naming the field.
+fn assert_same(path: &str, a: &serde_json::Value, b: &serde_json::Value) {
+    use serde_json::Value as V;
+    match (a, b) {
+        (V::Number(x), V::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            let tol = 1e-12 * x.abs().max(1.0);
+            assert!((x - y).abs() <= tol, "{path}: {x} vs {y}");
+        }
+        (V::Array(x), V::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{path}: lengths");
+            for (i, (x, y)) in x.iter().zip(y).enumerate() {
+                assert_same(&format!("{path}[{i}]"), x, y);
+            }
+        }
+        (V::Object(x), V::Object(y)) => {
+            let (kx, ky): (Vec<_>, Vec<_>) = (x.keys().collect(), y.keys().collect());
+            assert_eq!(kx, ky, "{path}: fields");
+            for (k, v) in x {
+                assert_same(&format!("{path}.{k}"), v, &y[k]);
+            }
+        }
+        _ => assert_eq!(a, b, "{path}"),
+    }
+}
+
+/// Messages per topic as recorded (batches whole), the fleet chunk replaced by `<fleet>`.
+fn counts(file: &Path, fleet: &str) -> BTreeMap<String, u64> {
+    let rec = read_as_recorded(file).expect("recording reads");
+    let mut n = BTreeMap::new();
+    for m in &rec.messages {
+        let topic = m
+            .topic
+            .replacen(&format!("ppc/{fleet}/"), "ppc/<fleet>/", 1);
+        *n.entry(topic).or_default() += 1;
+    }
+    n
+}
+
+/// A test-side Zenoh session connected to `port`.
+fn open_session(port: u16) -> zenoh::Session {
+    let args = node_runtime::zenoh_args::CommonArgs {
+        connect: vec![endpoint(port)],
+        no_multicast_scouting: true,
+        ..Default::default()
+    };
+    zenoh::open(args.to_config().expect("config"))
+        .wait()
+        .expect("open zenoh")
+}
+
+/// The replay fleet's status answer once it says `running` (fails if the replay ends first).
+fn status_while_running(
+    session: &zenoh::Session,
+    fleet: &str,
+    replay: &mut Proc,
+) -> serde_json::Value {
+    loop {
+        let replies = session
+            .get(format!("ppc/{fleet}/status"))
+            .timeout(Duration::from_millis(500))
+            .wait()
+            .expect("status query");
+        while let Ok(r) = replies.recv() {
+            let Ok(s) = r.result() else { continue };
+            let v: serde_json::Value =
+                serde_json::from_slice(&s.payload().to_bytes()).expect("status JSON");
+            if v["phase"] == "running" {
+                return v;
+            }
+        }
+        assert!(
+            replay.wait_timeout(Duration::from_millis(20)).is_none(),
+            "the replay ended before its status said running: {}",
+            replay.stderr()
+        );
+    }
+}
+
+/// The wall time a replay reports (`… in 0.52 s`).
+fn replay_wall_s(stderr: &str) -> f64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("replayed "))
+        .expect("the replay's report");
+    let s = line
+        .rsplit(" in ")
+        .next()
+        .and_then(|s| s.strip_suffix(" s"));
+    s.and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no wall time in {line:?}"))
+}
+
+/// Run → replay (at `speed`, with commands) → record: both files analyse the same, robot by
+/// robot and field by field, and hold the same messages on every channel; a timed replay
+/// takes the run's time divided by the speed.
+fn replay_round_trip(name: &str, batch: bool, speed: f64) {
+    let dir = TempDir::new(name);
+    let (mut run, out) = run_spawning(&dir, &manifest(name, batch), &["--no-plots"]);
+    assert!(run.wait_ok(START_TIMEOUT).success(), "{}", run.stderr());
+    let summary = run_summary(&out);
+    let c = summary
+        .recording
+        .as_ref()
+        .and_then(|r| r.completeness.as_ref());
+    assert!(
+        c.is_some_and(|c| c.complete()),
+        "the recording is complete: {c:?}"
+    );
+    let original = out.join("run.mcap");
+    let replayed = format!("{name}-replay");
+    let port = free_port();
+    let again = dir.path().join("again");
+    let record_args: Vec<String> = [
+        vec!["record".into(), "--fleet".into(), replayed.clone()],
+        vec![
+            "--out".into(),
+            again.display().to_string(),
+            "--wait".into(),
+            "120".into(),
+        ],
+        zenoh_args(port, &[]),
+    ]
+    .concat();
+    let mut record = Proc::start(dir.path(), "record", "coordinator", &record_args);
+    wait_for_stderr(&record, "waiting for its run");
+    let replay_args: Vec<String> = [
+        vec![
+            "replay".into(),
+            original.display().to_string(),
+            "--commands".into(),
+        ],
+        vec![
+            "--speed".into(),
+            speed.to_string(),
+            "--wait-subscribers".into(),
+            "60".into(),
+        ],
+        vec![
+            "--no-multicast-scouting".into(),
+            "-e".into(),
+            endpoint(port),
+        ],
+    ]
+    .concat();
+    let session = (speed > 0.0).then(|| open_session(port));
+    let mut replay = Proc::start(dir.path(), "replay", "coordinator", &replay_args);
+    if let Some(session) = &session {
+        let status = status_while_running(session, &replayed, &mut replay);
+        assert_eq!(status["fleet"], replayed.as_str());
+        assert_eq!(status["replay"], original.display().to_string());
+        assert_eq!(status["run_id"], summary.run_id);
+        assert_eq!(status["speed"], speed);
+        let progress = status["progress"].as_f64().expect("progress");
+        assert!((0.0..=1.0).contains(&progress), "{status}");
+    }
+    assert!(
+        replay.wait_ok(START_TIMEOUT).success(),
+        "{}",
+        replay.stderr()
+    );
+    assert!(
+        record.wait_ok(START_TIMEOUT).success(),
+        "{}",
+        record.stderr()
+    );
+    assert!(
+        record.stderr().contains("until its Stop"),
+        "{}",
+        record.stderr()
+    );
+    if speed > 0.0 {
+        // the recording spans t = 0 … 1 s of run time
+        let wall = replay_wall_s(&replay.stderr());
+        assert!(
+            wall >= 1.0 / speed && wall < 1.0 / speed + 10.0,
+            "{wall} s at speed {speed}"
+        );
+    }
+    let file = again.join("run.mcap");
+    let (a, b) = (
+        analyze(dir.path(), "a", &original),
+        analyze(dir.path(), "b", &file),
+    );
+    assert_eq!(
+        (a["fleet"].as_str(), b["fleet"].as_str()),
+        (Some(name), Some(replayed.as_str()))
+    );
+    assert_eq!(a["run_id"], b["run_id"]);
+    assert_eq!(
+        (a["undecodable"].as_u64(), b["undecodable"].as_u64()),
+        (Some(0), Some(0))
+    );
+    let robots = a["robots"].as_array().expect("robots");
+    assert_eq!(robots.len(), 3);
+    for r in robots {
+        assert_eq!(r["ticks_seen"], 1001, "{}", r["robot"]);
+        assert!(
+            r["cmds_seen"].as_u64() > Some(990),
+            "{}: commands recorded",
+            r["robot"]
+        );
+    }
+    assert_same("robots", &a["robots"], &b["robots"]);
+    assert_same("events", &a["events"], &b["events"]);
+    // every channel holds the same messages; the run channel gains the replay's Stop
+    let (mut ca, mut cb) = (counts(&original, name), counts(&file, &replayed));
+    assert_eq!(ca.remove("ppc/<fleet>/run"), Some(1), "the run's Start");
+    assert_eq!(
+        cb.remove("ppc/<fleet>/run"),
+        Some(2),
+        "Start and the replay's Stop"
+    );
+    assert_eq!(ca, cb);
+    let batched = ca.keys().filter(|k| k.contains("/batch/")).count();
+    assert_eq!(batched > 0, batch, "batches recorded as sent: {ca:?}");
+}
+
+#[test]
+fn replay_of_a_lockstep_run_recorded_again_analyzes_the_same() {
+    replay_round_trip("rpk", false, 0.0);
+}
+
+/// Batched, and with its original timing (its status queryable answering meanwhile).
+#[test]
+fn replay_of_a_batched_lockstep_run_recorded_again_analyzes_the_same() {
+    replay_round_trip("rpb", true, 1.0);
+}
+
+/// A replay under the name of a fleet that is running refuses, and puts no run marker of
+/// its recording there; under the recorded fleet's own name it refuses too.
+#[test]
+fn replay_refuses_the_keys_of_a_live_fleet() {
+    let src = TempDir::new("rpl-src");
+    let short = mixed_manifest("rplsrc", 1, 0, 0.2, "lockstep");
+    let (mut run, out) = run_spawning(&src, &short, &["--no-plots"]);
+    assert!(run.wait_ok(START_TIMEOUT).success(), "{}", run.stderr());
+    let recording = out.join("run.mcap");
+    let recorded_run = run_summary(&out).run_id;
+
+    let live = TempDir::new("rpl-live");
+    let port = free_port();
+    let long = mixed_manifest("rpllive", 1, 0, 120.0, "realtime");
+    let zenoh = ["--no-multicast-scouting", "-l", &endpoint(port)];
+    let mut flags = vec!["--no-plots", "--no-preflight", "--pin", "off"];
+    flags.extend(zenoh);
+    let (mut fleet, _) = run_spawning(&live, &long, &flags);
+    let states = StateRecorder::connect("rpllive", &[port]);
+    assert!(
+        states.wait_seq("arm-0", 10, START_TIMEOUT),
+        "{}",
+        fleet.stderr()
+    );
+
+    // a subscriber on the live fleet's run key, counting the recorded run's markers
+    let session = open_session(port);
+    let markers = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let m = markers.clone();
+    let _sub = session
+        .declare_subscriber("ppc/rpllive/run")
+        .callback(move |s| {
+            let msg = RunMsg::decode(s.encoding(), &s.payload().to_bytes());
+            let id = match msg {
+                Ok(RunMsg::Start { run_id, .. } | RunMsg::Stop { run_id }) => run_id,
+                Err(_) => return,
+            };
+            if id == recorded_run {
+                m.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            }
+        })
+        .wait()
+        .unwrap();
+
+    let replay = |tag: &str, fleet_name: &str| {
+        let args: Vec<String> = [
+            vec![
+                "replay".into(),
+                recording.display().to_string(),
+                "--speed".into(),
+                "0".into(),
+            ],
+            vec![
+                "--fleet".into(),
+                fleet_name.into(),
+                "--live-timeout".into(),
+                "3".into(),
+            ],
+            vec![
+                "--no-multicast-scouting".into(),
+                "-e".into(),
+                endpoint(port),
+            ],
+        ]
+        .concat();
+        let mut p = Proc::start(live.path(), tag, "coordinator", &args);
+        let status = p.wait_ok(START_TIMEOUT);
+        (status, p.stderr())
+    };
+    let (status, err) = replay("replay-live", "rpllive");
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("refusing to replay on fleet \"rpllive\": it is live"),
+        "{err}"
+    );
+    assert!(
+        err.contains("coordinator/c") && err.contains("plant/"),
+        "names what answered: {err}"
+    );
+    assert!(err.contains("ppc/rpllive/status answers"), "{err}");
+    let (status, err) = replay("replay-same", "rplsrc");
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("recorded fleet's own name \"rplsrc\""),
+        "{err}"
+    );
+    // the live fleet goes on, and heard no run marker of the recording
+    let seq = states.last_seq("arm-0").unwrap_or(0);
+    assert!(
+        states.wait_seq("arm-0", seq + 10, START_TIMEOUT),
+        "the live run goes on"
+    );
+    assert_eq!(markers.load(std::sync::atomic::Ordering::SeqCst), 0);
+    // SAFETY: kill(2) on the pid of a child this test started.
+    unsafe { libc::kill(fleet.pid() as i32, libc::SIGINT) };
+    fleet.wait_ok(START_TIMEOUT);
+}
+
+/// With `--out`, each spawned node's output is in `OUT/logs/<node>.log`, not in the
+/// coordinator's; without, its lines reach the coordinator's stderr prefixed `[<node>] `.
+#[test]
+fn spawned_nodes_log_to_their_own_files_or_with_their_name() {
+    let dir = TempDir::new("node-logs");
+    let m = mixed_manifest("nlog", 1, 0, 0.2, "lockstep");
+    let (mut run, out) = run_spawning(&dir, &m, &["--no-plots"]);
+    assert!(run.wait_ok(START_TIMEOUT).success(), "{}", run.stderr());
+    let log = |node: &str| {
+        let p = out.join("logs").join(format!("{node}.log"));
+        std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    };
+    let (plant, ctl) = (log("plant-sim"), log("controller"));
+    assert!(
+        plant.contains("plant_sim::node") && !plant.contains("controller::node"),
+        "{plant}"
+    );
+    assert!(
+        ctl.contains("controller::node") && !ctl.contains("plant_sim::node"),
+        "{ctl}"
+    );
+    assert!(!plant.contains('\x1b'), "no colour codes in a log file");
+    let names: Vec<String> = std::fs::read_dir(out.join("logs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert_eq!(names.len(), 2, "one log per node: {names:?}");
+    let err = run.stderr();
+    assert!(
+        !err.contains("plant_sim::") && !err.contains("controller::node"),
+        "{err}"
+    );
+
+    let path = dir.write(
+        "nlog2.toml",
+        &mixed_manifest("nlog2", 1, 0, 0.2, "lockstep"),
+    );
+    let bin_dir = bin("plant-sim").parent().unwrap().display().to_string();
+    let args = vec![
+        "run".into(),
+        path.display().to_string(),
+        "--no-plots".into(),
+        "--bin-dir".into(),
+        bin_dir,
+    ];
+    let mut run = Proc::start(dir.path(), "no-out", "coordinator", &args);
+    assert!(run.wait_ok(START_TIMEOUT).success(), "{}", run.stderr());
+    let err = run.stderr();
+    for (node, target) in [
+        ("plant-sim", "plant_sim::node"),
+        ("controller", "controller::node"),
+    ] {
+        let prefix = format!("[{node}] ");
+        let lines: Vec<&str> = err.lines().filter(|l| l.contains(target)).collect();
+        assert!(
+            !lines.is_empty(),
+            "{node}'s lines reach the coordinator: {err}"
+        );
+        assert!(
+            lines.iter().all(|l| l.starts_with(&prefix)),
+            "{node}: {lines:?}"
+        );
+    }
+}
