@@ -10,8 +10,8 @@ use protocol::FleetKeys;
 
 use super::ReplayError;
 
-/// What answers for fleet `keys` within `timeout`: its liveliness tokens (`plant/plant-12`,
-/// …) and `status` when the status queryable replied.
+/// What answers for fleet `keys` within `timeout`: the status queryable (first, when it
+/// replied) and the liveliness tokens (`plant/scara-1 alive`, …).
 pub async fn live_answers(
     session: &zenoh::Session,
     keys: &FleetKeys,
@@ -24,29 +24,44 @@ pub async fn live_answers(
             .timeout(timeout),
         session.get(keys.status()).timeout(timeout)
     );
-    let mut what = Vec::new();
+    let mut tokens = Vec::new();
     if let Ok(replies) = alive {
         while let Ok(r) = replies.recv_async().await {
             if let Ok(s) = r.result() {
                 let key = s.key_expr().as_str();
                 match keys.parse_alive(key) {
-                    Some((role, id)) => what.push(format!("{}/{id} alive", role.as_str())),
-                    None => what.push(format!("{key} alive")),
+                    Some((role, id)) => tokens.push(format!("{}/{id} alive", role.as_str())),
+                    None => tokens.push(format!("{key} alive")),
                 }
             }
         }
     }
+    let mut what = Vec::new();
     if let Ok(replies) = status {
         while let Ok(r) = replies.recv_async().await {
-            if r.result().is_ok() {
+            if r.result().is_ok() && what.is_empty() {
                 what.push(format!("{} answers", keys.status()));
             }
         }
     }
-    what.sort();
-    what.dedup();
+    tokens.sort();
+    tokens.dedup();
+    what.extend(tokens);
     what
 }
+
+/// At most [`NAMED`] answers, then how many more.
+fn shorten(mut what: Vec<String>) -> Vec<String> {
+    if what.len() > NAMED {
+        let more = what.len() - NAMED;
+        what.truncate(NAMED);
+        what.push(format!("and {more} more"));
+    }
+    what
+}
+
+/// How many answers a refusal names.
+pub const NAMED: usize = 6;
 
 /// Refuses replaying fleet `recorded` as `name` when `name` is the recorded fleet's own or a
 /// fleet of that name answers within `timeout`.
@@ -67,7 +82,21 @@ pub async fn check_name(
     } else {
         Err(ReplayError::Live {
             fleet: keys.fleet().to_string(),
-            what,
+            what: shorten(what),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_refusal_names_the_first_answers_and_counts_the_rest() {
+        let what: Vec<String> = (0..9).map(|i| format!("plant/r{i} alive")).collect();
+        let short = shorten(what);
+        assert_eq!(short.len(), NAMED + 1);
+        assert_eq!(short[NAMED], "and 3 more");
+        assert_eq!(shorten(vec!["a".into()]), ["a"]);
     }
 }

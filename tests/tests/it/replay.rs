@@ -441,3 +441,56 @@ fn spawned_nodes_log_to_their_own_files_or_with_their_name() {
         );
     }
 }
+
+/// A spawned node that dies: the run fails, and its stderr names the node's exit status,
+/// its log file and the log's last lines.
+#[test]
+fn a_crashed_nodes_log_is_named_when_the_run_fails() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = TempDir::new("node-crash");
+    let fake = dir.path().join("bin");
+    std::fs::create_dir_all(&fake).unwrap();
+    let script = fake.join("plant-sim");
+    std::fs::write(
+        &script,
+        "#!/bin/sh\necho \"plant-sim: cannot start: boom\" >&2\nexit 3\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let m = mixed_manifest("ncrash", 1, 0, 0.2, "lockstep").replacen(
+        "mode = \"lockstep\"\n",
+        "mode = \"lockstep\"\ncontroller = \"in-plant\"\n",
+        1,
+    );
+    let path = dir.write("fleet.toml", &m);
+    let out = dir.path().join("out");
+    let args: Vec<String> = [
+        "run",
+        &path.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+        "--bin-dir",
+        &fake.display().to_string(),
+        "--alive-timeout",
+        "3",
+        "--no-plots",
+    ]
+    .map(str::to_string)
+    .to_vec();
+    let mut run = Proc::start(dir.path(), "coordinator", "coordinator", &args);
+    let status = run.wait_ok(START_TIMEOUT);
+    let err = run.stderr();
+    assert!(!status.success(), "{err}");
+    let log = out.join("logs").join("plant-sim.log");
+    let want = format!(
+        "node plant-sim exited with exit status: 3; its log: {}",
+        log.display()
+    );
+    assert!(err.contains(&want), "{err}");
+    assert!(
+        err.contains("  plant-sim: cannot start: boom"),
+        "the log's last lines: {err}"
+    );
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(text, "plant-sim: cannot start: boom\n");
+}

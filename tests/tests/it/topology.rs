@@ -62,16 +62,18 @@ fn in_plant_lockstep_fleet_equals_the_simulation_with_every_message_recorded() {
     for r in &s.robots {
         assert_eq!(r.controller, ControllerPlacement::InPlant, "{r:?}");
     }
-    // the coordinator started no controller process: nobody else answered
+    // the coordinator started no controller process: nobody else answered (with --out the
+    // spawned nodes' output is in out/logs/<node>.log)
     assert!(
-        !coord.stderr().contains("controller hosting"),
+        !out.join("logs").join("controller.log").exists(),
         "{}",
         coord.stderr()
     );
+    let plant_log = std::fs::read_to_string(out.join("logs").join("plant-sim.log"))
+        .expect("the plant-sim's log");
     assert!(
-        coord.stderr().contains("tap thread: messages sent"),
-        "{}",
-        coord.stderr()
+        plant_log.contains("tap thread: messages sent"),
+        "{plant_log}"
     );
 }
 
@@ -122,8 +124,9 @@ fn in_plant_realtime_recording_holds_everything_published() {
             .map(|(_, c)| *c)
             .sum()
     };
-    // the plant-sim's own count of what it published, from its exit log line
-    let log = coord.stderr();
+    // the plant-sim's own count of what it published, from its exit log line (in its log)
+    let log = std::fs::read_to_string(out.join("logs").join("plant-sim.log"))
+        .expect("the plant-sim's log");
     let line = log
         .lines()
         .find(|l| l.contains("tap thread: messages sent"))
