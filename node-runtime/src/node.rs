@@ -336,13 +336,18 @@ impl NodeArgs {
     }
 }
 
-/// Logs to stderr under `RUST_LOG`, with `default` when it is unset.
+/// Logs to stderr under `RUST_LOG`, with `default` when it is unset. A log line that cannot
+/// be written is dropped: a node whose stderr is a pipe to the coordinator that spawned it
+/// (its lines forwarded with its name) goes on after that coordinator died, for the grace
+/// in which a new one may attach, instead of panicking in tracing's own `eprintln!` of the
+/// write error.
 pub fn init_tracing(default: &str) {
     let filter =
         tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| default.into());
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .log_internal_errors(false)
         .try_init();
 }
 
