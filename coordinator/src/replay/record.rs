@@ -268,7 +268,8 @@ fn recorder_options(
     })
 }
 
-/// `summary.json` from the written file's analysis and the recorder's counts.
+/// `summary.json` from the written file's analysis (robots, events, verdicts), the configs'
+/// feasibility report and the recorder's counts.
 fn write_summary(
     opts: &FleetRecordOptions,
     configs: &[RobotConfig],
@@ -281,18 +282,21 @@ fn write_summary(
         (c.run.mode, c.run.ticks(), c.run.dt)
     });
     let steps: u64 = a.robots.iter().map(|r| r.ticks_seen).sum();
+    let ticks = if ticks > 0 { ticks } else { cfg_ticks };
+    let feasibility: Vec<_> = configs
+        .iter()
+        .filter_map(crate::feasibility::robot_feasibility)
+        .collect();
+    let verdicts = crate::verdict::verdicts(&a.robots, configs, &feasibility, ticks);
     let summary = RunSummary {
         fleet: opts.fleet.clone(),
         run_id,
         mode: mode.unwrap_or(cfg_mode),
-        ticks: if ticks > 0 { ticks } else { cfg_ticks },
+        ticks,
         dt,
         attached,
         robots: a.robots,
-        feasibility: configs
-            .iter()
-            .filter_map(crate::feasibility::robot_feasibility)
-            .collect(),
+        feasibility,
         rejected_payloads: rec.stats.total().rejected,
         wall_time_s,
         robot_steps_per_s: steps as f64 / wall_time_s.max(1e-9),
@@ -302,7 +306,7 @@ fn write_summary(
         events_not_listed: 0,
         coordinator_usage: None,
         tracker_lost: 0,
-        verdicts: Vec::new(),
+        verdicts,
     };
     summary.write(&opts.out)?;
     Ok(())

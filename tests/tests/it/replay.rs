@@ -230,6 +230,21 @@ fn replay_round_trip(name: &str, batch: bool, speed: f64) {
         );
     }
     let file = again.join("run.mcap");
+    // record's summary.json: the same run, robots and verdicts as the run's own
+    let resummed = run_summary(&again);
+    assert_eq!(
+        (resummed.fleet.as_str(), resummed.run_id),
+        (replayed.as_str(), summary.run_id)
+    );
+    assert_eq!((resummed.ticks, resummed.robots.len()), (summary.ticks, 3));
+    let kept = |s: &coordinator::run_summary::RunSummary| -> Vec<(String, bool)> {
+        s.verdicts
+            .iter()
+            .map(|v| (v.robot.clone(), v.kept))
+            .collect()
+    };
+    assert_eq!(kept(&resummed), kept(&summary));
+    assert_eq!(resummed.feasibility, summary.feasibility);
     let (a, b) = (
         analyze(dir.path(), "a", &original),
         analyze(dir.path(), "b", &file),
