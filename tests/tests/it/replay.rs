@@ -509,3 +509,86 @@ fn a_crashed_nodes_log_is_named_when_the_run_fails() {
     let text = std::fs::read_to_string(&log).unwrap();
     assert_eq!(text, "plant-sim: cannot start: boom\n");
 }
+
+/// While a replay runs, a second one under its name refuses (the first's token and status
+/// answer); the first, interrupted, puts its run's `Stop`, so a recorder of it ends.
+#[test]
+fn a_second_replay_refuses_and_an_interrupted_one_puts_its_stop() {
+    let dir = TempDir::new("rp-twice");
+    let (mut run, out) = run_spawning(
+        &dir,
+        &mixed_manifest("rpt", 1, 0, 1.0, "lockstep"),
+        &["--no-plots"],
+    );
+    assert!(run.wait_ok(START_TIMEOUT).success(), "{}", run.stderr());
+    let recording = out.join("run.mcap").display().to_string();
+    let run_id = run_summary(&out).run_id;
+    let port = free_port();
+    let again = dir.path().join("again");
+    let record_args: Vec<String> = [
+        vec![
+            "record".into(),
+            "--fleet".into(),
+            "rpt-replay".into(),
+            "--out".into(),
+        ],
+        vec![again.display().to_string(), "--wait".into(), "120".into()],
+        zenoh_args(port, &[]),
+    ]
+    .concat();
+    let mut record = Proc::start(dir.path(), "record", "coordinator", &record_args);
+    wait_for_stderr(&record, "waiting for its run");
+    let replay_args = |extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = vec!["replay".into(), recording.clone()];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a.extend([
+            "--no-multicast-scouting".into(),
+            "-e".into(),
+            endpoint(port),
+        ]);
+        a
+    };
+    // 1 s of run time at 1/50 of real time: 50 s, unless interrupted
+    let slow = replay_args(&["--speed", "0.02", "--wait-subscribers", "60"]);
+    let mut first = Proc::start(dir.path(), "replay-1", "coordinator", &slow);
+    let session = open_session(port);
+    let status = status_while_running(&session, "rpt-replay", &mut first);
+    assert_eq!(status["run_id"], run_id);
+    let mut second = Proc::start(
+        dir.path(),
+        "replay-2",
+        "coordinator",
+        &replay_args(&["--speed", "0"]),
+    );
+    let s = second.wait_ok(START_TIMEOUT);
+    let err = second.stderr();
+    assert_eq!(s.code(), Some(1), "{err}");
+    let token = format!("coordinator/replay-{} alive", first.pid());
+    assert!(
+        err.contains("\"rpt-replay\": it is live") && err.contains(&token),
+        "{err}"
+    );
+    assert!(err.contains("ppc/rpt-replay/status answers"), "{err}");
+    // SAFETY: kill(2) on the pid of a child this test started.
+    unsafe { libc::kill(first.pid() as i32, libc::SIGINT) };
+    let s = first.wait_ok(START_TIMEOUT);
+    assert_eq!(s.code(), Some(130), "interrupted: {}", first.stderr());
+    assert!(
+        record.wait_ok(START_TIMEOUT).success(),
+        "{}",
+        record.stderr()
+    );
+    assert!(
+        record.stderr().contains("until its Stop"),
+        "{}",
+        record.stderr()
+    );
+    let n = counts(&again.join("run.mcap"), "rpt-replay");
+    assert_eq!(
+        n.get("ppc/<fleet>/run"),
+        Some(&2),
+        "Start and the interrupted replay's Stop"
+    );
+    let states = n.get("ppc/<fleet>/robot/arm-0/state").copied().unwrap_or(0);
+    assert!(states < 1001, "interrupted before the end: {states} states");
+}
