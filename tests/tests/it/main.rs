@@ -9,6 +9,7 @@ mod hostile;
 mod models;
 mod multihost;
 mod netns;
+mod node_logs;
 mod recording;
 mod reliability;
 mod replay;
