@@ -184,6 +184,18 @@ pub struct RecorderInput {
 impl RecorderInput {
     /// Offers one received payload; never blocks. Unknown keys are ignored.
     pub fn offer(&self, key: &str, encoding: &zenoh::bytes::Encoding, bytes: Vec<u8>) {
+        self.offer_received(key, encoding, bytes, node_runtime::node::unix_now_ns());
+    }
+
+    /// As [`offer`](Self::offer), for a payload received at Unix time `received_ns` (held
+    /// before the recorder started), which becomes its publish time.
+    pub fn offer_received(
+        &self,
+        key: &str,
+        encoding: &zenoh::bytes::Encoding,
+        bytes: Vec<u8>,
+        received_ns: u64,
+    ) {
         let Some(kind) = Kind::of_key(&self.fleet, key) else {
             return;
         };
@@ -203,7 +215,7 @@ impl RecorderInput {
             key: key.to_string(),
             encoding: encoding.clone(),
             bytes,
-            received_ns: node_runtime::node::unix_now_ns(),
+            received_ns,
         };
         match self.tx.try_send(item) {
             Ok(()) => {}

@@ -4,50 +4,79 @@
 //! and the replay refuses. It also refuses the recorded fleet's own name, whose nodes
 //! started later would take the replayed `Start` for theirs.
 
-use std::time::Duration;
+use std::collections::BTreeSet;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use protocol::FleetKeys;
+use zenoh::sample::SampleKind;
 
+use super::error::zerr;
 use super::ReplayError;
 
-/// What answers for fleet `keys` within `timeout`: the status queryable (first, when it
-/// replied) and the liveliness tokens (`plant/scara-1 alive`, …).
+/// What answers for fleet `keys` within `window`: the status queryable (first, when it
+/// replied) and the liveliness tokens (`plant/scara-1 alive`, …). It listens for the whole
+/// window — a liveliness subscriber with history, and the status asked again every 300 ms —
+/// because the peers of a fleet reached through one endpoint connect to this session one by
+/// one (gossip), and a single query would miss those not connected yet.
 pub async fn live_answers(
     session: &zenoh::Session,
     keys: &FleetKeys,
-    timeout: Duration,
-) -> Vec<String> {
-    let (alive, status) = tokio::join!(
-        session
-            .liveliness()
-            .get(keys.every_alive())
-            .timeout(timeout),
-        session.get(keys.status()).timeout(timeout)
+    window: Duration,
+) -> Result<Vec<String>, ReplayError> {
+    let tokens: Arc<Mutex<BTreeSet<String>>> = Arc::default();
+    let seen = tokens.clone();
+    let k = keys.clone();
+    let sub = session
+        .liveliness()
+        .declare_subscriber(keys.every_alive())
+        .history(true)
+        .callback(move |s| {
+            let key = s.key_expr().as_str();
+            let name = match k.parse_alive(key) {
+                Some((role, id)) => format!("{}/{id} alive", role.as_str()),
+                None => format!("{key} alive"),
+            };
+            if s.kind() == SampleKind::Put {
+                seen.lock().unwrap_or_else(|e| e.into_inner()).insert(name);
+            }
+        })
+        .await
+        .map_err(zerr("subscribing to the fleet's liveliness tokens"))?;
+    let until = Instant::now() + window;
+    let mut status = false;
+    while !status && Instant::now() < until {
+        let left = until.saturating_duration_since(Instant::now());
+        status = status_answers(session, keys, left.min(Duration::from_millis(300))).await;
+    }
+    tokio::time::sleep(until.saturating_duration_since(Instant::now())).await;
+    drop(sub);
+    let mut what: Vec<String> = status
+        .then(|| format!("{} answers", keys.status()))
+        .into_iter()
+        .collect();
+    what.extend(
+        tokens
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .cloned(),
     );
-    let mut tokens = Vec::new();
-    if let Ok(replies) = alive {
+    Ok(what)
+}
+
+/// Whether the fleet's status queryable answers within `timeout`.
+async fn status_answers(session: &zenoh::Session, keys: &FleetKeys, timeout: Duration) -> bool {
+    let started = Instant::now();
+    let mut answered = false;
+    if let Ok(replies) = session.get(keys.status()).timeout(timeout).await {
         while let Ok(r) = replies.recv_async().await {
-            if let Ok(s) = r.result() {
-                let key = s.key_expr().as_str();
-                match keys.parse_alive(key) {
-                    Some((role, id)) => tokens.push(format!("{}/{id} alive", role.as_str())),
-                    None => tokens.push(format!("{key} alive")),
-                }
-            }
+            answered |= r.result().is_ok();
         }
     }
-    let mut what = Vec::new();
-    if let Ok(replies) = status {
-        while let Ok(r) = replies.recv_async().await {
-            if r.result().is_ok() && what.is_empty() {
-                what.push(format!("{} answers", keys.status()));
-            }
-        }
-    }
-    tokens.sort();
-    tokens.dedup();
-    what.extend(tokens);
-    what
+    // an unanswered query may end before its timeout: do not ask again at once
+    tokio::time::sleep(timeout.saturating_sub(started.elapsed())).await;
+    answered
 }
 
 /// At most [`NAMED`] answers, then how many more.
@@ -64,7 +93,7 @@ fn shorten(mut what: Vec<String>) -> Vec<String> {
 pub const NAMED: usize = 6;
 
 /// Refuses replaying fleet `recorded` as `name` when `name` is the recorded fleet's own or a
-/// fleet of that name answers within `timeout`.
+/// fleet of that name answers within `timeout` (the whole of which it listens).
 pub async fn check_name(
     session: &zenoh::Session,
     recorded: &str,
@@ -76,7 +105,7 @@ pub async fn check_name(
             name: recorded.to_string(),
         });
     }
-    let what = live_answers(session, keys, timeout).await;
+    let what = live_answers(session, keys, timeout).await?;
     if what.is_empty() {
         Ok(())
     } else {

@@ -21,8 +21,11 @@ use crate::record::RecorderInput;
 /// Most payloads held before the recorder starts (more are dropped and counted).
 pub const MAX_PENDING: usize = 1 << 18;
 
+/// A payload held: key, encoding, bytes, receipt (Unix ns).
+type Held = (String, Encoding, Vec<u8>, u64);
+
 enum State {
-    Pending(Vec<(String, Encoding, Vec<u8>)>),
+    Pending(Vec<Held>),
     Live(RecorderInput),
     Closed,
 }
@@ -46,7 +49,10 @@ impl Sink {
     fn offer(&self, key: &str, enc: &Encoding, bytes: Vec<u8>) {
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
         match &mut *s {
-            State::Pending(v) if v.len() < MAX_PENDING => v.push((key.into(), enc.clone(), bytes)),
+            State::Pending(v) if v.len() < MAX_PENDING => {
+                let now = node_runtime::node::unix_now_ns();
+                v.push((key.into(), enc.clone(), bytes, now))
+            }
             State::Pending(_) => {
                 self.dropped
                     .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -56,12 +62,12 @@ impl Sink {
         }
     }
 
-    /// Hands what was held, then every payload after it, to `input`.
+    /// Hands what was held (with its receipt times), then every payload after it, to `input`.
     pub fn go_live(&self, input: RecorderInput) {
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
         if let State::Pending(held) = std::mem::replace(&mut *s, State::Closed) {
-            for (key, enc, bytes) in held {
-                input.offer(&key, &enc, bytes);
+            for (key, enc, bytes, received_ns) in held {
+                input.offer_received(&key, &enc, bytes, received_ns);
             }
         }
         *s = State::Live(input);

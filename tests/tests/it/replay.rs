@@ -129,6 +129,30 @@ fn status_while_running(
     }
 }
 
+/// Each message of a re-recorded replay: its receipt time less its log time divided by
+/// `speed` (both from the first message's), in s; (min, median, max). With the original
+/// timing kept, the spread max − min is small; a replay that did not wait spreads by the
+/// run's length.
+fn timing_lag(file: &Path, speed: f64) -> (f64, f64, f64) {
+    let rec = read_as_recorded(file).expect("recording reads");
+    let timed: Vec<_> = rec
+        .messages
+        .iter()
+        .filter(|m| !m.topic.ends_with("/run"))
+        .collect();
+    let first = timed.first().expect("messages");
+    let mut lag: Vec<f64> = timed
+        .iter()
+        .map(|m| {
+            let recv = m.publish_time.saturating_sub(first.publish_time) as f64 * 1e-9;
+            let due = m.log_time.saturating_sub(first.log_time) as f64 * 1e-9 / speed;
+            recv - due
+        })
+        .collect();
+    lag.sort_by(f64::total_cmp);
+    (lag[0], lag[lag.len() / 2], lag[lag.len() - 1])
+}
+
 /// The wall time a replay reports (`… in 0.52 s`).
 fn replay_wall_s(stderr: &str) -> f64 {
     let line = stderr
@@ -227,6 +251,12 @@ fn replay_round_trip(name: &str, batch: bool, speed: f64) {
         assert!(
             wall >= 1.0 / speed && wall < 1.0 / speed + 10.0,
             "{wall} s at speed {speed}"
+        );
+        let lag = timing_lag(&again.join("run.mcap"), speed);
+        eprintln!("{name}: receipt − log time / speed, (min, median, max) s: {lag:?}");
+        assert!(
+            lag.2 - lag.0 < 0.25,
+            "messages arrived on their time: {lag:?}"
         );
     }
     let file = again.join("run.mcap");
@@ -350,7 +380,7 @@ fn replay_refuses_the_keys_of_a_live_fleet() {
                 "--fleet".into(),
                 fleet_name.into(),
                 "--live-timeout".into(),
-                "3".into(),
+                "5".into(),
             ],
             vec![
                 "--no-multicast-scouting".into(),
@@ -440,7 +470,7 @@ fn a_second_replay_refuses_and_an_interrupted_one_puts_its_stop() {
         dir.path(),
         "replay-2",
         "coordinator",
-        &replay_args(&["--speed", "0"]),
+        &replay_args(&["--speed", "0", "--live-timeout", "5"]),
     );
     let s = second.wait_ok(START_TIMEOUT);
     let err = second.stderr();

@@ -33,7 +33,7 @@ pub struct ReplayArgs {
     #[arg(long, default_value_t = 0.0)]
     pub wait_subscribers: f64,
     /// How long to listen for a live fleet of the replay's name (s).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 2.0)]
     pub live_timeout: f64,
     /// Zenoh flags.
     #[command(flatten)]
