@@ -38,13 +38,19 @@
 //! * [`series`]: one robot's recorded time series, collected by the summary, drawn by the plots.
 //! * [`session`]: `coordinator run` as a library: a [`session::RunSession`] and its steps
 //!   (serve configs, spawn the nodes, wait for them, attach or start, pump, finish).
-//! * [`live_view`]: the run's live terminal view (progress bar, one line per robot).
+//! * [`live_view`]: the run's live terminal view on ratatui (an inline viewport with the
+//!   progress and the per-robot table; lines printed above it through a [`live_view::LineSink`]).
+//! * [`tui`]: the per-robot table and its scrolling, shared by the live view and `ppc top`.
+//! * [`client`]: the fleet CLI `ppc` as a library (status, top, events, echo, hz, stop), one
+//!   module per command.
 //!
-//! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`.
+//! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`; the `ppc`
+//! binary (`src/bin/ppc/`) wraps [`client`].
 
 pub mod analyze;
 pub mod batch;
 pub mod bench;
+pub mod client;
 pub mod compare;
 pub mod feasibility;
 pub mod fleet;
@@ -68,4 +74,5 @@ pub mod session;
 pub mod sim;
 pub mod start_funnel;
 pub mod summary;
+pub mod tui;
 pub mod verdict;

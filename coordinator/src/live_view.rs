@@ -1,14 +1,24 @@
-//! The run's live terminal view on stderr: a progress bar and, on a terminal, one line per
-//! robot redrawn in place; elsewhere one progress line per percent. Event lines print
-//! above it.
+//! The run's live terminal view on stderr, on ratatui. On a terminal: an inline viewport
+//! (ratatui's `Viewport::Inline`) with the progress head and the per-robot table
+//! ([`crate::tui::table`]; the worst N when the robots outnumber its lines), and every other
+//! line (events, the session's messages, the nodes' logs) printed above it through a
+//! [`LineSink`]. Elsewhere: one progress line per percent, and the lines as they come.
 
 use std::collections::BTreeMap;
+use std::io::Stderr;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use protocol::manifest::RunSettings;
 use protocol::{EventMsg, Mode};
+use ratatui::backend::{Backend, CrosstermBackend};
+use ratatui::layout::{Constraint, Layout, Position};
+use ratatui::text::Line;
+use ratatui::widgets::{Paragraph, Wrap};
+use ratatui::{Frame, Terminal, TerminalOptions, Viewport};
 
 use crate::summary::RobotTracker;
+use crate::tui::{robot_table, worst_first, RobotRow};
 
 /// The fleet's progress: the slowest robot's tick, as a percentage and a time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,182 +57,272 @@ pub fn head(p: Progress, duration: f64, mode: Mode) -> String {
     )
 }
 
-/// One robot's line of the terminal view.
-fn robot_line(t: &RobotTracker, dt: f64) -> String {
-    let st = &t.stats;
-    let ev: u64 = st.events.values().sum();
-    format!(
-        "\x1b[2K  {:<12} t = {:>7.2} s  worst |e|/rho = {:>7.4}  saturated {:>5.1} %  misses {:>6}  events {ev}\n",
-        st.robot,
-        st.last_seq.unwrap_or(0) as f64 * dt,
-        st.worst_ex_ratio.max(st.worst_ev_ratio),
-        100.0 * t.saturation_now(),
-        st.deadline_misses
+/// What the view shows: its head line and every robot's row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewData {
+    /// The progress line.
+    pub head: String,
+    /// One row per robot, in id order.
+    pub rows: Vec<RobotRow>,
+}
+
+impl ViewData {
+    /// The view of `trackers` at progress `p`.
+    pub fn of(p: Progress, run: &RunSettings, trackers: &BTreeMap<String, RobotTracker>) -> Self {
+        ViewData {
+            head: head(p, run.duration, run.mode),
+            rows: trackers
+                .values()
+                .map(|t| RobotRow::of_stats(&t.stats, run.dt, t.saturation_now()))
+                .collect(),
+        }
+    }
+}
+
+/// Draws `view` into the frame: the head, then the table; when the robots outnumber the
+/// table's lines, the worst of them (by |e|/ρ) and a last line saying how many are not shown.
+pub fn render_view(frame: &mut Frame<'_>, view: &ViewData) {
+    let [head, table] =
+        Layout::vertical([Constraint::Length(1), Constraint::Fill(1)]).areas(frame.area());
+    frame.render_widget(Line::raw(view.head.as_str()), head);
+    let fit = table.height.saturating_sub(1) as usize;
+    if view.rows.len() <= fit {
+        frame.render_widget(robot_table(&view.rows), table);
+        return;
+    }
+    let shown = fit.saturating_sub(1);
+    let [rows, foot] =
+        Layout::vertical([Constraint::Fill(1), Constraint::Length(1)]).areas(table);
+    frame.render_widget(robot_table(&worst_first(&view.rows, shown)), rows);
+    let more = format!(
+        "  … {} more robots (the {shown} worst by |e|/rho shown; `ppc top` scrolls all)",
+        view.rows.len() - shown
+    );
+    frame.render_widget(Line::raw(more), foot);
+}
+
+/// An inline terminal the view draws on and prints lines above.
+pub trait InlineTerm: Send {
+    /// Prints `line` (wrapped to the width) above the view.
+    fn line_above(&mut self, line: &str) -> std::io::Result<()>;
+    /// Redraws the view.
+    fn draw_view(&mut self, view: &ViewData) -> std::io::Result<()>;
+    /// Leaves the last view on screen and puts the cursor below it.
+    fn leave(&mut self) -> std::io::Result<()>;
+}
+
+fn io_err(e: impl std::fmt::Display) -> std::io::Error {
+    std::io::Error::other(e.to_string())
+}
+
+impl<B: Backend + Send> InlineTerm for Terminal<B> {
+    fn line_above(&mut self, line: &str) -> std::io::Result<()> {
+        let width = self.size().map_err(io_err)?.width.max(1) as usize;
+        let height = line
+            .split('\n')
+            .map(|l| l.chars().count().div_ceil(width).max(1))
+            .sum::<usize>();
+        let text = line.to_string();
+        self.insert_before(height as u16, move |buf| {
+            let area = buf.area;
+            ratatui::widgets::Widget::render(
+                Paragraph::new(text).wrap(Wrap { trim: false }),
+                area,
+                buf,
+            );
+        })
+        .map_err(io_err)
+    }
+
+    fn draw_view(&mut self, view: &ViewData) -> std::io::Result<()> {
+        self.draw(|f| render_view(f, view)).map_err(io_err)?;
+        Ok(())
+    }
+
+    fn leave(&mut self) -> std::io::Result<()> {
+        let area = self.get_frame().area();
+        self.set_cursor_position(Position::new(0, area.bottom().saturating_sub(1)))
+            .map_err(io_err)?;
+        self.show_cursor().map_err(io_err)?;
+        Ok(())
+    }
+}
+
+/// Where the run's lines go: above the live view while it is on a terminal, else to stderr.
+/// Cloned freely (the session, the watch and anything routing log lines share one).
+#[derive(Clone, Default)]
+pub struct LineSink(Arc<Mutex<Option<Box<dyn InlineTerm>>>>);
+
+impl std::fmt::Debug for LineSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LineSink")
+            .field("inline", &self.inline())
+            .finish()
+    }
+}
+
+impl LineSink {
+    fn with<R>(&self, f: impl FnOnce(&mut Option<Box<dyn InlineTerm>>) -> R) -> R {
+        f(&mut self.0.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+
+    /// Prints `line` above the view (or on stderr when no view is on a terminal).
+    pub fn print(&self, line: &str) {
+        let printed = self.with(|t| t.as_mut().map(|t| t.line_above(line).is_ok()));
+        if printed != Some(true) {
+            eprintln!("{line}");
+        }
+    }
+
+    /// Whether an inline view is on.
+    pub fn inline(&self) -> bool {
+        self.with(|t| t.is_some())
+    }
+
+    /// Draws on `term` from now on.
+    pub fn attach(&self, term: Box<dyn InlineTerm>) {
+        self.with(|t| *t = Some(term));
+    }
+
+    /// Redraws the view, when one is on.
+    fn draw(&self, view: &ViewData) {
+        self.with(|t| {
+            if let Some(term) = t {
+                if let Err(e) = term.draw_view(view) {
+                    tracing::debug!("live view: {e}");
+                }
+            }
+        })
+    }
+
+    /// Leaves the view on screen, the cursor below it; later lines go to stderr.
+    pub fn detach(&self) {
+        if let Some(mut term) = self.with(Option::take) {
+            let _ = term.leave();
+            eprintln!();
+        }
+    }
+}
+
+/// An inline viewport on stderr for a view of `robots` rows (at most the terminal's height
+/// less one line, so that lines printed above it show).
+pub fn open_inline(robots: usize) -> std::io::Result<Terminal<CrosstermBackend<Stderr>>> {
+    let (_, rows) = ratatui::crossterm::terminal::size()?;
+    let height = (2 + robots as u16).min(rows.saturating_sub(1)).max(3);
+    Terminal::with_options(
+        CrosstermBackend::new(std::io::stderr()),
+        TerminalOptions {
+            viewport: Viewport::Inline(height),
+        },
     )
 }
 
-/// The live view's state: what it drew last.
+/// The live view's state.
 #[derive(Debug)]
 pub struct LiveView {
-    tty: bool,
-    /// Lines of the last terminal view still on screen below the cursor's line.
-    drawn_lines: usize,
+    sink: LineSink,
     /// The percentage last printed (off a terminal).
     printed_pct: i64,
 }
 
 impl LiveView {
-    /// A view for a terminal (`tty`) or a log.
-    pub fn new(tty: bool) -> LiveView {
+    /// The plain view (progress lines on stderr), printing through a sink of its own.
+    pub fn plain() -> LiveView {
+        LiveView::with_sink(LineSink::default())
+    }
+
+    /// A view printing through `sink`: inline when `sink` has a terminal attached.
+    pub fn with_sink(sink: LineSink) -> LiveView {
         LiveView {
-            tty,
-            drawn_lines: 0,
+            sink,
             printed_pct: -1,
         }
     }
 
+    /// On a terminal (`tty`): opens the inline viewport for `robots` rows on stderr and
+    /// attaches it to `sink` (the plain view if it cannot be opened).
+    pub fn open(sink: LineSink, tty: bool, robots: usize) -> LiveView {
+        if tty && !sink.inline() {
+            match open_inline(robots) {
+                Ok(term) => sink.attach(Box::new(term)),
+                Err(e) => eprintln!("live view: no inline terminal ({e}): progress lines"),
+            }
+        }
+        LiveView::with_sink(sink)
+    }
+
     /// Whether it draws on a terminal.
     pub fn tty(&self) -> bool {
-        self.tty
+        self.sink.inline()
+    }
+
+    /// Where its lines go.
+    pub fn sink(&self) -> &LineSink {
+        &self.sink
     }
 
     /// How often it is drawn.
     pub fn period(&self) -> Duration {
-        Duration::from_millis(if self.tty { 250 } else { 2000 })
-    }
-
-    /// Something else was printed: the next view is drawn below it, not over it.
-    pub fn printed_over(&mut self) {
-        self.drawn_lines = 0;
+        Duration::from_millis(if self.tty() { 250 } else { 2000 })
     }
 
     /// Prints a node's event above the view.
     pub fn node_event(&mut self, e: &EventMsg) {
-        self.drawn_lines = 0;
-        eprintln!(
-            "{}EVENT [{:?}] {}: {}",
-            if self.tty { "\x1b[2K" } else { "" },
-            e.severity,
-            e.robot.as_deref().unwrap_or("-"),
-            e.message
-        );
+        self.sink.print(&event_line(e));
     }
 
-    /// What to print for `p` now: the redrawn view on a terminal, else a line when the
-    /// percentage changed.
-    pub fn render(
+    /// The progress line to print off a terminal for `p`: `Some` when the percentage
+    /// changed.
+    pub fn plain_line(
         &mut self,
         p: Progress,
         run: &RunSettings,
         trackers: &BTreeMap<String, RobotTracker>,
     ) -> Option<String> {
-        let head = head(p, run.duration, run.mode);
-        if self.tty {
-            let mut view = String::new();
-            if self.drawn_lines > 0 {
-                view += &format!("\x1b[{}A", self.drawn_lines);
-            }
-            view += &format!("\r\x1b[2K{head}\n");
-            for t in trackers.values() {
-                view += &robot_line(t, run.dt);
-            }
-            self.drawn_lines = 1 + trackers.len();
-            Some(view)
-        } else if p.pct != self.printed_pct {
-            self.printed_pct = p.pct;
-            let worst = trackers
-                .values()
-                .map(|t| t.stats.worst_ex_ratio)
-                .fold(0.0, f64::max);
-            let misses: u64 = trackers.values().map(|t| t.stats.deadline_misses).sum();
-            Some(format!(
-                "{head}  worst |e_x|/rho_x = {worst:.3}  deadline misses = {misses}\n"
-            ))
-        } else {
-            None
+        if p.pct == self.printed_pct {
+            return None;
         }
+        self.printed_pct = p.pct;
+        let worst = trackers
+            .values()
+            .map(|t| t.stats.worst_ex_ratio)
+            .fold(0.0, f64::max);
+        let misses: u64 = trackers.values().map(|t| t.stats.deadline_misses).sum();
+        Some(format!(
+            "{}  worst |e_x|/rho_x = {worst:.3}  deadline misses = {misses}",
+            head(p, run.duration, run.mode)
+        ))
     }
 
-    /// Draws the view for `p` (see [`LiveView::render`]).
+    /// Draws the view for `p`: redrawn in place on a terminal, else a line per percent.
     pub fn draw(
         &mut self,
         p: Progress,
         run: &RunSettings,
         trackers: &BTreeMap<String, RobotTracker>,
     ) {
-        if let Some(s) = self.render(p, run, trackers) {
-            eprint!("{s}");
+        if self.tty() {
+            self.sink.draw(&ViewData::of(p, run, trackers));
+        } else if let Some(line) = self.plain_line(p, run, trackers) {
+            eprintln!("{line}");
         }
     }
+
+    /// The run is over: the last view stays on screen, later lines print below it.
+    pub fn close(&self) {
+        self.sink.detach();
+    }
+}
+
+/// A node's or a monitor's event as the view prints it.
+pub fn event_line(e: &EventMsg) -> String {
+    format!(
+        "EVENT [{:?}] {}: {}",
+        e.severity,
+        e.robot.as_deref().unwrap_or("-"),
+        e.message
+    )
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn progress_is_the_slowest_robots() {
-        let p = Progress::of([Some(500), Some(250), Some(1000)].into_iter(), 1000, 0.001);
-        assert_eq!(p.pct, 25);
-        assert!((p.t - 0.25).abs() < 1e-12);
-        let p = Progress::of([Some(900), None].into_iter(), 1000, 0.001);
-        assert_eq!(p.pct, 0, "a robot not heard from holds the fleet at 0");
-        assert_eq!(Progress::of([Some(3)].into_iter(), 0, 0.01).pct, 100);
-    }
-
-    #[test]
-    fn the_bar_fills_by_thirtieths() {
-        assert_eq!(bar(0), ".".repeat(30));
-        assert_eq!(bar(100), "#".repeat(30));
-        assert_eq!(bar(50), format!("{}{}", "#".repeat(15), ".".repeat(15)));
-        let h = head(Progress { pct: 5, t: 0.5 }, 10.0, Mode::Lockstep);
-        assert!(
-            h.ends_with("]   5%  t = 0.50/10.00 s  mode Lockstep"),
-            "{h}"
-        );
-    }
-
-    /// The demo fleet's run settings and a fresh tracker per robot.
-    fn demo() -> (RunSettings, BTreeMap<String, RobotTracker>) {
-        let fleet = crate::fleet::Fleet::default_fleet().expect("demo fleet");
-        let trackers = fleet
-            .robots
-            .iter()
-            .filter_map(|c| RobotTracker::new(c).map(|t| (c.id.clone(), t)))
-            .collect();
-        (fleet.manifest.run.clone(), trackers)
-    }
-
-    #[test]
-    fn off_a_terminal_a_line_is_printed_once_per_percent() {
-        let (run, trackers) = demo();
-        let mut v = LiveView::new(false);
-        let p = Progress { pct: 10, t: 1.0 };
-        let line = v.render(p, &run, &trackers).expect("first line");
-        assert!(line.contains("deadline misses = 0"), "{line}");
-        assert_eq!(v.render(p, &run, &trackers), None);
-        assert!(v
-            .render(Progress { pct: 11, t: 1.1 }, &run, &trackers)
-            .is_some());
-    }
-
-    #[test]
-    fn a_terminal_view_moves_up_over_what_it_drew_unless_printed_over() {
-        let (run, trackers) = demo();
-        let mut v = LiveView::new(true);
-        let p = Progress { pct: 10, t: 1.0 };
-        let first = v.render(p, &run, &trackers).expect("view");
-        assert!(first.starts_with("\r\x1b[2K["), "{first:?}");
-        assert_eq!(first.lines().count(), 1 + trackers.len());
-        let again = v.render(p, &run, &trackers).expect("view");
-        assert!(
-            again.starts_with(&format!("\x1b[{}A", 1 + trackers.len())),
-            "{again:?}"
-        );
-        v.printed_over();
-        assert!(v
-            .render(p, &run, &trackers)
-            .expect("view")
-            .starts_with('\r'));
-    }
-}
+mod tests;

@@ -9,6 +9,7 @@
 //! ppc/<fleet>/run                    coordinator: run start / stop
 //! ppc/<fleet>/events                 coordinator and nodes: feasibility and runtime flags
 //! ppc/<fleet>/status                 coordinator queryable (fleet status, JSON)
+//! ppc/<fleet>/control/stop           coordinator queryable: end the run now (`ppc stop`)
 //! ppc/<fleet>/alive/<role>/<id>      liveliness tokens
 //! ppc/<fleet>/batch/<plant>/state            batch mode: a plant node's states of one tick
 //! ppc/<fleet>/batch/<plant>/cmd/<controller> batch mode: a controller's answer to it
@@ -218,6 +219,13 @@ impl FleetKeys {
         format!("{ROOT}/{}/status", self.fleet)
     }
 
+    /// `ppc/<fleet>/control/stop`: the coordinator's queryable that ends the run as if its
+    /// duration were over (`ppc stop`; under the shipped access control only the coordinator
+    /// and the operator role may query it).
+    pub fn control_stop(&self) -> String {
+        format!("{ROOT}/{}/control/stop", self.fleet)
+    }
+
     /// `ppc/<fleet>/alive/<role>/<id>`.
     pub fn alive(&self, role: Role, id: &str) -> String {
         format!("{ROOT}/{}/alive/{}/{id}", self.fleet, role.as_str())
@@ -409,6 +417,8 @@ mod tests {
             k.parse_robot("ppc/demo/robot/x/telemetry"),
             Some(("x", "telemetry"))
         );
+        assert_eq!(k.control_stop(), "ppc/demo/control/stop");
+        assert_eq!(k.parse(&k.control_stop()), None, "not a recorded key");
         assert!(FleetKeys::new("a/b").is_err());
         assert!(FleetKeys::new("*").is_err());
         assert!(check_chunk("robots[0].id", "").is_err());

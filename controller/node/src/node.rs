@@ -183,11 +183,15 @@ impl Node {
                 m = runs.recv() => match m {
                     None => break,
                     Some(RunMsg::Start { run_id, ticks, .. }) => self.end.start(run_id, ticks),
-                    Some(RunMsg::Stop { run_id }) if self.args.exit_on_stop => {
-                        tracing::info!(run_id, "run stopped, exiting");
-                        break;
+                    Some(RunMsg::Stop { run_id }) => {
+                        // a run stopped early still reports what it published
+                        let end = self.end.clone();
+                        let _ = tokio::task::spawn_blocking(move || end.stopped(run_id)).await;
+                        if self.args.exit_on_stop {
+                            tracing::info!(run_id, "run stopped, exiting");
+                            break;
+                        }
                     }
-                    Some(_) => {}
                 },
             }
         }

@@ -90,6 +90,18 @@ impl RunEnd {
         }
     }
 
+    /// Run `run_id` was stopped before its end (`ppc stop`): the count is published now, once,
+    /// unless every robot already finished it.
+    pub fn stopped(&self, run_id: u64) {
+        let mut g = self.run.lock().unwrap_or_else(|e| e.into_inner());
+        if g.run.map(|r| r.0) != Some(run_id) || g.done.len() == self.robots.len() {
+            return;
+        }
+        g.done = self.robots.iter().cloned().collect();
+        drop(g);
+        self.report(run_id);
+    }
+
     /// Every robot is done with `run_id`: flush the telemetry, publish the count.
     fn report(&self, run_id: u64) {
         if !self.paced.flush(Duration::from_secs(2)) {

@@ -1,24 +1,22 @@
-//! The run's events: published for the recorder and any listener, and printed when they open.
+//! The run's events: published for the recorder and any listener, kept in the status (for
+//! `ppc events`), and printed when they open.
 
 use protocol::{EventMsg, Severity, WireMessage};
-use zenoh::pubsub::Publisher;
 
+use super::serve::Served;
 use crate::feasibility::RobotFeasibility;
+use crate::live_view::LineSink;
 
-/// Publishes `evs` and prints those that open an interval (and stale ones); `tty` clears the
-/// live view's line first.
-pub async fn publish_events(events: &Publisher<'_>, evs: &[EventMsg], tty: bool) {
+/// Publishes `evs`, keeps them in the status, and prints those that open an interval (and
+/// stale ones) through `lines` (above the live view).
+pub async fn publish_events(served: &Served, evs: &[EventMsg], lines: &LineSink) {
+    served.status.events(evs);
     for e in evs {
-        if let Err(err) = events.put(e.encode()).await {
+        if let Err(err) = served.events.put(e.encode()).await {
             tracing::warn!("publishing an event: {err}");
         }
         if e.t_end.is_none() || e.kind == "stale" {
-            let line = format!("EVENT [{:?}] {}", e.severity, e.message);
-            if tty {
-                eprint!("\r\x1b[2K{line}\n");
-            } else {
-                eprintln!("{line}");
-            }
+            lines.print(&format!("EVENT [{:?}] {}", e.severity, e.message));
         }
     }
 }

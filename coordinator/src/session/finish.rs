@@ -10,12 +10,13 @@ use protocol::{EventMsg, RunMsg, WireMessage};
 use super::ending::{exit_of, RunExit};
 use super::events::publish_events;
 use super::plots::plots_of;
-use super::pump::Watch;
+use super::pump::{PumpEnd, Watch};
 use super::recording::report_completeness;
 use super::serve::Served;
 use super::start::Started;
 use super::{RunError, RunSession};
 use crate::histogram::LatencyHistogram;
+use crate::live_view::LiveView;
 use crate::record::RecordStats;
 use crate::run_summary::RunSummary;
 use crate::summary::{table as summary_table, Percentiles, RobotStats};
@@ -103,7 +104,7 @@ impl RunSession {
         for t in watch.trackers.values_mut() {
             closing.extend(t.close_monitors());
         }
-        publish_events(&served.events, &closing, false).await;
+        publish_events(served, &closing, &self.lines).await;
         if !interrupted && started.recorder.is_some() {
             started.reports.wait_for_all(&self.fleet, run_id).await;
         }
@@ -140,10 +141,22 @@ impl RunSession {
         started: Started,
     ) -> Result<Outcome, RunError> {
         let stall = self.opts.stall_timeout;
-        let mut watch = Watch::new(&self.fleet, started.run_id, stall, self.tty);
+        let robots = self.fleet.robots.len();
+        let view = LiveView::open(self.lines.clone(), self.tty, robots);
+        let mut watch = Watch::new(&self.fleet, started.run_id, stall, view);
         let run_started = Instant::now();
-        let interrupted = watch.pump(served, feed, &self.shutdown).await?;
-        if interrupted {
+        let end = watch.pump(served, feed, &self.shutdown).await;
+        watch.view().close();
+        let end = end?;
+        if end == PumpEnd::Stopped {
+            let (_, t) = served.status.run_and_t();
+            self.print_line(&format!(
+                "stop requested (ppc stop): run {} ends at t = {t:.3} s",
+                started.run_id
+            ));
+        }
+        let interrupted = end == PumpEnd::Interrupted;
+        if end != PumpEnd::Finished {
             let _ = served
                 .run_pub
                 .put(

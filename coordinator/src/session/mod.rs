@@ -43,6 +43,7 @@ use node_runtime::node::Shutdown;
 
 use crate::feasibility::RobotFeasibility;
 use crate::fleet::Fleet;
+use crate::live_view::LineSink;
 
 pub use ending::RunExit;
 pub use error::RunError;
@@ -60,6 +61,8 @@ pub struct RunSession {
     shutdown: Shutdown,
     /// Whether stderr is a terminal (the live view redraws in place).
     tty: bool,
+    /// Where the run's lines go (above the live view while it is on).
+    lines: LineSink,
 }
 
 /// Runs a fleet as `opts` say, until it finishes or `shutdown` triggers.
@@ -84,7 +87,20 @@ impl RunSession {
             feas,
             shutdown,
             tty: std::io::stderr().is_terminal(),
+            lines: LineSink::default(),
         }
+    }
+
+    /// Where the run's lines go: above the live view while it is on a terminal, else to
+    /// stderr. A clone can be handed to anything that prints during the run (the spawned
+    /// nodes' log lines).
+    pub fn lines(&self) -> LineSink {
+        self.lines.clone()
+    }
+
+    /// Prints `line` above the live view (or on stderr when there is none).
+    pub fn print_line(&self, line: &str) {
+        self.lines.print(line);
     }
 
     /// The fleet as run.

@@ -1,7 +1,7 @@
 //! Step 5, pumping: the watch loop. Every [`MONITOR_PACE`] it drains the robot traffic into
 //! the trackers, takes the nodes' events, checks for stale robots and stalls, publishes the
 //! monitors' events, answers the status and redraws the live view, until every robot
-//! reached its last tick or the run is interrupted.
+//! reached its last tick, the run is interrupted, or a stop was requested (`ppc stop`).
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -49,12 +49,22 @@ pub struct Watch<'a> {
     view: LiveView,
 }
 
+/// How the watch loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PumpEnd {
+    /// Every robot reached its last tick.
+    Finished,
+    /// A stop was requested over Zenoh (`ppc stop`): the run ends as if its duration were
+    /// over.
+    Stopped,
+    /// Shut down by a signal.
+    Interrupted,
+}
+
 impl<'a> Watch<'a> {
-    /// The watch of run `run_id` of `fleet`, stalling after `stall_timeout_s`, its live view
-    /// on a terminal when `tty`.
-    pub fn new(fleet: &'a Fleet, run_id: u64, stall_timeout_s: f64, tty: bool) -> Watch<'a> {
+    /// The watch of run `run_id` of `fleet`, stalling after `stall_timeout_s`, drawing `view`.
+    pub fn new(fleet: &'a Fleet, run_id: u64, stall_timeout_s: f64, view: LiveView) -> Watch<'a> {
         let now = Instant::now();
-        let view = LiveView::new(tty);
         Watch {
             fleet,
             run_id,
@@ -132,8 +142,15 @@ impl<'a> Watch<'a> {
         evs
     }
 
-    /// Takes the events the nodes published (printed above the live view).
-    fn on_node_events(&mut self, sub: &NodeEvents) {
+    /// The live view.
+    pub fn view(&self) -> &LiveView {
+        &self.view
+    }
+
+    /// Takes the events the nodes published (printed above the live view): those the
+    /// trackers take.
+    fn on_node_events(&mut self, sub: &NodeEvents) -> Vec<EventMsg> {
+        let mut taken = Vec::new();
         while let Ok(Some(sample)) = sub.try_recv() {
             let bytes = sample.payload().to_bytes();
             match EventMsg::decode(sample.encoding(), &bytes) {
@@ -141,12 +158,14 @@ impl<'a> Watch<'a> {
                     if let Some(tr) = e.robot.as_deref().and_then(|r| self.trackers.get_mut(r)) {
                         tr.on_node_event(&e);
                         self.view.node_event(&e);
+                        taken.push(e);
                     }
                 }
                 Ok(_) => {}
                 Err(err) => self.rejects.record(&self.fleet.keys.events(), &err),
             }
         }
+        taken
     }
 
     /// Every [`STALE_CHECK`]: the events of robots gone quiet.
@@ -193,7 +212,15 @@ impl<'a> Watch<'a> {
             return;
         }
         let p = self.progress();
-        let robots = self.trackers.values().map(|t| t.stats.clone()).collect();
+        let robots = self
+            .trackers
+            .values()
+            .map(|t| {
+                let mut st = t.stats.clone();
+                st.saturation_share = t.saturation_now();
+                st
+            })
+            .collect();
         served.status.progress(p.pct, p.t, robots);
         self.view.draw(p, &self.fleet.manifest.run, &self.trackers);
     }
@@ -203,30 +230,34 @@ impl<'a> Watch<'a> {
     async fn turn(&mut self, served: &Served, feed: &mut TrafficFeed) -> Result<(), RunError> {
         let burst = drain(feed)?;
         let mut evs = self.on_burst(burst);
-        self.on_node_events(&feed.node_events);
+        let from_nodes = self.on_node_events(&feed.node_events);
+        served.status.events(&from_nodes);
         evs.extend(self.check_stale(Instant::now()));
         if !evs.is_empty() {
-            self.view.printed_over();
-            publish_events(&served.events, &evs, self.view.tty()).await;
+            publish_events(served, &evs, self.view.sink()).await;
         }
         self.check_stall(Instant::now(), feed.lost())?;
         self.show(served, Instant::now());
         Ok(())
     }
 
-    /// Watches until every robot reached its last tick: `Ok(true)` when interrupted.
+    /// Watches until every robot reached its last tick, a stop is requested or `shutdown`
+    /// triggers.
     pub async fn pump(
         &mut self,
         served: &Served,
         feed: &mut TrafficFeed,
         shutdown: &Shutdown,
-    ) -> Result<bool, RunError> {
+    ) -> Result<PumpEnd, RunError> {
         loop {
             if shutdown.is_triggered() {
-                return Ok(true);
+                return Ok(PumpEnd::Interrupted);
+            }
+            if served.stop.requested() {
+                return Ok(PumpEnd::Stopped);
             }
             if self.done(Instant::now()) {
-                return Ok(false);
+                return Ok(PumpEnd::Finished);
             }
             tokio::time::sleep(MONITOR_PACE).await;
             self.turn(served, feed).await?;
@@ -281,7 +312,7 @@ mod tests {
     #[test]
     fn only_this_runs_states_reach_the_trackers() {
         let fleet = demo();
-        let mut w = Watch::new(&fleet, 7, 30.0, false);
+        let mut w = Watch::new(&fleet, 7, 30.0, LiveView::plain());
         let id = fleet.robots[0].id.clone();
         w.on_traffic(1, state(&fleet, 0, 8, 10));
         assert_eq!(w.trackers[&id].stats.last_seq, None, "another run's state");
@@ -293,7 +324,7 @@ mod tests {
     #[test]
     fn a_stall_names_the_robots_not_finished() {
         let fleet = demo();
-        let mut w = Watch::new(&fleet, 7, 1.0, false);
+        let mut w = Watch::new(&fleet, 7, 1.0, LiveView::plain());
         let ticks = fleet.manifest.run.ticks();
         w.on_traffic(1, state(&fleet, 0, 7, ticks));
         let now = Instant::now();
@@ -316,7 +347,7 @@ mod tests {
     #[test]
     fn the_watch_is_done_a_second_after_the_last_states_without_commands() {
         let fleet = demo();
-        let mut w = Watch::new(&fleet, 7, 30.0, false);
+        let mut w = Watch::new(&fleet, 7, 30.0, LiveView::plain());
         let ticks = fleet.manifest.run.ticks();
         let now = Instant::now();
         assert!(!w.done(now));

@@ -1,6 +1,8 @@
 //! Step 1, serving: the coordinator's Zenoh session, every robot's config on one queryable,
-//! the status queryable, the events and run publishers, and the coordinator's liveliness.
+//! the status queryable, the stop queryable (`ppc stop`), the events and run publishers, and
+//! the coordinator's liveliness.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use node_runtime::zenoh_args::CommonArgs;
@@ -28,8 +30,11 @@ pub struct Served {
     pub run_pub: Publisher<'static>,
     /// What the status queryable answers.
     pub status: StatusBoard,
+    /// Set when a stop request was accepted (`ppc stop`).
+    pub stop: StopRequest,
     _configs: Queryable<()>,
     _status: Queryable<()>,
+    _stop: Queryable<()>,
     _token: zenoh::liveliness::LivelinessToken,
 }
 
@@ -54,7 +59,10 @@ impl Served {
         let keys = &fleet.keys;
         let configs = serve_configs(&session, fleet).await?;
         let status = StatusBoard::waiting(fleet.name());
+        status.timing(fleet.manifest.run.dt, fleet.manifest.run.duration);
         let status_q = serve_status(&session, keys, status.clone()).await?;
+        let stop = StopRequest::default();
+        let stop_q = serve_stop(&session, keys, status.clone(), stop.clone()).await?;
         let events = block_publisher(&session, keys.events(), EventMsg::encoding())
             .await
             .map_err(zerr("declaring the events publisher"))?;
@@ -72,8 +80,10 @@ impl Served {
             events,
             run_pub,
             status,
+            stop,
             _configs: configs,
             _status: status_q,
+            _stop: stop_q,
             _token: token,
         })
     }
@@ -128,6 +138,68 @@ async fn serve_status(
         })
         .await
         .map_err(zerr("declaring the status queryable"))
+}
+
+/// A request to end the run now, as if its duration were over: set by the stop queryable,
+/// read by the watch loop.
+#[derive(Debug, Clone, Default)]
+pub struct StopRequest(Arc<AtomicBool>);
+
+impl StopRequest {
+    /// Asks the run to end.
+    pub fn request(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether the run was asked to end.
+    pub fn requested(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+}
+
+/// The answer to a stop request (JSON): accepted while a run is in progress.
+pub fn stop_answer(board: &StatusBoard, stop: &StopRequest) -> serde_json::Value {
+    let phase = board.phase();
+    let (run_id, t) = board.run_and_t();
+    let accepted = phase == "running";
+    if accepted {
+        stop.request();
+    }
+    serde_json::json!({
+        "accepted": accepted,
+        "run_id": run_id,
+        "t": t,
+        "phase": phase,
+        "message": if accepted {
+            format!("run {run_id} ends now, at t = {t:.3} s: summary and verdict follow")
+        } else {
+            format!("no run in progress (phase {phase}): nothing to stop")
+        },
+    })
+}
+
+/// The stop queryable: accepts the request while a run is in progress and says so.
+async fn serve_stop(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    board: StatusBoard,
+    stop: StopRequest,
+) -> Result<Queryable<()>, RunError> {
+    session
+        .declare_queryable(keys.control_stop())
+        .callback(move |query| {
+            let answer = stop_answer(&board, &stop);
+            if answer["accepted"] == true {
+                tracing::info!("stop requested over Zenoh: {}", answer["message"]);
+            }
+            let _ = zenoh::Wait::wait(
+                query
+                    .reply(query.key_expr().clone(), answer.to_string())
+                    .encoding(zenoh::bytes::Encoding::APPLICATION_JSON),
+            );
+        })
+        .await
+        .map_err(zerr("declaring the stop queryable"))
 }
 
 /// A publisher on `key` that blocks rather than drops.

@@ -98,9 +98,9 @@ impl RunSession {
         // record everything of the fleet from here on (the receive path only copies bytes)
         let (recorder, rec_subs) = self.start_recording(served, run_id).await?;
         let reports = NodeReports::subscribe(&served.session, keys).await?;
-        publish_events(&served.events, &infeasible_flags(&self.feas), self.tty).await;
+        publish_events(served, &infeasible_flags(&self.feas), &self.lines).await;
         if attached {
-            eprintln!("attached to run {run_id} already in progress");
+            self.print_line(&format!("attached to run {run_id} already in progress"));
         } else {
             self.start(served, run_id).await?;
         }
@@ -141,10 +141,10 @@ impl RunSession {
                 what: "publishing the run start",
                 message: e.to_string(),
             })?;
-        eprintln!(
+        self.print_line(&format!(
             "run {run_id} started: {} ticks of {} s, {:?}",
             ticks, run.dt, run.mode
-        );
+        ));
         Ok(())
     }
 }
