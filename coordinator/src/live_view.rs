@@ -95,7 +95,7 @@ pub fn render_view(frame: &mut Frame<'_>, view: &ViewData) {
         Layout::vertical([Constraint::Fill(1), Constraint::Length(1)]).areas(table);
     frame.render_widget(robot_table(&worst_first(&view.rows, shown)), rows);
     let more = format!(
-        "  … {} more robots (the {shown} worst by |e|/rho shown; `ppc top` scrolls all)",
+        "  ... {} more robots (the {shown} worst by |e|/rho shown; `ppc top` scrolls all)",
         view.rows.len() - shown
     );
     frame.render_widget(Line::raw(more), foot);

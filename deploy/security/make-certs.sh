@@ -3,7 +3,8 @@
 #
 # A test CA for one fleet and one certificate per role, for Zenoh's mutual TLS and the
 # role-based access control in router.json5: the role is the certificate's common name
-# (CN=router, coordinator, plant, plant-controller, controller, monitor, plus any EXTRA_ROLE).
+# (CN=router, coordinator, plant, plant-controller, controller, monitor, operator, plus any
+# EXTRA_ROLE).
 #
 # Every certificate carries subjectAltName DNS:localhost, IP:127.0.0.1 plus $PPC_CERT_SANS
 # (comma-separated, e.g. "DNS:robot-host-1,IP:10.0.0.2") so the name check on connect passes
@@ -21,7 +22,7 @@ openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 
   -subj "/CN=ppc-fleet-ca" -keyout "$out/ca.key" -out "$out/ca.pem" \
   -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign" \
   2>/dev/null
-for role in router coordinator plant plant-controller controller monitor "$@"; do
+for role in router coordinator plant plant-controller controller monitor operator "$@"; do
   ext=$(mktemp)
   printf '%s\n' "subjectAltName=$sans" "basicConstraints=CA:FALSE" \
     "keyUsage=critical,digitalSignature" "extendedKeyUsage=serverAuth,clientAuth" > "$ext"
@@ -33,4 +34,4 @@ for role in router coordinator plant plant-controller controller monitor "$@"; d
 done
 rm -f "$out/ca.srl"
 chmod 644 "$out"/*.pem
-echo "certificates for router coordinator plant plant-controller controller monitor $* in $out"
+echo "certificates for router coordinator plant plant-controller controller monitor operator $* in $out"

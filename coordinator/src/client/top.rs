@@ -76,14 +76,14 @@ pub fn render(frame: &mut Frame<'_>, st: &mut TopState) {
         (Some(s), None) => status::head(s),
         (Some(s), Some(e)) => format!("{} (stale: {e})", status::head(s)),
         (None, Some(e)) => format!("no status yet: {e}"),
-        (None, None) => "waiting for the fleet's status…".into(),
+        (None, None) => "waiting for the fleet's status...".into(),
     };
     frame.render_widget(Line::raw(head_line), head);
     let rows = st.status.as_ref().map(status::rows).unwrap_or_default();
     st.scroll.clamp(st.visible, rows.len());
     let w = st.scroll.window(st.visible, rows.len());
     let shown = format!(
-        "robots {}–{} of {}  ·  ↑↓ j/k PgUp/PgDn Home/End scroll  ·  q quit",
+        "robots {}-{} of {}  |  arrows j/k PgUp/PgDn Home/End scroll  |  q quit",
         (w.start + 1).min(rows.len()),
         w.end,
         rows.len()
@@ -185,7 +185,7 @@ mod tests {
         assert!(s[0].starts_with("fleet big  phase running  run 3"), "{s:#?}");
         assert!(s[1].starts_with("robot"), "{s:#?}");
         assert!(s[2].starts_with("r-00") && s[10].starts_with("r-08"), "{s:#?}");
-        assert!(s[11].starts_with("robots 1–9 of 20"), "{s:#?}");
+        assert!(s[11].starts_with("robots 1-9 of 20"), "{s:#?}");
         st.nav(Nav::PageDown);
         t.draw(|f| render(f, &mut st)).expect("draw");
         let s = screen(&t);
@@ -193,7 +193,7 @@ mod tests {
         st.nav(Nav::End);
         t.draw(|f| render(f, &mut st)).expect("draw");
         let s = screen(&t);
-        assert!(s[10].starts_with("r-19") && s[11].starts_with("robots 12–20 of 20"), "{s:#?}");
+        assert!(s[10].starts_with("r-19") && s[11].starts_with("robots 12-20 of 20"), "{s:#?}");
     }
 
     #[test]

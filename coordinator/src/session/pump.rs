@@ -33,6 +33,9 @@ const MAX_BURST: usize = 1 << 16;
 /// How often the trackers look for robots gone quiet.
 const STALE_CHECK: Duration = Duration::from_millis(100);
 
+/// How often the status answer is brought up to date (`ppc top` refreshes from it).
+const STATUS_PACE: Duration = Duration::from_millis(250);
+
 /// The watch loop's state.
 pub struct Watch<'a> {
     fleet: &'a Fleet,
@@ -45,6 +48,7 @@ pub struct Watch<'a> {
     stall: StallDetector,
     end: EndCondition,
     stale_check: Every,
+    status: Every,
     print: Every,
     view: LiveView,
 }
@@ -78,6 +82,7 @@ impl<'a> Watch<'a> {
             stall: StallDetector::new(stall_timeout_s, now),
             end: EndCondition::default(),
             stale_check: Every::new(STALE_CHECK, now),
+            status: Every::new(STATUS_PACE, now),
             print: Every::new(view.period(), now),
             view,
         }
@@ -206,12 +211,20 @@ impl<'a> Watch<'a> {
         Progress::of(seqs, self.ticks, self.fleet.manifest.run.dt)
     }
 
-    /// When due: updates the status answer and redraws the live view.
+    /// When due: updates the status answer (every [`STATUS_PACE`]) and redraws the live
+    /// view (every period of the view).
     fn show(&mut self, served: &Served, now: Instant) {
-        if !self.print.due(now) {
-            return;
-        }
         let p = self.progress();
+        if self.status.due(now) {
+            self.update_status(served, p);
+        }
+        if self.print.due(now) {
+            self.view.draw(p, &self.fleet.manifest.run, &self.trackers);
+        }
+    }
+
+    /// The status answer: the progress and every robot's figures so far.
+    fn update_status(&self, served: &Served, p: Progress) {
         let robots = self
             .trackers
             .values()
@@ -222,7 +235,6 @@ impl<'a> Watch<'a> {
             })
             .collect();
         served.status.progress(p.pct, p.t, robots);
-        self.view.draw(p, &self.fleet.manifest.run, &self.trackers);
     }
 
     /// One turn of the loop after the pace: traffic, node events, stale robots, the events

@@ -4,6 +4,7 @@ mod baselines;
 mod control_core;
 mod feasibility;
 mod fleet;
+mod fleet_cli;
 mod harness;
 mod hostile;
 mod models;

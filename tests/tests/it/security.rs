@@ -211,3 +211,112 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
         .count();
     assert_eq!(forged_recorded, 0, "forged commands got through the router");
 }
+
+/// Issue 16: under the shipped access control, `ppc stop` from a monitor's certificate is
+/// refused (no answer; the run goes on, and the same monitor still reads the status), and
+/// from the new operator role's it ends the run cleanly.
+#[test]
+fn a_monitor_may_not_stop_the_run_and_an_operator_may() {
+    if std::process::Command::new("openssl")
+        .arg("version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED TLS test: openssl (for make-certs.sh) is not installed");
+        return;
+    }
+    let name = "secure2";
+    let dir = TempDir::new(name);
+    let certs = dir.path().join("certs");
+    let made = std::process::Command::new(deploy_dir().join("make-certs.sh"))
+        .arg(&certs)
+        .output()
+        .expect("make-certs.sh runs");
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    assert!(certs.join("operator.pem").exists(), "an operator certificate");
+    let manifest =
+        mixed_manifest(name, 1, 0, 600.0, "lockstep").replace("dt = 0.001", "dt = 0.005");
+    let path = dir.write("fleet.toml", &manifest);
+    let pr = free_port();
+    let router_ep = format!("quic/localhost:{pr}");
+    let _router = Proc::start(
+        dir.path(),
+        "router",
+        "zenoh-router",
+        &[
+            "-c".into(),
+            config_for("router", &certs, &dir).display().to_string(),
+            "-l".into(),
+            format!("quic/127.0.0.1:{pr}"),
+        ],
+    );
+    let client = |role: &str| {
+        vec![
+            "-c".to_string(),
+            config_for(role, &certs, &dir).display().to_string(),
+            "-e".into(),
+            router_ep.clone(),
+            "--cfg".into(),
+            "connect/timeout_ms:{client: 60000}".into(),
+            "--cfg".into(),
+            "connect/retry:{period_init_ms: 100, period_max_ms: 500}".into(),
+        ]
+    };
+    let _plant = Proc::start(dir.path(), "plant", "plant-sim", &node_args(name, client("plant")));
+    let _ctl = Proc::start(
+        dir.path(),
+        "controller",
+        "controller",
+        &node_args(name, client("controller")),
+    );
+    let out = dir.path().join("out");
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &coordinator_args(&path, &out, client("coordinator")),
+    );
+    let ppc = |role: &str, args: &[&str]| {
+        let mut a: Vec<String> = client(role);
+        a.extend(["--fleet".to_string(), name.into()]);
+        a.extend(args.iter().map(|s| s.to_string()));
+        let out = std::process::Command::new(bin("ppc"))
+            .args(&a)
+            .env("RUST_LOG", "error")
+            .stdin(std::process::Stdio::null())
+            .output()
+            .expect("ppc runs");
+        (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned())
+    };
+    // the monitor reads the status once the run is under way
+    let start = std::time::Instant::now();
+    loop {
+        let (ok, s) = ppc("monitor", &["status", "--json", "--timeout", "3"]);
+        let running = ok
+            && serde_json::from_str::<serde_json::Value>(&s)
+                .is_ok_and(|v| v["phase"] == "running");
+        if running {
+            break;
+        }
+        assert!(start.elapsed() < START_TIMEOUT, "no running status: {}", coord.stderr());
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let (ok, ack) = ppc("monitor", &["stop", "--timeout", "4"]);
+    assert!(!ok && ack.is_empty(), "a monitor's stop was answered: {ack}");
+    assert!(
+        coord.wait_timeout(Duration::from_secs(2)).is_none(),
+        "the run went on after the monitor's stop: {}",
+        coord.stderr()
+    );
+    let (ok, s) = ppc("monitor", &["status", "--json"]);
+    assert!(ok && s.contains("\"phase\":\"running\""), "{s}");
+
+    let (ok, ack) = ppc("operator", &["stop", "--timeout", "20"]);
+    assert!(ok && ack.contains("\"accepted\":true"), "operator's stop: {ack}");
+    let status = coord.wait_ok(START_TIMEOUT);
+    assert!(status.success(), "coordinator ({status}): {}", coord.stderr());
+    assert!(coord.stderr().contains("stop requested (ppc stop)"));
+    let summary = run_summary(&out);
+    let last = summary.robots[0].last_seq.expect("states seen");
+    assert!(last > 0 && last < 120_000, "stopped early at tick {last}");
+}

@@ -100,7 +100,9 @@ pub fn command() -> clap::Command {
     for id in global {
         cmd = cmd.mut_arg(id, |a| a.global(true));
     }
-    cmd
+    cmd.mut_arg("mode", |a| {
+        a.help("The Zenoh session mode [default: client, or the -c file's]")
+    })
 }
 
 /// The parsed command line (exits on a usage error, as clap does).

@@ -88,13 +88,19 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The session: the Zenoh flags, multicast scouting off unless asked, the fleet named.
+/// The session: the Zenoh flags (client mode unless -m says otherwise), multicast scouting
+/// off unless asked, the fleet named.
 fn connect(cli: &Cli) -> anyhow::Result<Client> {
     let fleet = cli
         .fleet
         .as_deref()
         .context("which fleet? --fleet NAME or PPC_FLEET (the manifest's run.name)")?;
     let mut z = cli.zenoh.clone();
+    // a client of the endpoint it names (the fleet's peers do not connect to it), unless
+    // -m or a configuration file says otherwise
+    if z.config.is_none() {
+        z.mode.get_or_insert(node_runtime::zenoh_args::SessionMode::Client);
+    }
     if !cli.multicast_scouting {
         z.no_multicast_scouting = true;
     }
