@@ -91,8 +91,7 @@ pub fn render_view(frame: &mut Frame<'_>, view: &ViewData) {
         return;
     }
     let shown = fit.saturating_sub(1);
-    let [rows, foot] =
-        Layout::vertical([Constraint::Fill(1), Constraint::Length(1)]).areas(table);
+    let [rows, foot] = Layout::vertical([Constraint::Fill(1), Constraint::Length(1)]).areas(table);
     frame.render_widget(robot_table(&worst_first(&view.rows, shown)), rows);
     let more = format!(
         "  ... {} more robots (the {shown} worst by |e|/rho shown; `ppc top` scrolls all)",

@@ -156,7 +156,10 @@ mod tests {
         assert_eq!(lines[1]["msg"]["u"][1], -0.25);
         // bytes that do not decode are said so, with the key
         let bad = decode(&k.cmd("a"), &CmdMsg::encoding(), &[1, 2, 3]);
-        assert!(bad[0]["error"].is_string() && bad[0]["key"] == k.cmd("a"), "{bad:?}");
+        assert!(
+            bad[0]["error"].is_string() && bad[0]["key"] == k.cmd("a"),
+            "{bad:?}"
+        );
         assert!(render(&one[0], false).starts_with("ppc/f/robot/a/cmd  {"));
     }
 }

@@ -59,12 +59,19 @@ impl Rates {
 
     /// Messages per second over the window up to `now`.
     pub fn rate(&self, now: Instant) -> f64 {
-        self.msgs as f64 / now.saturating_duration_since(self.start).as_secs_f64().max(1e-9)
+        self.msgs as f64
+            / now
+                .saturating_duration_since(self.start)
+                .as_secs_f64()
+                .max(1e-9)
     }
 
     /// Each robot's messages per second over the window up to `now`.
     pub fn robot_rates(&self, now: Instant) -> BTreeMap<String, f64> {
-        let w = now.saturating_duration_since(self.start).as_secs_f64().max(1e-9);
+        let w = now
+            .saturating_duration_since(self.start)
+            .as_secs_f64()
+            .max(1e-9);
         self.per_robot
             .iter()
             .map(|(r, n)| (r.clone(), *n as f64 / w))
@@ -150,7 +157,10 @@ pub fn run(
             match sub.recv_timeout(left) {
                 Ok(Some(s)) => {
                     let bytes = s.payload().to_bytes();
-                    rates.add(Instant::now(), robots_of(s.key_expr().as_str(), s.encoding(), &bytes));
+                    rates.add(
+                        Instant::now(),
+                        robots_of(s.key_expr().as_str(), s.encoding(), &bytes),
+                    );
                 }
                 Ok(None) => {}
                 Err(_) => return Ok(()),
@@ -173,13 +183,19 @@ mod tests {
         let t0 = Instant::now();
         let mut r = Rates::new(t0);
         for i in 1..=100u64 {
-            r.add(t0 + Duration::from_millis(10 * i), ["a".to_string(), "b".to_string()]);
+            r.add(
+                t0 + Duration::from_millis(10 * i),
+                ["a".to_string(), "b".to_string()],
+            );
         }
         let end = t0 + Duration::from_secs(1);
         assert!((r.rate(end) - 100.0).abs() < 1e-9);
         assert!((r.robot_rates(end)["b"] - 100.0).abs() < 1e-9);
         let rep = r.report("k", end);
-        assert!(rep.starts_with("k: average rate 100.0 msg/s (100 in 1.00 s)"), "{rep}");
+        assert!(
+            rep.starts_with("k: average rate 100.0 msg/s (100 in 1.00 s)"),
+            "{rep}"
+        );
         assert!(rep.contains("min 10.000 ms, max 10.000 ms"), "{rep}");
         assert!(rep.contains("\n  a: 100.0 msg/s"), "{rep}");
     }

@@ -87,7 +87,9 @@ impl Client {
             fleet: fleet.to_string(),
             message: e.to_string(),
         })?;
-        let config = zenoh.to_config().map_err(|e| ClientError::Zenoh(e.to_string()))?;
+        let config = zenoh
+            .to_config()
+            .map_err(|e| ClientError::Zenoh(e.to_string()))?;
         let session = zenoh::open(config)
             .wait()
             .map_err(|e| ClientError::Zenoh(format!("opening the session: {e}")))?;
@@ -158,7 +160,10 @@ mod tests {
             resolve_key("demo", "robot/scara-1/state"),
             "ppc/demo/robot/scara-1/state"
         );
-        assert_eq!(resolve_key("demo", "/batch/*/state"), "ppc/demo/batch/*/state");
+        assert_eq!(
+            resolve_key("demo", "/batch/*/state"),
+            "ppc/demo/batch/*/state"
+        );
         assert_eq!(resolve_key("demo", "ppc/other/**"), "ppc/other/**");
         assert_eq!(resolve_key("demo", "**/state"), "**/state");
     }

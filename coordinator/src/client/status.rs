@@ -77,10 +77,20 @@ mod tests {
         b.progress(40, 4.0, stats.clone());
         let s = decode("k", &b.answer()).expect("decodes");
         let t = text(&s);
-        assert!(t.starts_with("fleet demo  phase running  run 7  progress 40 %"), "{t}");
+        assert!(
+            t.starts_with("fleet demo  phase running  run 7  progress 40 %"),
+            "{t}"
+        );
         for st in &stats {
-            assert!(t.contains(&format!("\n{}", st.robot)), "{} in {t}", st.robot);
+            assert!(
+                t.contains(&format!("\n{}", st.robot)),
+                "{} in {t}",
+                st.robot
+            );
         }
-        assert!(decode("k", b"{}").is_err(), "a status has a fleet and a phase");
+        assert!(
+            decode("k", b"{}").is_err(),
+            "a status has a fleet and a phase"
+        );
     }
 }

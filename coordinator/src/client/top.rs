@@ -182,9 +182,15 @@ mod tests {
         };
         t.draw(|f| render(f, &mut st)).expect("draw");
         let s = screen(&t);
-        assert!(s[0].starts_with("fleet big  phase running  run 3"), "{s:#?}");
+        assert!(
+            s[0].starts_with("fleet big  phase running  run 3"),
+            "{s:#?}"
+        );
         assert!(s[1].starts_with("robot"), "{s:#?}");
-        assert!(s[2].starts_with("r-00") && s[10].starts_with("r-08"), "{s:#?}");
+        assert!(
+            s[2].starts_with("r-00") && s[10].starts_with("r-08"),
+            "{s:#?}"
+        );
         assert!(s[11].starts_with("robots 1-9 of 20"), "{s:#?}");
         st.nav(Nav::PageDown);
         t.draw(|f| render(f, &mut st)).expect("draw");
@@ -193,14 +199,23 @@ mod tests {
         st.nav(Nav::End);
         t.draw(|f| render(f, &mut st)).expect("draw");
         let s = screen(&t);
-        assert!(s[10].starts_with("r-19") && s[11].starts_with("robots 12-20 of 20"), "{s:#?}");
+        assert!(
+            s[10].starts_with("r-19") && s[11].starts_with("robots 12-20 of 20"),
+            "{s:#?}"
+        );
     }
 
     #[test]
     fn keys_map_to_scrolls_and_quit() {
         let none = KeyModifiers::NONE;
-        assert_eq!(action(KeyCode::Char('j'), none), Some(Action::Nav(Nav::Down)));
-        assert_eq!(action(KeyCode::PageUp, none), Some(Action::Nav(Nav::PageUp)));
+        assert_eq!(
+            action(KeyCode::Char('j'), none),
+            Some(Action::Nav(Nav::Down))
+        );
+        assert_eq!(
+            action(KeyCode::PageUp, none),
+            Some(Action::Nav(Nav::PageUp))
+        );
         assert_eq!(action(KeyCode::Char('q'), none), Some(Action::Quit));
         assert_eq!(
             action(KeyCode::Char('c'), KeyModifiers::CONTROL),

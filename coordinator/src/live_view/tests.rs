@@ -99,7 +99,10 @@ fn the_inline_view_shows_every_robot_when_they_fit() {
     t.draw_view(&view_of(4)).expect("drawn");
     let s = screen(&t);
     assert!(s[0].contains("40%  t = 4.00/10.00 s"), "{s:#?}");
-    assert!(s[1].starts_with("robot") && s[1].contains("worst |e|/rho"), "{s:#?}");
+    assert!(
+        s[1].starts_with("robot") && s[1].contains("worst |e|/rho"),
+        "{s:#?}"
+    );
     for i in 0..4 {
         assert!(s[2 + i].starts_with(&format!("arm-{i:02}")), "{s:#?}");
     }
@@ -114,7 +117,10 @@ fn robots_outnumbering_the_view_show_the_worst_and_a_count_of_the_rest() {
     assert!(s[1].starts_with("robot"), "{s:#?}");
     let rows: Vec<&String> = s[2..9].iter().collect();
     for (k, r) in rows.iter().enumerate() {
-        assert!(r.starts_with(&format!("arm-{:02}", 19 - k)), "worst first: {s:#?}");
+        assert!(
+            r.starts_with(&format!("arm-{:02}", 19 - k)),
+            "worst first: {s:#?}"
+        );
     }
     assert!(s[9].contains("13 more robots (the 7 worst"), "{s:#?}");
 }
@@ -123,11 +129,14 @@ fn robots_outnumbering_the_view_show_the_worst_and_a_count_of_the_rest() {
 fn lines_printed_above_the_view_leave_it_whole() {
     let mut t = inline(100, 12, 6);
     t.draw_view(&view_of(3)).expect("drawn");
-    t.line_above("EVENT [Warning] arm-01: saturated").expect("line");
+    t.line_above("EVENT [Warning] arm-01: saturated")
+        .expect("line");
     t.line_above("plant-0 | a node's log line").expect("line");
     t.draw_view(&view_of(3)).expect("redrawn");
     let s = screen(&t);
-    let ev = s.iter().position(|l| l.starts_with("EVENT [Warning] arm-01"));
+    let ev = s
+        .iter()
+        .position(|l| l.starts_with("EVENT [Warning] arm-01"));
     let log = s.iter().position(|l| l.starts_with("plant-0 | a node's"));
     let head = s.iter().position(|l| l.contains("40%  t = 4.00"));
     assert!(
@@ -135,5 +144,8 @@ fn lines_printed_above_the_view_leave_it_whole() {
         "the lines above, in order, then the view: {s:#?}"
     );
     let h = head.unwrap_or(0);
-    assert!(s[h + 1].starts_with("robot") && s[h + 4].starts_with("arm-02"), "{s:#?}");
+    assert!(
+        s[h + 1].starts_with("robot") && s[h + 4].starts_with("arm-02"),
+        "{s:#?}"
+    );
 }

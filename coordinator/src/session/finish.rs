@@ -146,7 +146,7 @@ impl RunSession {
         let mut watch = Watch::new(&self.fleet, started.run_id, stall, view);
         let run_started = Instant::now();
         let end = watch.pump(served, feed, &self.shutdown).await;
-        watch.view().close();
+        watch.close_view(served);
         let end = end?;
         if end == PumpEnd::Stopped {
             let (_, t) = served.status.run_and_t();

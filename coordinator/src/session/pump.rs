@@ -147,9 +147,15 @@ impl<'a> Watch<'a> {
         evs
     }
 
-    /// The live view.
-    pub fn view(&self) -> &LiveView {
-        &self.view
+    /// The watch is over: the status and the view drawn one last time at the final
+    /// progress; the view stays on screen, later lines print below it.
+    pub fn close_view(&mut self, served: &Served) {
+        let p = self.progress();
+        self.update_status(served, p);
+        if self.view.tty() {
+            self.view.draw(p, &self.fleet.manifest.run, &self.trackers);
+        }
+        self.view.close();
     }
 
     /// Takes the events the nodes published (printed above the live view): those the

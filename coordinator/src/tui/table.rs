@@ -130,7 +130,10 @@ mod tests {
         let lines: Vec<&str> = t.lines().collect();
         assert_eq!(lines.len(), 3, "{t}");
         assert!(lines[0].starts_with("robot") && lines[0].contains("worst |e|/rho"));
-        assert!(lines[1].starts_with("arm-0") && lines[1].contains("0.2500"), "{t}");
+        assert!(
+            lines[1].starts_with("arm-0") && lines[1].contains("0.2500"),
+            "{t}"
+        );
         assert!(lines[2].contains("12.5") && lines[2].ends_with(" 2"), "{t}");
     }
 }

@@ -59,7 +59,12 @@ fn json_lines(out: &Output, what: &str) -> Vec<Value> {
 fn wait_running(fleet: &str, ep: &str, coord: &mut Proc) -> Value {
     let start = Instant::now();
     loop {
-        let out = ppc_env(fleet, ep, &["status", "--json", "--timeout", "2"], START_TIMEOUT);
+        let out = ppc_env(
+            fleet,
+            ep,
+            &["status", "--json", "--timeout", "2"],
+            START_TIMEOUT,
+        );
         if out.status.success() {
             let s: Value = serde_json::from_slice(&out.stdout).expect("status JSON");
             if s["phase"] == "running" && s["robots"].as_array().is_some_and(|r| !r.is_empty()) {
@@ -98,12 +103,20 @@ fn start_fleet(dir: &TempDir, manifest: &str) -> (Proc, std::path::PathBuf, Stri
 fn stop_and_check(fleet: &str, ep: &str, coord: &mut Proc, out: &Path, ticks: u64) {
     let stop = ppc_env(fleet, ep, &["stop"], START_TIMEOUT);
     let ack: Value = serde_json::from_slice(&stop.stdout).unwrap_or_else(|e| {
-        panic!("stop's answer: {e}: {}{}", text(&stop.stdout), text(&stop.stderr))
+        panic!(
+            "stop's answer: {e}: {}{}",
+            text(&stop.stdout),
+            text(&stop.stderr)
+        )
     });
     assert!(stop.status.success(), "ppc stop: {ack}");
     assert_eq!(ack["accepted"], true, "{ack}");
     let status = coord.wait_ok(START_TIMEOUT);
-    assert!(status.success(), "coordinator ({status}): {}", coord.stderr());
+    assert!(
+        status.success(),
+        "coordinator ({status}): {}",
+        coord.stderr()
+    );
     let err = coord.stderr();
     assert!(err.contains("stop requested (ppc stop)"), "{err}");
     assert!(coord.stdout().contains("verdict:"), "the normal summary");
@@ -114,7 +127,11 @@ fn stop_and_check(fleet: &str, ep: &str, coord: &mut Proc, out: &Path, ticks: u6
     assert!(c.complete(), "recording complete: {c:?}\n{err}");
     for r in &summary.robots {
         let last = r.last_seq.expect("states seen");
-        assert!(last > 0 && last < ticks, "{} stopped early: {last}", r.robot);
+        assert!(
+            last > 0 && last < ticks,
+            "{} stopped early: {last}",
+            r.robot
+        );
     }
     let file = coordinator::record::read_recording(&out.join("run.mcap")).expect("readable");
     assert!(file.has_summary, "a cleanly finished MCAP file");
@@ -140,21 +157,44 @@ fn ppc_reads_status_events_and_messages_and_stops_the_run() {
 
     // a per-robot key, fleet-relative: decoded states of that robot, ticks increasing
     let limit = Duration::from_secs(60);
-    let echo = ppc_env(name, &ep, &["echo", "robot/arm-1/state", "--json", "--count", "5"], limit);
+    let echo = ppc_env(
+        name,
+        &ep,
+        &["echo", "robot/arm-1/state", "--json", "--count", "5"],
+        limit,
+    );
     let lines = json_lines(&echo, "echo");
     assert_eq!(lines.len(), 5);
-    let seqs: Vec<u64> = lines.iter().filter_map(|l| l["msg"]["seq"].as_u64()).collect();
+    let seqs: Vec<u64> = lines
+        .iter()
+        .filter_map(|l| l["msg"]["seq"].as_u64())
+        .collect();
     assert_eq!(seqs.len(), 5, "{lines:?}");
     assert!(seqs.windows(2).all(|w| w[0] < w[1]), "{seqs:?}");
     for l in &lines {
-        assert_eq!((l["kind"].as_str(), l["robot"].as_str()), (Some("State"), Some("arm-1")));
+        assert_eq!(
+            (l["kind"].as_str(), l["robot"].as_str()),
+            (Some("State"), Some("arm-1"))
+        );
         assert_eq!(l["msg"]["x"].as_array().map(Vec::len), Some(2), "{l}");
     }
     // a full key expression with a wildcard: every robot's commands
     let full = format!("ppc/{name}/robot/*/cmd");
-    let cmds = json_lines(&ppc_env(name, &ep, &["echo", &full, "--json", "--count", "30"], limit), "echo cmds");
+    let cmds = json_lines(
+        &ppc_env(
+            name,
+            &ep,
+            &["echo", &full, "--json", "--count", "30"],
+            limit,
+        ),
+        "echo cmds",
+    );
     let cmd_robots: BTreeSet<&str> = cmds.iter().filter_map(|l| l["robot"].as_str()).collect();
-    assert_eq!(cmd_robots, BTreeSet::from(["arm-0", "arm-1", "omni-0"]), "{cmds:?}");
+    assert_eq!(
+        cmd_robots,
+        BTreeSet::from(["arm-0", "arm-1", "omni-0"]),
+        "{cmds:?}"
+    );
 
     // the run's events so far: every line an event of a robot of the fleet
     let events = ppc_env(name, &ep, &["events", "--json"], limit);
@@ -171,7 +211,11 @@ fn ppc_reads_status_events_and_messages_and_stops_the_run() {
     // rates: every robot's states, per robot
     let hz = ppc_env(name, &ep, &["hz", "robot/*/state", "--windows", "1"], limit);
     let report = text(&hz.stdout);
-    assert!(report.contains("average rate"), "{report}{}", text(&hz.stderr));
+    assert!(
+        report.contains("average rate"),
+        "{report}{}",
+        text(&hz.stderr)
+    );
     for r in &robots {
         let line = report
             .lines()
@@ -235,8 +279,11 @@ fn ppc_top_scrolls_twenty_robots_in_twelve_lines_and_echo_splits_batches() {
     }
     let name = "cli2";
     let dir = TempDir::new(name);
-    let manifest = mixed_manifest(name, 10, 10, 600.0, "lockstep")
-        .replacen("[run]\n", "[run]\nbatch = true\n", 1);
+    let manifest = mixed_manifest(name, 10, 10, 600.0, "lockstep").replacen(
+        "[run]\n",
+        "[run]\nbatch = true\n",
+        1,
+    );
     let (mut coord, out, ep) = start_fleet(&dir, &manifest);
     wait_running(name, &ep, &mut coord);
     let mut ids: Vec<String> = (0..10)
@@ -246,19 +293,31 @@ fn ppc_top_scrolls_twenty_robots_in_twelve_lines_and_echo_splits_batches() {
 
     // batches split per robot: each line one robot's state under its own key
     let limit = Duration::from_secs(60);
-    let echo = ppc_env(name, &ep, &["echo", "batch/*/state", "--json", "--count", "40"], limit);
+    let echo = ppc_env(
+        name,
+        &ep,
+        &["echo", "batch/*/state", "--json", "--count", "40"],
+        limit,
+    );
     let lines = json_lines(&echo, "echo batch");
     let seen: BTreeSet<String> = lines
         .iter()
         .map(|l| {
             let r = l["robot"].as_str().expect("robot").to_string();
             assert_eq!(l["key"], format!("ppc/{name}/robot/{r}/state"), "{l}");
-            assert!(l["batch"].as_str().is_some_and(|b| b.ends_with("/state")), "{l}");
+            assert!(
+                l["batch"].as_str().is_some_and(|b| b.ends_with("/state")),
+                "{l}"
+            );
             assert_eq!(l["msg"]["robot"], r.as_str());
             r
         })
         .collect();
-    assert_eq!(seen, ids.iter().cloned().collect(), "every robot of the batches");
+    assert_eq!(
+        seen,
+        ids.iter().cloned().collect(),
+        "every robot of the batches"
+    );
 
     // top in a detached tmux session of 12 lines
     let sock = format!("ppc-it-{}", std::process::id());
@@ -266,23 +325,52 @@ fn ppc_top_scrolls_twenty_robots_in_twelve_lines_and_echo_splits_batches() {
         "env PPC_FLEET={name} PPC_CONNECT={ep} {} top --interval 0.3",
         bin("ppc").display()
     );
-    tmux(&sock, &["new-session", "-d", "-s", "top", "-x", "100", "-y", "12", &cmd]);
+    tmux(
+        &sock,
+        &[
+            "new-session",
+            "-d",
+            "-s",
+            "top",
+            "-x",
+            "100",
+            "-y",
+            "12",
+            &cmd,
+        ],
+    );
     let first = wait_screen(&sock, "top", |s| {
         s.len() == 12 && s[11].starts_with("robots 1-9 of 20")
     });
-    assert!(first[0].starts_with(&format!("fleet {name}  phase running")), "{first:#?}");
-    assert!(first[1].starts_with("robot") && first[1].contains("worst |e|/rho"), "{first:#?}");
+    assert!(
+        first[0].starts_with(&format!("fleet {name}  phase running")),
+        "{first:#?}"
+    );
+    assert!(
+        first[1].starts_with("robot") && first[1].contains("worst |e|/rho"),
+        "{first:#?}"
+    );
     for (k, l) in first[2..11].iter().enumerate() {
         assert!(row_ok(l, &ids), "row {k} whole: {first:#?}");
-        assert!(l.starts_with(&format!("{} ", ids[k])), "in id order: {first:#?}");
+        assert!(
+            l.starts_with(&format!("{} ", ids[k])),
+            "in id order: {first:#?}"
+        );
     }
     tmux(&sock, &["send-keys", "-t", "top", "NPage"]);
-    let paged = wait_screen(&sock, "top", |s| s.len() == 12 && s[11].starts_with("robots 10-18"));
+    let paged = wait_screen(&sock, "top", |s| {
+        s.len() == 12 && s[11].starts_with("robots 10-18")
+    });
     for (k, l) in paged[2..11].iter().enumerate() {
-        assert!(row_ok(l, &ids) && l.starts_with(&format!("{} ", ids[9 + k])), "{paged:#?}");
+        assert!(
+            row_ok(l, &ids) && l.starts_with(&format!("{} ", ids[9 + k])),
+            "{paged:#?}"
+        );
     }
     tmux(&sock, &["send-keys", "-t", "top", "j"]);
-    let down = wait_screen(&sock, "top", |s| s.len() == 12 && s[11].starts_with("robots 11-19"));
+    let down = wait_screen(&sock, "top", |s| {
+        s.len() == 12 && s[11].starts_with("robots 11-19")
+    });
     assert!(down[10].starts_with(&format!("{} ", ids[18])), "{down:#?}");
     tmux(&sock, &["send-keys", "-t", "top", "q"]);
     let start = Instant::now();
@@ -292,9 +380,80 @@ fn ppc_top_scrolls_twenty_robots_in_twelve_lines_and_echo_splits_batches() {
         .status()
         .is_ok_and(|s| s.success())
     {
-        assert!(start.elapsed() < Duration::from_secs(30), "q did not quit top");
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "q did not quit top"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
-    let _ = Command::new("tmux").args(["-L", &sock, "kill-server"]).status();
+    let _ = Command::new("tmux")
+        .args(["-L", &sock, "kill-server"])
+        .status();
     stop_and_check(name, &ep, &mut coord, &out, 600_000);
+}
+
+/// The subcommands `ppc --help` lists (without `help`).
+fn subcommands() -> Vec<String> {
+    let out = Command::new(bin("ppc"))
+        .arg("--help")
+        .output()
+        .expect("ppc --help");
+    let help = text(&out.stdout);
+    help.lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn completions_and_the_man_page_name_every_subcommand() {
+    let cmds = subcommands();
+    for want in [
+        "status",
+        "top",
+        "events",
+        "echo",
+        "hz",
+        "stop",
+        "completions",
+        "man",
+    ] {
+        assert!(cmds.iter().any(|c| c == want), "{want} in {cmds:?}");
+    }
+    let run = |args: &[&str]| {
+        let out = Command::new(bin("ppc")).args(args).output().expect("ppc");
+        assert!(out.status.success(), "ppc {args:?}: {}", text(&out.stderr));
+        text(&out.stdout)
+    };
+    for shell in ["bash", "zsh", "fish", "elvish", "powershell"] {
+        let script = run(&["completions", shell]);
+        for c in &cmds {
+            assert!(script.contains(c.as_str()), "{shell} completion names {c}");
+        }
+    }
+    let bash = run(&["completions", "bash"]);
+    assert!(
+        bash.contains("complete -F") && bash.contains("--fleet"),
+        "a bash script"
+    );
+    let man = run(&["man"]);
+    assert!(man.contains(".TH ppc 1"), "a roff page: {man}");
+    for c in &cmds {
+        assert!(man.contains(&format!("ppc\\-{c}(1)")), "man names {c}");
+        let page = run(&["man", c]);
+        assert!(
+            page.contains(&format!(".TH ppc-{c} 1")),
+            "ppc-{c}(1): {page}"
+        );
+    }
+    let stop = run(&["man", "stop"]);
+    assert!(stop.contains("operator"), "ppc-stop(1) says who may stop");
+    assert!(
+        man.contains("PPC_FLEET") && man.contains("PPC_CONNECT"),
+        "the environment"
+    );
 }

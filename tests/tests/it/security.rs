@@ -232,8 +232,15 @@ fn a_monitor_may_not_stop_the_run_and_an_operator_may() {
         .arg(&certs)
         .output()
         .expect("make-certs.sh runs");
-    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
-    assert!(certs.join("operator.pem").exists(), "an operator certificate");
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    assert!(
+        certs.join("operator.pem").exists(),
+        "an operator certificate"
+    );
     let manifest =
         mixed_manifest(name, 1, 0, 600.0, "lockstep").replace("dt = 0.001", "dt = 0.005");
     let path = dir.write("fleet.toml", &manifest);
@@ -262,7 +269,12 @@ fn a_monitor_may_not_stop_the_run_and_an_operator_may() {
             "connect/retry:{period_init_ms: 100, period_max_ms: 500}".into(),
         ]
     };
-    let _plant = Proc::start(dir.path(), "plant", "plant-sim", &node_args(name, client("plant")));
+    let _plant = Proc::start(
+        dir.path(),
+        "plant",
+        "plant-sim",
+        &node_args(name, client("plant")),
+    );
     let _ctl = Proc::start(
         dir.path(),
         "controller",
@@ -286,23 +298,32 @@ fn a_monitor_may_not_stop_the_run_and_an_operator_may() {
             .stdin(std::process::Stdio::null())
             .output()
             .expect("ppc runs");
-        (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned())
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
     };
     // the monitor reads the status once the run is under way
     let start = std::time::Instant::now();
     loop {
         let (ok, s) = ppc("monitor", &["status", "--json", "--timeout", "3"]);
         let running = ok
-            && serde_json::from_str::<serde_json::Value>(&s)
-                .is_ok_and(|v| v["phase"] == "running");
+            && serde_json::from_str::<serde_json::Value>(&s).is_ok_and(|v| v["phase"] == "running");
         if running {
             break;
         }
-        assert!(start.elapsed() < START_TIMEOUT, "no running status: {}", coord.stderr());
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "no running status: {}",
+            coord.stderr()
+        );
         std::thread::sleep(Duration::from_millis(300));
     }
     let (ok, ack) = ppc("monitor", &["stop", "--timeout", "4"]);
-    assert!(!ok && ack.is_empty(), "a monitor's stop was answered: {ack}");
+    assert!(
+        !ok && ack.is_empty(),
+        "a monitor's stop was answered: {ack}"
+    );
     assert!(
         coord.wait_timeout(Duration::from_secs(2)).is_none(),
         "the run went on after the monitor's stop: {}",
@@ -312,9 +333,16 @@ fn a_monitor_may_not_stop_the_run_and_an_operator_may() {
     assert!(ok && s.contains("\"phase\":\"running\""), "{s}");
 
     let (ok, ack) = ppc("operator", &["stop", "--timeout", "20"]);
-    assert!(ok && ack.contains("\"accepted\":true"), "operator's stop: {ack}");
+    assert!(
+        ok && ack.contains("\"accepted\":true"),
+        "operator's stop: {ack}"
+    );
     let status = coord.wait_ok(START_TIMEOUT);
-    assert!(status.success(), "coordinator ({status}): {}", coord.stderr());
+    assert!(
+        status.success(),
+        "coordinator ({status}): {}",
+        coord.stderr()
+    );
     assert!(coord.stderr().contains("stop requested (ppc stop)"));
     let summary = run_summary(&out);
     let last = summary.robots[0].last_seq.expect("states seen");

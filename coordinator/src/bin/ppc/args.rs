@@ -86,8 +86,11 @@ pub enum Cmd {
         /// bash, zsh, fish, elvish or powershell.
         shell: Shell,
     },
-    /// Print the man page (roff).
-    Man,
+    /// Print the man page (roff): ppc(1), or ppc-COMMAND(1) of one subcommand.
+    Man {
+        /// The subcommand whose page to print.
+        command: Option<String>,
+    },
 }
 
 /// The command with what clap's derive cannot say of the flattened Zenoh flags: they are
@@ -116,7 +119,19 @@ pub fn completions(shell: Shell, out: &mut dyn std::io::Write) {
     clap_complete::generate(shell, &mut command(), "ppc", out);
 }
 
-/// Writes the man page.
-pub fn man(out: &mut dyn std::io::Write) -> std::io::Result<()> {
-    clap_mangen::Man::new(command()).render(out)
+/// Writes the man page of `ppc`, or of its subcommand `sub` (as `ppc-SUB`).
+pub fn man(sub: Option<&str>, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+    let mut cmd = command();
+    cmd.build();
+    let man = match sub {
+        None => clap_mangen::Man::new(cmd),
+        Some(s) => {
+            let page = cmd
+                .find_subcommand(s)
+                .cloned()
+                .ok_or_else(|| std::io::Error::other(format!("no subcommand {s:?}")))?;
+            clap_mangen::Man::new(page).title(format!("ppc-{s}"))
+        }
+    };
+    man.render(out)
 }

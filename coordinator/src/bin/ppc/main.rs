@@ -38,8 +38,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             args::completions(*shell, &mut std::io::stdout());
             return Ok(ExitCode::SUCCESS);
         }
-        Cmd::Man => {
-            args::man(&mut std::io::stdout()).context("writing the man page")?;
+        Cmd::Man { command } => {
+            args::man(command.as_deref(), &mut std::io::stdout())
+                .context("writing the man page")?;
             return Ok(ExitCode::SUCCESS);
         }
         _ => {}
@@ -83,7 +84,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 return Ok(ExitCode::FAILURE);
             }
         }
-        Cmd::Completions { .. } | Cmd::Man => {}
+        Cmd::Completions { .. } | Cmd::Man { .. } => {}
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -99,7 +100,8 @@ fn connect(cli: &Cli) -> anyhow::Result<Client> {
     // a client of the endpoint it names (the fleet's peers do not connect to it), unless
     // -m or a configuration file says otherwise
     if z.config.is_none() {
-        z.mode.get_or_insert(node_runtime::zenoh_args::SessionMode::Client);
+        z.mode
+            .get_or_insert(node_runtime::zenoh_args::SessionMode::Client);
     }
     if !cli.multicast_scouting {
         z.no_multicast_scouting = true;
