@@ -57,7 +57,7 @@ pub enum Cmd {
     },
     /// Decoded messages on KEY, one per line; batches split per robot.
     Echo {
-        /// A key under ppc/<fleet>/ (robot/arm-0/state, batch/*/state) or a full key
+        /// A key under ppc/FLEET/ (robot/arm-0/state, batch/*/state) or a full key
         /// expression (ppc/demo/**).
         key: String,
         /// One JSON object per line.
@@ -69,7 +69,7 @@ pub enum Cmd {
     },
     /// Message rates on KEY per window, and per robot.
     Hz {
-        /// A key under ppc/<fleet>/ or a full key expression, as for echo.
+        /// A key under ppc/FLEET/ or a full key expression, as for echo.
         key: String,
         /// The window (s).
         #[arg(long, default_value_t = 1.0)]

@@ -14,7 +14,9 @@ use args::{Cli, Cmd};
 use coordinator::client::{self, Client};
 
 fn main() -> ExitCode {
-    node_runtime::node::init_tracing("warn");
+    // zenoh's warnings (an endpoint refused, a peer unreachable) are the session's business,
+    // not the user's: the command's own error says what failed
+    node_runtime::node::init_tracing("warn,zenoh=error");
     let cli = args::parse();
     match run(cli) {
         Ok(code) => code,
