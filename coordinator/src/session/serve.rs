@@ -214,3 +214,29 @@ async fn block_publisher(
         .congestion_control(CongestionControl::Block)
         .await
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stop_is_accepted_only_while_a_run_is_in_progress() {
+        let board = StatusBoard::waiting("demo");
+        let stop = StopRequest::default();
+        let a = stop_answer(&board, &stop);
+        assert_eq!(a["accepted"], false, "{a}");
+        assert!(!stop.requested(), "nothing to stop while waiting");
+        board.running(9);
+        let a = stop_answer(&board, &stop);
+        assert_eq!(
+            (a["accepted"].as_bool(), a["run_id"].as_u64()),
+            (Some(true), Some(9))
+        );
+        assert!(stop.requested());
+        board.done();
+        assert_eq!(
+            stop_answer(&board, &StopRequest::default())["accepted"],
+            false
+        );
+    }
+}
