@@ -134,7 +134,8 @@ fn spawn_nodes(
     placement: Option<&Placement>,
 ) -> Result<Vec<Node>, RunError> {
     let dir = bin_dir(opts.bin_dir.as_deref())?;
-    let logs = NodeLogs::of(opts.out.as_deref(), &opts.node_log_sink);
+    let sink = opts.node_log_sink.clone().unwrap_or_default();
+    let logs = NodeLogs::of(opts.out.as_deref(), &sink);
     if let NodeLogs::Files(d) = &logs {
         eprintln!("the nodes' output: {}", d.join("<node>.log").display());
     }

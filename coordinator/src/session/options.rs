@@ -57,8 +57,9 @@ pub struct RunOptions {
     /// Zenoh settings.
     pub zenoh: CommonArgs,
     /// Where the spawned nodes' output lines go without `out` (prefixed with the node's
-    /// name; with `out` they go to `out/logs/<node>.log`).
-    pub node_log_sink: NodeLogSink,
+    /// name; with `out` they go to `out/logs/<node>.log`); `None`: above the session's live
+    /// view (`RunSession::lines`).
+    pub node_log_sink: Option<NodeLogSink>,
 }
 
 /// What the verdict does at the end of a run.
