@@ -14,8 +14,11 @@
 //! priority: a slow recorder delays this thread, never the tick thread, and nothing is
 //! dropped on the wire. The tick thread and the command callbacks hand items over a bounded
 //! queue and never block; a full queue drops and counts, and the counts are logged at the end.
+//! In lockstep, where no deadline binds, the tick thread waits for the tap instead
+//! ([`Outbox::keep_up`]): a run whose laws all run in this process has nothing else pacing
+//! it, and would outrun the tap and drop the recording's last seconds.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -29,6 +32,14 @@ use zenoh::Wait;
 
 /// Queue capacity (messages): 10 s of five robots' three messages at 1 kHz.
 pub const CAPACITY: usize = 1 << 17;
+
+/// Lockstep: items queued since the last flush past which the tick thread waits for the tap
+/// ([`Outbox::keep_up`]), a quarter of the queue, so the command callbacks' copies still fit.
+const LOCKSTEP_BACKLOG: usize = CAPACITY / 4;
+
+/// Lockstep: how long the tick thread waits for the tap before it goes on (and the queue may
+/// drop): a recorder that stopped reading must not hold the run forever.
+const LOCKSTEP_FLUSH_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// Which message an item is (for the counts).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,6 +129,8 @@ impl Counts {
 pub struct Outbox {
     paced: Paced<Item>,
     counts: Arc<Counts>,
+    /// Items queued since the last [`Outbox::keep_up`] flush.
+    since_flush: Arc<AtomicUsize>,
 }
 
 impl Outbox {
@@ -131,14 +144,34 @@ impl Outbox {
         let period = Duration::from_millis(TAP_PERIOD_MS);
         let tap = Tap::new(tap, node, counts.clone());
         let (paced, h) = Paced::start("tap", period, CAPACITY, tap)?;
-        Ok((Outbox { paced, counts }, h))
+        let since_flush = Arc::default();
+        Ok((
+            Outbox {
+                paced,
+                counts,
+                since_flush,
+            },
+            h,
+        ))
     }
 
     /// Queues `item`; drops and counts it when the queue is full.
     pub fn send(&self, item: Item) {
+        self.since_flush.fetch_add(1, Ordering::Relaxed);
         if !self.paced.send(item) {
             self.counts.dropped.fetch_add(1, Ordering::Relaxed);
         }
+    }
+
+    /// Lockstep, once per tick on the tick thread: once a quarter of the queue was queued
+    /// since the last time, waits until the tap sent it (at most 10 s), so a lockstep run
+    /// goes at the tap's pace rather than drop; whether the tap kept up.
+    pub fn keep_up(&self) -> bool {
+        if self.since_flush.load(Ordering::Relaxed) < LOCKSTEP_BACKLOG {
+            return true;
+        }
+        self.since_flush.store(0, Ordering::Relaxed);
+        self.paced.flush(LOCKSTEP_FLUSH_TIMEOUT)
     }
 
     /// Waits (at most `timeout`) until everything queued so far went out; whether it did.

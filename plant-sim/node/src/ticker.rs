@@ -120,12 +120,21 @@ pub fn run_ticks(cx: &TickCtx<'_>, mode: Mode, t0_unix_ns: u64, ticks: u64, robo
     }
 }
 
+/// Lockstep: tick k waits for every separate robot's command k, and for the tap once its
+/// backlog is a quarter of its queue ([`crate::outbox::Outbox::keep_up`]): an in-plant fleet
+/// has nothing else to pace it.
 fn lockstep(cx: &TickCtx<'_>, ticks: u64, mut robots: Vec<RobotRun>) {
     let mut report = TickReport::new(robots.len());
     let mut held: Vec<Vec<f64>> = robots.iter().map(|r| vec![0.0; r.cfg.dof()]).collect();
     for k in 0..=ticks {
         let last = (k == ticks).then_some(cx.session);
         cx.publish(&mut robots, None, k, &report, last);
+        if !cx.out.tap.keep_up() {
+            tracing::warn!(
+                tick = k,
+                "the tap did not drain within 10 s: the recording may drop"
+            );
+        }
         if k == ticks {
             break;
         }
