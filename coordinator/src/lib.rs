@@ -20,6 +20,10 @@
 //!   controllers' telemetry).
 //! * [`monitor`]: edge-triggered runtime monitors (funnels, input bound, ā_r, d̄, stale, deadlines).
 //! * [`record`]: the MCAP recorder, lenient reader and recovery.
+//! * [`scene`]: the fleet in 3D as pure geometry (each link's frame, reference paths, the
+//!   robots' base offsets).
+//! * [`foxglove`](mod@foxglove): the live Foxglove server and the recording's 3D channels
+//!   (docs/foxglove.md).
 //! * [`preflight`]: before a realtime run, whether this machine keeps the period (tick
 //!   wake-ups, Zenoh round trips) and which period would.
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
@@ -48,6 +52,7 @@ pub mod bench;
 pub mod compare;
 pub mod feasibility;
 pub mod fleet;
+pub mod foxglove;
 pub mod fuzzing;
 pub mod histogram;
 pub mod hops;
@@ -62,6 +67,7 @@ pub mod record;
 pub mod run_summary;
 pub mod sampled;
 pub mod scenario;
+pub mod scene;
 pub mod seq_window;
 pub mod series;
 pub mod session;

@@ -1,6 +1,7 @@
 //! MCAP recording of everything a fleet publishes: one channel per key expression, JSON
 //! messages with a JSON Schema derived from the Rust types, the manifest and feasibility
-//! report as metadata records.
+//! report as metadata records; and the 3D view's `foxglove.*` channels, encoded by
+//! [`crate::foxglove`] (protobuf) and written as given ([`RecorderInput::offer_encoded`]).
 //!
 //! * [`schema`]: key → message type → JSON Schema and JSON conversion.
 //! * [`writer`]: the recorder (bounded queue + writer thread, flush ≤ 1 s, split, counts).
@@ -15,5 +16,5 @@ pub mod writer;
 pub use published::Completeness;
 pub use reader::{read_recording, recover, RecordedMessage, Recording};
 pub use writer::{
-    ChannelCounts, Compression, RecordError, RecordStats, Recorder, RecorderInput, RecorderOptions,
+    ChannelCounts, Compression, EncodedSchema, RecordError, RecordStats, Recorder, RecorderInput, RecorderOptions,
 };

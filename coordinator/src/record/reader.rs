@@ -22,13 +22,17 @@ pub struct RecordedMessage {
     pub topic: String,
     /// The channel's schema name.
     pub schema_name: String,
-    /// The channel's schema (JSON Schema text).
+    /// The channel's schema (JSON Schema text; a FileDescriptorSet on the 3D view's channels).
     pub schema: Vec<u8>,
+    /// The schema's encoding (`jsonschema`; `protobuf` on the 3D view's channels).
+    pub schema_encoding: String,
+    /// The messages' encoding (`json`; `protobuf` on the 3D view's channels).
+    pub message_encoding: String,
     /// Log time (run time, ns).
     pub log_time: u64,
     /// Publish time (receipt, Unix ns).
     pub publish_time: u64,
-    /// The JSON message.
+    /// The message (JSON on every fleet key).
     pub data: Vec<u8>,
 }
 
@@ -105,6 +109,8 @@ fn split_batch(
             topic: keys::robot_key(fleet, robot, leaf),
             schema_name: schema_name.to_string(),
             schema: schema.to_vec(),
+            schema_encoding: "jsonschema".into(),
+            message_encoding: "json".into(),
             log_time,
             publish_time: m.publish_time,
             data: serde_json::to_vec(&item).unwrap_or_default(),
@@ -164,6 +170,13 @@ pub fn read_as_recorded(path: &Path) -> Result<Recording, RecordError> {
                             .as_ref()
                             .map(|s| s.data.to_vec())
                             .unwrap_or_default(),
+                        schema_encoding: m
+                            .channel
+                            .schema
+                            .as_ref()
+                            .map(|s| s.encoding.clone())
+                            .unwrap_or_default(),
+                        message_encoding: m.channel.message_encoding.clone(),
                         log_time: m.log_time,
                         publish_time: m.publish_time,
                         data: m.data.to_vec(),
@@ -224,7 +237,7 @@ pub fn recover(src: &Path, dst: &Path) -> Result<usize, RecordError> {
             Some(id) => *id,
             None => {
                 let id = w
-                    .add_schema(&m.schema_name, "jsonschema", &m.schema)
+                    .add_schema(&m.schema_name, &m.schema_encoding, &m.schema)
                     .map_err(err)?;
                 schemas.insert(m.schema_name.clone(), id);
                 id
@@ -234,7 +247,7 @@ pub fn recover(src: &Path, dst: &Path) -> Result<usize, RecordError> {
             Some(id) => *id,
             None => {
                 let id = w
-                    .add_channel(sid, &m.topic, "json", &BTreeMap::new())
+                    .add_channel(sid, &m.topic, &m.message_encoding, &BTreeMap::new())
                     .map_err(err)?;
                 channels.insert(m.topic.clone(), id);
                 id

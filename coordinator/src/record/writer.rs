@@ -156,8 +156,29 @@ pub enum RecordError {
     Thread,
 }
 
+/// The schema of messages encoded before they reach the recorder (the 3D view's
+/// `foxglove.*` messages, protobuf), and their message encoding.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EncodedSchema {
+    /// Schema name (`foxglove.FrameTransforms`).
+    pub name: String,
+    /// Schema encoding (`protobuf`).
+    pub encoding: String,
+    /// Schema data (a serialized FileDescriptorSet for protobuf).
+    pub data: Vec<u8>,
+    /// The messages' encoding (`protobuf`).
+    pub message_encoding: String,
+}
+
+/// What an item is: a wire payload of a fleet key, or a message encoded already, with its
+/// schema and log time (ns).
+enum What {
+    Wire(Kind),
+    Encoded(Arc<EncodedSchema>, u64),
+}
+
 struct Item {
-    kind: Kind,
+    what: What,
     key: String,
     encoding: zenoh::bytes::Encoding,
     bytes: Vec<u8>,
@@ -187,6 +208,23 @@ impl RecorderInput {
         let Some(kind) = Kind::of_key(&self.fleet, key) else {
             return;
         };
+        self.offer_item(What::Wire(kind), key, encoding, bytes);
+    }
+
+    /// Offers one message encoded already (`schema`'s message encoding), logged at `log_time`
+    /// (ns) on channel `topic`; never blocks.
+    pub fn offer_encoded(
+        &self,
+        topic: &str,
+        schema: &Arc<EncodedSchema>,
+        bytes: Vec<u8>,
+        log_time: u64,
+    ) {
+        let what = What::Encoded(schema.clone(), log_time);
+        self.offer_item(what, topic, &zenoh::bytes::Encoding::default(), bytes);
+    }
+
+    fn offer_item(&self, what: What, key: &str, encoding: &zenoh::bytes::Encoding, bytes: Vec<u8>) {
         let c = {
             let mut m = self.counters.lock().unwrap_or_else(|e| e.into_inner());
             m.entry(key.to_string()).or_default().clone()
@@ -199,7 +237,7 @@ impl RecorderInput {
             return;
         }
         let item = Item {
-            kind,
+            what,
             key: key.to_string(),
             encoding: encoding.clone(),
             bytes,
@@ -315,6 +353,7 @@ struct Open {
     writer: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<String, u16>,
     schemas: BTreeMap<Kind, u16>,
+    encoded_schemas: BTreeMap<String, u16>,
     opened: Instant,
     bytes: u64,
     seq: u32,
@@ -370,6 +409,7 @@ fn open(path: &Path, opts: &RecorderOptions) -> Result<Open, RecordError> {
         writer,
         channels: BTreeMap::new(),
         schemas: BTreeMap::new(),
+        encoded_schemas: BTreeMap::new(),
         opened: Instant::now(),
         bytes: 0,
         seq: 0,
@@ -457,60 +497,35 @@ impl Writing {
             let next = open(&numbered(&self.base, self.file_no), opts)?;
             close(std::mem::replace(&mut self.cur, next), totals)?;
         }
+        let kind = match &it.what {
+            What::Wire(kind) => *kind,
+            What::Encoded(schema, log_time) => {
+                let (schema, log_time) = (schema.clone(), *log_time);
+                return self.write_encoded(it, &schema, log_time, totals);
+            }
+        };
         let cur = &mut self.cur;
-        match it.kind.to_json(&it.encoding, &it.bytes) {
+        match kind.to_json(&it.encoding, &it.bytes) {
             Ok((t, json)) => {
-                let mcap_err = |e| RecordError::Mcap {
-                    path: cur.path.clone(),
-                    source: e,
-                };
-                let schema = match cur.schemas.get(&it.kind) {
+                let schema = match cur.schemas.get(&kind) {
                     Some(id) => *id,
                     None => {
-                        let schema = serde_json::to_vec(&it.kind.json_schema()).unwrap_or_default();
+                        let schema = serde_json::to_vec(&kind.json_schema()).unwrap_or_default();
                         let id = cur
                             .writer
-                            .add_schema(&it.kind.schema_name(), "jsonschema", &schema)
-                            .map_err(mcap_err)?;
-                        cur.schemas.insert(it.kind, id);
+                            .add_schema(&kind.schema_name(), "jsonschema", &schema)
+                            .map_err(|e| cur.err(e))?;
+                        cur.schemas.insert(kind, id);
                         id
                     }
                 };
-                let channel = match cur.channels.get(&it.key) {
-                    Some(id) => *id,
-                    None => {
-                        let id = cur
-                            .writer
-                            .add_channel(schema, &it.key, "json", &BTreeMap::new())
-                            .map_err(|e| RecordError::Mcap {
-                                path: cur.path.clone(),
-                                source: e,
-                            })?;
-                        cur.channels.insert(it.key.clone(), id);
-                        id
-                    }
-                };
+                let channel = cur.channel(&it.key, schema, "json")?;
                 // log time = the message's run time; publish time = receipt
                 let log_time = t
                     .filter(|t| t.is_finite() && *t >= 0.0)
                     .map(|t| (t * 1e9).round() as u64)
                     .unwrap_or(0);
-                cur.seq = cur.seq.wrapping_add(1);
-                cur.writer
-                    .write_to_known_channel(
-                        &mcap::records::MessageHeader {
-                            channel_id: channel,
-                            sequence: cur.seq,
-                            log_time,
-                            publish_time: it.received_ns,
-                        },
-                        &json,
-                    )
-                    .map_err(|e| RecordError::Mcap {
-                        path: cur.path.clone(),
-                        source: e,
-                    })?;
-                cur.bytes += json.len() as u64 + 40;
+                cur.message(channel, log_time, it.received_ns, &json)?;
                 *totals.written.entry(it.key).or_default() += 1;
             }
             Err(e) => {
@@ -518,6 +533,76 @@ impl Writing {
                 *totals.rejected.entry(it.key).or_default() += 1;
             }
         }
+        Ok(())
+    }
+
+    /// Writes a message encoded already on its channel, with its own schema.
+    fn write_encoded(
+        &mut self,
+        it: Item,
+        schema: &EncodedSchema,
+        log_time: u64,
+        totals: &mut WriterTotals,
+    ) -> Result<(), RecordError> {
+        let cur = &mut self.cur;
+        let sid = match cur.encoded_schemas.get(&schema.name) {
+            Some(id) => *id,
+            None => {
+                let id = cur
+                    .writer
+                    .add_schema(&schema.name, &schema.encoding, &schema.data)
+                    .map_err(|e| cur.err(e))?;
+                cur.encoded_schemas.insert(schema.name.clone(), id);
+                id
+            }
+        };
+        let channel = cur.channel(&it.key, sid, &schema.message_encoding)?;
+        cur.message(channel, log_time, it.received_ns, &it.bytes)?;
+        *totals.written.entry(it.key).or_default() += 1;
+        Ok(())
+    }
+}
+
+impl Open {
+    fn err(&self, e: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            path: self.path.clone(),
+            source: e,
+        }
+    }
+
+    /// The id of `key`'s channel, added with `schema` and `encoding` the first time.
+    fn channel(&mut self, key: &str, schema: u16, encoding: &str) -> Result<u16, RecordError> {
+        if let Some(id) = self.channels.get(key) {
+            return Ok(*id);
+        }
+        let id = self
+            .writer
+            .add_channel(schema, key, encoding, &BTreeMap::new())
+            .map_err(|e| self.err(e))?;
+        self.channels.insert(key.to_string(), id);
+        Ok(id)
+    }
+
+    /// Writes one message on `channel`.
+    fn message(
+        &mut self,
+        channel: u16,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        self.seq = self.seq.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.seq,
+            log_time,
+            publish_time,
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.err(e))?;
+        self.bytes += data.len() as u64 + 40;
         Ok(())
     }
 }

@@ -44,6 +44,9 @@ pub enum RunError {
     /// Encoding the recording's metadata failed.
     #[error(transparent)]
     Json(#[from] serde_json::Error),
+    /// The Foxglove view did not start.
+    #[error(transparent)]
+    Viz(#[from] crate::foxglove::VizError),
 }
 
 impl RunError {

@@ -94,7 +94,7 @@ impl RunSession {
         &self,
         served: &Served,
         started: Started,
-        mut watch: Watch<'_>,
+        (mut watch, viz): (Watch<'_>, Option<crate::foxglove::Viz>),
         interrupted: bool,
         wall_time_s: f64,
     ) -> Result<Outcome, RunError> {
@@ -104,11 +104,14 @@ impl RunSession {
             closing.extend(t.close_monitors());
         }
         publish_events(&served.events, &closing, false).await;
+        watch.offer_events(&closing);
         if !interrupted && started.recorder.is_some() {
             started.reports.wait_for_all(&self.fleet, run_id).await;
         }
         // let the last messages (and our own closing events) reach the recorder
         tokio::time::sleep(Duration::from_millis(300)).await;
+        watch.take_viz();
+        super::viz::finish_viz(viz).await;
         drop(started.rec_subs);
         let mut recording = match started.recorder {
             Some(r) => Some(
@@ -140,9 +143,18 @@ impl RunSession {
         started: Started,
     ) -> Result<Outcome, RunError> {
         let stall = self.opts.stall_timeout;
-        let mut watch = Watch::new(&self.fleet, started.run_id, stall, self.tty);
+        let viz = super::viz::start_viz(&self.opts, &self.fleet, started.recorder.as_ref())?;
+        let mut watch = Watch::new(&self.fleet, started.run_id, stall, self.tty)
+            .with_viz(viz.as_ref().and_then(|v| v.input()));
         let run_started = Instant::now();
-        let interrupted = watch.pump(served, feed, &self.shutdown).await?;
+        let interrupted = match watch.pump(served, feed, &self.shutdown).await {
+            Ok(i) => i,
+            Err(e) => {
+                watch.take_viz();
+                super::viz::finish_viz(viz).await;
+                return Err(e);
+            }
+        };
         if interrupted {
             let _ = served
                 .run_pub
@@ -155,7 +167,7 @@ impl RunSession {
                 .await;
         }
         let wall_time_s = run_started.elapsed().as_secs_f64();
-        self.finish(served, started, watch, interrupted, wall_time_s)
+        self.finish(served, started, (watch, viz), interrupted, wall_time_s)
             .await
     }
 

@@ -9,6 +9,7 @@
 //! 3. [`alive`]: waiting for every node's liveliness token ([`nodes`]).
 //! 4. [`start`]: attaching to a run in progress or starting one; the recorder
 //!    ([`recording`]) and the feasibility flags ([`events`]).
+//!    The Foxglove view ([`viz`]) starts with the run when it is served or recorded.
 //! 5. [`pump`]: the watch loop ([`pump::Watch`]): traffic into the trackers, node events,
 //!    stale robots, stalls ([`stall`]), the status, the live view
 //!    ([`crate::live_view`]), the end condition ([`ending`]).
@@ -35,6 +36,7 @@ pub mod stall;
 pub mod start;
 pub mod status;
 pub mod traffic;
+pub mod viz;
 
 use std::io::IsTerminal;
 use std::time::Duration;

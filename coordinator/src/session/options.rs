@@ -53,6 +53,11 @@ pub struct RunOptions {
     pub cpus: Vec<usize>,
     /// Skip the plots at the end of the run.
     pub no_plots: bool,
+    /// Serve the run to Foxglove on this `HOST:PORT` ([`crate::foxglove`]).
+    pub foxglove: Option<String>,
+    /// The view's rate: messages per robot and stream per run-time second, live and in the
+    /// recording's 3D channels.
+    pub foxglove_hz: f64,
     /// Zenoh settings.
     pub zenoh: CommonArgs,
 }

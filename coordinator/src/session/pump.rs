@@ -1,7 +1,8 @@
 //! Step 5, pumping: the watch loop. Every [`MONITOR_PACE`] it drains the robot traffic into
 //! the trackers, takes the nodes' events, checks for stale robots and stalls, publishes the
 //! monitors' events, answers the status and redraws the live view, until every robot
-//! reached its last tick or the run is interrupted.
+//! reached its last tick or the run is interrupted. This run's messages and the events go on
+//! to the Foxglove view's queue ([`crate::foxglove::VizInput`], never waited on).
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -19,6 +20,7 @@ use super::traffic::{NodeEvents, TrafficFeed, TrafficItem};
 use super::RunError;
 use crate::batch::Traffic;
 use crate::fleet::Fleet;
+use crate::foxglove::{VizInput, VizItem};
 use crate::live_view::{LiveView, Progress};
 use crate::summary::RobotTracker;
 
@@ -47,6 +49,10 @@ pub struct Watch<'a> {
     stale_check: Every,
     print: Every,
     view: LiveView,
+    /// The Foxglove view's queue, and what this turn hands it.
+    viz: Option<VizInput>,
+    viz_batch: Vec<Traffic>,
+    viz_events: Vec<EventMsg>,
 }
 
 impl<'a> Watch<'a> {
@@ -70,6 +76,41 @@ impl<'a> Watch<'a> {
             stale_check: Every::new(STALE_CHECK, now),
             print: Every::new(view.period(), now),
             view,
+            viz: None,
+            viz_batch: Vec::new(),
+            viz_events: Vec::new(),
+        }
+    }
+
+    /// This watch, handing this run's messages and the events to the Foxglove view's queue
+    /// (never waiting on it) when `viz` is set.
+    pub fn with_viz(mut self, viz: Option<VizInput>) -> Watch<'a> {
+        self.viz = viz;
+        self
+    }
+
+    /// Lets go of the view's queue (the view ends once it is released).
+    pub fn take_viz(&mut self) {
+        self.viz = None;
+    }
+
+    /// Hands `evs` to the view.
+    pub fn offer_events(&self, evs: &[EventMsg]) {
+        if let (Some(v), false) = (&self.viz, evs.is_empty()) {
+            v.offer(VizItem::Events(evs.to_vec()));
+        }
+    }
+
+    /// Hands what this turn took to the view.
+    fn hand_to_viz(&mut self) {
+        let Some(v) = &self.viz else {
+            return;
+        };
+        if !self.viz_batch.is_empty() {
+            v.offer(VizItem::Traffic(std::mem::take(&mut self.viz_batch)));
+        }
+        if !self.viz_events.is_empty() {
+            v.offer(VizItem::Events(std::mem::take(&mut self.viz_events)));
         }
     }
 
@@ -99,26 +140,31 @@ impl<'a> Watch<'a> {
             }
         };
         let run_id = self.run_id;
-        match msg {
-            Traffic::State(s) if s.run_id == run_id => {
-                if let Some(tr) = self.trackers.get_mut(&s.robot) {
+        let evs = match &msg {
+            Traffic::State(s) if s.run_id == run_id => match self.trackers.get_mut(&s.robot) {
+                Some(tr) => {
                     self.stall.progressed(Instant::now());
-                    return tr.on_state(&s, received_ns);
+                    tr.on_state(s, received_ns)
                 }
-            }
-            Traffic::Cmd(c) if c.run_id == run_id => {
-                if let Some(tr) = self.trackers.get_mut(&c.robot) {
-                    return tr.on_cmd(&c);
+                None => return Vec::new(),
+            },
+            Traffic::Cmd(c) if c.run_id == run_id => match self.trackers.get_mut(&c.robot) {
+                Some(tr) => tr.on_cmd(c),
+                None => return Vec::new(),
+            },
+            Traffic::Telemetry(t) if t.run_id == run_id => match self.trackers.get_mut(&t.robot) {
+                Some(tr) => {
+                    tr.on_telemetry(t);
+                    Vec::new()
                 }
-            }
-            Traffic::Telemetry(t) if t.run_id == run_id => {
-                if let Some(tr) = self.trackers.get_mut(&t.robot) {
-                    tr.on_telemetry(&t);
-                }
-            }
-            _ => {}
+                None => return Vec::new(),
+            },
+            _ => return Vec::new(),
+        };
+        if self.viz.is_some() {
+            self.viz_batch.push(msg);
         }
-        Vec::new()
+        evs
     }
 
     /// Feeds a burst of channel items: the monitors' events.
@@ -137,13 +183,16 @@ impl<'a> Watch<'a> {
         while let Ok(Some(sample)) = sub.try_recv() {
             let bytes = sample.payload().to_bytes();
             match EventMsg::decode(sample.encoding(), &bytes) {
-                Ok(e) if is_tracked_node_event(&e) => {
-                    if let Some(tr) = e.robot.as_deref().and_then(|r| self.trackers.get_mut(r)) {
+                Ok(e) => {
+                    let tracked = e.robot.as_deref().and_then(|r| self.trackers.get_mut(r));
+                    if let (true, Some(tr)) = (is_tracked_node_event(&e), tracked) {
                         tr.on_node_event(&e);
                         self.view.node_event(&e);
                     }
+                    if self.viz.is_some() {
+                        self.viz_events.push(e);
+                    }
                 }
-                Ok(_) => {}
                 Err(err) => self.rejects.record(&self.fleet.keys.events(), &err),
             }
         }
@@ -204,6 +253,7 @@ impl<'a> Watch<'a> {
         let burst = drain(feed)?;
         let mut evs = self.on_burst(burst);
         self.on_node_events(&feed.node_events);
+        self.hand_to_viz();
         evs.extend(self.check_stale(Instant::now()));
         if !evs.is_empty() {
             self.view.printed_over();

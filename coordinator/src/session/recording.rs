@@ -18,6 +18,9 @@ use crate::feasibility::RobotFeasibility;
 use crate::fleet::Fleet;
 use crate::record::{Completeness, Recorder, RecorderOptions};
 
+/// The metadata record holding the URDF arms' files (robot id → URDF text).
+pub const URDF_METADATA: &str = "ppc.urdf";
+
 /// The recorder's options: `opts`' settings and the fleet, run and feasibility metadata.
 pub fn recorder_options(
     opts: &RunOptions,
@@ -46,16 +49,29 @@ pub fn recorder_options(
         .collect();
     let mut feasibility = BTreeMap::new();
     feasibility.insert("json".to_string(), serde_json::to_string(feas)?);
+    let mut metadata = vec![
+        (meta::FLEET.into(), fleet_meta),
+        (meta::ROBOTS.into(), robots),
+        (meta::FEASIBILITY.into(), feasibility),
+    ];
+    // the URDF arms' files, so a viewer can render them (robot id → URDF text)
+    let urdfs: BTreeMap<String, String> = fleet
+        .robots
+        .iter()
+        .filter_map(|r| match &r.plant {
+            protocol::PlantParams::Urdf(u) => Some((r.id.clone(), u.xml.clone())),
+            _ => None,
+        })
+        .collect();
+    if !urdfs.is_empty() {
+        metadata.push((URDF_METADATA.into(), urdfs));
+    }
     Ok(RecorderOptions {
         compression: opts.compression,
         split_size: opts.split_size,
         split_duration: opts.split_duration.map(Duration::from_secs_f64),
         queue: opts.record_queue,
-        metadata: vec![
-            (meta::FLEET.into(), fleet_meta),
-            (meta::ROBOTS.into(), robots),
-            (meta::FEASIBILITY.into(), feasibility),
-        ],
+        metadata,
         ..RecorderOptions::default()
     })
 }

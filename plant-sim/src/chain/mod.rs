@@ -12,9 +12,12 @@
 //!   estimation, energy) sees it ([`SerialChain::set_armature`]). This is the rotor model
 //!   MuJoCo's `armature` uses: the rotor's gyroscopic coupling with the links is neglected.
 //!
+//! * forward kinematics: each joint frame's pose at q ([`SerialChain::link_poses`], `poses`).
+//!
 //! Fixed-size stack buffers (at most [`MAX_DOF`] joints): no heap allocation per evaluation.
 
 mod panda;
+mod poses;
 mod urdf;
 
 pub use panda::{

@@ -87,6 +87,15 @@ pub struct RunArgs {
     /// Skip the plots at the end of the run.
     #[arg(long)]
     pub no_plots: bool,
+    /// Serve the run to Foxglove (WebSocket, subprotocol foxglove.sdk.v1) on HOST:PORT:
+    /// states, commands, telemetry and events on their fleet keys, the robots in 3D
+    /// (docs/foxglove.md).
+    #[arg(long, num_args = 0..=1, default_missing_value = coordinator::foxglove::DEFAULT_ADDR, value_name = "ADDR")]
+    pub foxglove: Option<String>,
+    /// Messages per robot and stream per run-time second, live and in the recording's 3D
+    /// channels.
+    #[arg(long, default_value_t = coordinator::foxglove::DEFAULT_HZ)]
+    pub foxglove_hz: f64,
     /// Zenoh flags.
     #[command(flatten)]
     pub zenoh: CommonArgs,
@@ -116,6 +125,8 @@ impl From<RunArgs> for RunOptions {
             pin: a.pin.into(),
             cpus: a.cpus,
             no_plots: a.no_plots,
+            foxglove: a.foxglove,
+            foxglove_hz: a.foxglove_hz,
             zenoh: a.zenoh,
         }
     }
