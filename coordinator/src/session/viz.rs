@@ -13,6 +13,15 @@ pub fn start_viz(
     fleet: &Fleet,
     recorder: Option<&Recorder>,
 ) -> Result<Option<Viz>, RunError> {
+    if !(opts.foxglove_hz > 0.0) {
+        if opts.foxglove.is_some() {
+            return Err(RunError::Failed(format!(
+                "--foxglove-hz {}: must be > 0 to serve Foxglove",
+                opts.foxglove_hz
+            )));
+        }
+        return Ok(None); // --foxglove-hz 0: no view, not even the recording's 3D channels
+    }
     if opts.foxglove.is_none() && recorder.is_none() {
         return Ok(None);
     }

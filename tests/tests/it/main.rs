@@ -3,6 +3,7 @@
 mod baselines;
 mod control_core;
 mod feasibility;
+mod foxglove;
 mod fleet;
 mod harness;
 mod hostile;

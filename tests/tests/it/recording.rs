@@ -57,6 +57,16 @@ fn read_strict_and_validate(file: &Path) -> BTreeMap<String, Vec<serde_json::Val
             .schema
             .as_ref()
             .expect("every channel has a schema");
+        if m.channel.topic.contains("/viz/") {
+            // the 3D view's channels: Foxglove's standard schemas, protobuf (foxglove.rs)
+            assert!(schema.name.starts_with("foxglove."), "{}", m.channel.topic);
+            assert_eq!(schema.encoding, "protobuf", "{}", m.channel.topic);
+            by_topic
+                .entry(m.channel.topic.clone())
+                .or_default()
+                .push(serde_json::Value::Null);
+            continue;
+        }
         assert_eq!(schema.encoding, "jsonschema", "{}", m.channel.topic);
         assert_eq!(m.channel.message_encoding, "json", "{}", m.channel.topic);
         let v = validators

@@ -93,7 +93,7 @@ pub struct RunArgs {
     #[arg(long, num_args = 0..=1, default_missing_value = coordinator::foxglove::DEFAULT_ADDR, value_name = "ADDR")]
     pub foxglove: Option<String>,
     /// Messages per robot and stream per run-time second, live and in the recording's 3D
-    /// channels.
+    /// channels (0: no view at all, the recording without its 3D channels).
     #[arg(long, default_value_t = coordinator::foxglove::DEFAULT_HZ)]
     pub foxglove_hz: f64,
     /// Zenoh flags.

@@ -66,9 +66,26 @@ pub struct Args {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// The realtime run's coordinator serves Foxglove (`--foxglove` on a free port).
+    #[arg(long)]
+    pub foxglove: bool,
+    /// The realtime run's coordinator serves Foxglove and one client is connected to it: this
+    /// Node script (the tests' `@foxglove/ws-protocol` client, subscribed to every channel;
+    /// install it with tests/clients/setup.sh).
+    #[arg(long, num_args = 0..=1, default_missing_value = "tests/clients/foxglove-client.mjs", value_name = "SCRIPT")]
+    pub foxglove_client: Option<PathBuf>,
+    /// No Foxglove view at all, not even the recording's 3D channels (`--foxglove-hz 0`):
+    /// the coordinator as it was before the view.
+    #[arg(long, conflicts_with_all = ["foxglove", "foxglove_client"])]
+    pub no_3d: bool,
 }
 
 impl Args {
+    /// Whether the realtime run serves Foxglove.
+    pub fn serves_foxglove(&self) -> bool {
+        self.foxglove || self.foxglove_client.is_some()
+    }
+
     /// `--pin` of a realtime run: (the loop's CPU, the coordinator's CPUs), or none.
     pub fn placement(&self) -> Option<(usize, Vec<usize>)> {
         let pin = match self.pin.as_str() {

@@ -115,8 +115,38 @@ impl FleetRun<'_> {
         if let Some((_, ours)) = &self.placement() {
             v.extend(["--cpus".to_string(), cpu_list(ours)]);
         }
+        if self.a.no_3d {
+            v.extend(["--foxglove-hz".to_string(), "0".into()]);
+        }
         v.extend(z);
         v
+    }
+
+    /// The Foxglove address of the realtime run, when it serves.
+    pub fn foxglove_addr(&self) -> anyhow::Result<Option<String>> {
+        if !(self.a.serves_foxglove() && self.mode == "realtime") {
+            return Ok(None);
+        }
+        Ok(Some(format!("127.0.0.1:{}", free_port()?)))
+    }
+
+    /// The connected client (`--foxglove-client`), its JSON report into `foxglove-client.json`.
+    pub fn spawn_client(&self, addr: &str, duration: f64) -> anyhow::Result<Option<Child>> {
+        let Some(script) = &self.a.foxglove_client else {
+            return Ok(None);
+        };
+        let out = std::fs::File::create(self.dir.join("foxglove-client.json"))?;
+        let err = std::fs::File::create(self.dir.join("foxglove-client.log"))?;
+        let timeout_ms = ((duration + 120.0) * 1e3) as u64;
+        Command::new("node")
+            .arg(script)
+            .args(["--url", &format!("ws://{addr}"), "--until-close"])
+            .args(["--timeout-ms", &timeout_ms.to_string()])
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .map(Some)
+            .with_context(|| format!("starting node {} (tests/clients/setup.sh installs it)", script.display()))
     }
 
     /// The coordinator's failure, with its last log lines.
@@ -193,10 +223,16 @@ pub fn run_fleet(
         )?),
     };
     let peers: Vec<u16> = if a.in_plant { vec![pp] } else { vec![pp, pk] };
-    let mut coord = run.spawn(
-        "coordinator",
-        run.coordinator_args(&m, &out, zargs(pc, &peers)),
-    )?;
+    let fox = run.foxglove_addr()?;
+    let mut cargs = run.coordinator_args(&m, &out, zargs(pc, &peers));
+    if let Some(addr) = &fox {
+        cargs.extend(["--foxglove".to_string(), addr.clone()]);
+    }
+    let mut coord = run.spawn("coordinator", cargs)?;
+    let mut client = match &fox {
+        Some(addr) => run.spawn_client(addr, duration)?,
+        None => None,
+    };
     let mut pids = vec![("plant-sim", plant.id()), ("coordinator", coord.id())];
     if let Some(c) = &ctl {
         pids.push(("controller", c.id()));
@@ -206,6 +242,10 @@ pub fn run_fleet(
         .map(|(n, _)| (n.to_string(), Usage::default()))
         .collect();
     let status = sample_until_exit(&mut coord, &pids, &mut usage)?;
+    if let Some(c) = client.as_mut() {
+        // it leaves when the server closes with the run
+        let _ = c.wait();
+    }
     for (name, pid) in pids.iter().filter(|(n, _)| *n != "coordinator") {
         if let Some(u) = node_runtime::node::process_usage(&pid.to_string()) {
             usage.entry(name.to_string()).or_default().last(&u);

@@ -81,6 +81,23 @@ fn read_hops(dir: &Path) -> anyhow::Result<Vec<Hop>> {
     Ok(coordinator::hops::hops(&marks))
 }
 
+/// What the connected Foxglove client received (its JSON report): messages and bytes over
+/// every channel, or null without a client.
+fn foxglove_client_report(dir: &Path) -> serde_json::Value {
+    let Ok(text) = std::fs::read_to_string(dir.join("foxglove-client.json")) else {
+        return serde_json::Value::Null;
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(text.trim()) else {
+        return serde_json::json!({ "error": "no report", "output": text });
+    };
+    let received = v["received"].as_object().cloned().unwrap_or_default();
+    let sum = |k: &str| received.values().filter_map(|r| r[k].as_u64()).sum::<u64>();
+    serde_json::json!({
+        "messages": sum("count"), "bytes": sum("bytes"), "channels": received.len(),
+        "error": v["error"],
+    })
+}
+
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
     let bins = bins_dir(&a)?;
@@ -100,11 +117,19 @@ fn main() -> anyhow::Result<()> {
     let (lock, _) = run_fleet(&dir, &bins, &a, "lockstep", a.lockstep_duration)?;
     let (rt, usage) = run_fleet(&dir, &bins, &a, "realtime", a.realtime_duration)?;
     let hops = if a.hops { read_hops(&dir)? } else { Vec::new() };
+    let client = foxglove_client_report(&dir);
     let _ = std::fs::remove_dir_all(&dir);
     let f = Figures::of(&lock, &rt, &bare, n, size, pairs);
     if a.json {
-        println!("{}", json_report(&a, &f, &usage, &hops));
+        let mut j = json_report(&a, &f, &usage, &hops);
+        j["foxglove"] = a.serves_foxglove().into();
+        j["no_3d"] = a.no_3d.into();
+        j["foxglove_client"] = client;
+        println!("{j}");
     } else {
+        if let Some(m) = client.get("messages") {
+            println!("foxglove client: {m} messages received");
+        }
         print_table(&a, &f, &usage, &hops);
     }
     Ok(())
