@@ -3,9 +3,9 @@
 //! `foxglove.SceneUpdate`, the run's events as `foxglove.Log`. Pure: no I/O.
 
 use ::foxglove::messages::{
-    line_primitive, log, Color, CubePrimitive, CylinderPrimitive, FrameTransform,
-    FrameTransforms, LinePrimitive, Log, Point3, Pose, Quaternion, SceneEntity, SceneUpdate,
-    SpherePrimitive, TextPrimitive, Timestamp, Vector3,
+    line_primitive, log, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
+    LinePrimitive, Log, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
+    TextPrimitive, Timestamp, Vector3,
 };
 use nalgebra::{Isometry3, UnitQuaternion};
 use protocol::{EventMsg, Severity};
@@ -106,7 +106,7 @@ fn body_entities(r: &RobotScene, c: &Color, t: f64) -> Vec<SceneEntity> {
                         y: 0.2,
                         z: 0.1,
                     }),
-                    color: Some(c.clone()),
+                    color: Some(*c),
                 });
                 return e;
             }
@@ -117,7 +117,7 @@ fn body_entities(r: &RobotScene, c: &Color, t: f64) -> Vec<SceneEntity> {
                     y: 1.6 * LINK_D,
                     z: 1.6 * LINK_D,
                 }),
-                color: Some(c.clone()),
+                color: Some(*c),
             });
             if let Some(end) = r.body.segment_end(i).filter(|v| v.norm() > 1e-6) {
                 e.cylinders.push(segment(&end, c));
@@ -130,8 +130,9 @@ fn body_entities(r: &RobotScene, c: &Color, t: f64) -> Vec<SceneEntity> {
 /// A cylinder from the frame's origin to `end` (its z along the segment).
 fn segment(end: &nalgebra::Vector3<f64>, c: &Color) -> CylinderPrimitive {
     let len = end.norm();
-    let rot = UnitQuaternion::rotation_between(&nalgebra::Vector3::z(), end)
-        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), std::f64::consts::PI));
+    let rot = UnitQuaternion::rotation_between(&nalgebra::Vector3::z(), end).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), std::f64::consts::PI)
+    });
     let at = Isometry3::from_parts((end / 2.0).into(), rot);
     CylinderPrimitive {
         pose: Some(pose(&at)),
@@ -142,7 +143,7 @@ fn segment(end: &nalgebra::Vector3<f64>, c: &Color) -> CylinderPrimitive {
         }),
         bottom_scale: 1.0,
         top_scale: 1.0,
-        color: Some(c.clone()),
+        color: Some(*c),
     }
 }
 
@@ -165,8 +166,16 @@ fn path_entity(r: &RobotScene, c: &Color, t: f64) -> SceneEntity {
             pose: Some(pose(&Isometry3::identity())),
             thickness: 0.01,
             scale_invariant: false,
-            points: r.path.iter().map(|p| Point3 { x: p.x, y: p.y, z: p.z }).collect(),
-            color: Some(Color { a: 0.6, ..c.clone() }),
+            points: r
+                .path
+                .iter()
+                .map(|p| Point3 {
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                })
+                .collect(),
+            color: Some(Color { a: 0.6, ..*c }),
             ..LinePrimitive::default()
         });
     }
@@ -175,7 +184,7 @@ fn path_entity(r: &RobotScene, c: &Color, t: f64) -> SceneEntity {
         billboard: true,
         font_size: 14.0,
         scale_invariant: true,
-        color: Some(c.clone()),
+        color: Some(*c),
         text: r.id.clone(),
     });
     e
@@ -232,7 +241,11 @@ mod tests {
             assert_eq!(ts, Timestamp::new(1, 250_000_000));
         }
         let su = scene_update(&scene, 0.0);
-        let paths = su.entities.iter().filter(|e| e.id.ends_with("/path")).count();
+        let paths = su
+            .entities
+            .iter()
+            .filter(|e| e.id.ends_with("/path"))
+            .count();
         assert_eq!(paths, scene.len());
     }
 

@@ -16,5 +16,6 @@ pub mod writer;
 pub use published::Completeness;
 pub use reader::{read_recording, recover, RecordedMessage, Recording};
 pub use writer::{
-    ChannelCounts, Compression, EncodedSchema, RecordError, RecordStats, Recorder, RecorderInput, RecorderOptions,
+    ChannelCounts, Compression, EncodedSchema, RecordError, RecordStats, Recorder, RecorderInput,
+    RecorderOptions,
 };

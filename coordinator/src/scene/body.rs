@@ -171,7 +171,10 @@ mod tests {
         let b = Body::Chain(Box::new(plant_sim::chain::panda(false, 0.0).unwrap()));
         assert_eq!(b.links(), 7);
         let tip = b.tip(&[0.0; 7]);
-        assert!((tip - Vector3::new(0.088, 0.0, 1.033)).norm() < 1e-12, "{tip}");
+        assert!(
+            (tip - Vector3::new(0.088, 0.0, 1.033)).norm() < 1e-12,
+            "{tip}"
+        );
         assert!(b.reach() > 1.0 && b.reach() < 1.3, "{}", b.reach());
     }
 }

@@ -13,7 +13,11 @@ pub const MARGIN: f64 = 0.5;
 pub fn grid(radii: &[f64]) -> Vec<Vector3<f64>> {
     let n = radii.len();
     let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
-    let widest = radii.iter().copied().filter(|r| r.is_finite()).fold(0.0, f64::max);
+    let widest = radii
+        .iter()
+        .copied()
+        .filter(|r| r.is_finite())
+        .fold(0.0, f64::max);
     let cell = 2.0 * widest + MARGIN;
     (0..n)
         .map(|i| Vector3::new((i % cols) as f64 * cell, (i / cols) as f64 * cell, 0.0))

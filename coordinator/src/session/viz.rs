@@ -13,7 +13,7 @@ pub fn start_viz(
     fleet: &Fleet,
     recorder: Option<&Recorder>,
 ) -> Result<Option<Viz>, RunError> {
-    if !(opts.foxglove_hz > 0.0) {
+    if opts.foxglove_hz.is_nan() || opts.foxglove_hz <= 0.0 {
         if opts.foxglove.is_some() {
             return Err(RunError::Failed(format!(
                 "--foxglove-hz {}: must be > 0 to serve Foxglove",

@@ -45,10 +45,22 @@ mod tests {
     fn mdh(a: f64, d: f64, alpha: f64, theta: f64) -> Matrix4<f64> {
         let (sa, ca, st, ct) = (alpha.sin(), alpha.cos(), theta.sin(), theta.cos());
         Matrix4::new(
-            ct, -st, 0.0, a, //
-            st * ca, ct * ca, -sa, -sa * d, //
-            st * sa, ct * sa, ca, ca * d, //
-            0.0, 0.0, 0.0, 1.0,
+            ct,
+            -st,
+            0.0,
+            a, //
+            st * ca,
+            ct * ca,
+            -sa,
+            -sa * d, //
+            st * sa,
+            ct * sa,
+            ca,
+            ca * d, //
+            0.0,
+            0.0,
+            0.0,
+            1.0,
         )
     }
 
@@ -68,13 +80,32 @@ mod tests {
         let poses = arm.link_poses(&[0.0; 7]);
         assert_eq!(poses.len(), 7);
         let p = |i: usize| poses[i].translation.vector;
-        assert!((p(0) - Vector3::new(0.0, 0.0, 0.333)).norm() < 1e-12, "{}", p(0));
-        assert!((p(2) - Vector3::new(0.0, 0.0, 0.649)).norm() < 1e-12, "{}", p(2));
-        assert!((p(3) - Vector3::new(0.0825, 0.0, 0.649)).norm() < 1e-12, "{}", p(3));
+        assert!(
+            (p(0) - Vector3::new(0.0, 0.0, 0.333)).norm() < 1e-12,
+            "{}",
+            p(0)
+        );
+        assert!(
+            (p(2) - Vector3::new(0.0, 0.0, 0.649)).norm() < 1e-12,
+            "{}",
+            p(2)
+        );
+        assert!(
+            (p(3) - Vector3::new(0.0825, 0.0, 0.649)).norm() < 1e-12,
+            "{}",
+            p(3)
+        );
         // frame 7 at (a7, 0, d1 + d3 + d5); the flange is 0.107 m below it, at z = 0.926
-        assert!((p(6) - Vector3::new(0.088, 0.0, 1.033)).norm() < 1e-12, "{}", p(6));
+        assert!(
+            (p(6) - Vector3::new(0.088, 0.0, 1.033)).norm() < 1e-12,
+            "{}",
+            p(6)
+        );
         let z7 = poses[6].rotation * Vector3::z();
-        assert!((z7 - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12, "z7 = {z7}");
+        assert!(
+            (z7 - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12,
+            "z7 = {z7}"
+        );
     }
 
     #[test]
@@ -86,10 +117,16 @@ mod tests {
         for (i, (a, d, alpha)) in PANDA_MDH.iter().enumerate() {
             t *= mdh(*a, *d, *alpha, q[i]);
             let got = poses[i].to_homogeneous();
-            assert!((got - t).abs().max() < 1e-12, "link {}: {got} vs {t}", i + 1);
+            assert!(
+                (got - t).abs().max() < 1e-12,
+                "link {}: {got} vs {t}",
+                i + 1
+            );
         }
         let local = arm.joint_poses(&q);
-        let rebuilt = local.iter().fold(nalgebra::Isometry3::identity(), |a, b| a * b);
+        let rebuilt = local
+            .iter()
+            .fold(nalgebra::Isometry3::identity(), |a, b| a * b);
         assert!((rebuilt.to_homogeneous() - t).abs().max() < 1e-12);
     }
 }

@@ -57,7 +57,13 @@ const ROBOTS: [(&str, &[&str], usize); 5] = [
     ("arm-0", &["link1", "link2"], 2),
     ("arm-1", &["link1", "link2"], 2),
     ("omni-0", &["body"], 3),
-    ("panda-0", &["link1", "link2", "link3", "link4", "link5", "link6", "link7"], 7),
+    (
+        "panda-0",
+        &[
+            "link1", "link2", "link3", "link4", "link5", "link6", "link7",
+        ],
+        7,
+    ),
     ("urdf-0", &["link1", "link2"], 2),
 ];
 
@@ -94,8 +100,11 @@ fn a_foxglove_websocket_client_sees_every_robot_of_a_live_run() {
     let dir = TempDir::new("fox-live");
     let port = free_port();
     let addr = format!("127.0.0.1:{port}");
-    let (mut coord, _out) =
-        run_spawning(&dir, &manifest("foxlive", 30.0), &["--foxglove", &addr, "--no-plots"]);
+    let (mut coord, _out) = run_spawning(
+        &dir,
+        &manifest("foxlive", 30.0),
+        &["--foxglove", &addr, "--no-plots"],
+    );
     let ids: Vec<&str> = ROBOTS.iter().map(|r| r.0).collect();
     let run = Command::new("node")
         .arg(&script)
@@ -111,44 +120,88 @@ fn a_foxglove_websocket_client_sees_every_robot_of_a_live_run() {
             coord.stderr()
         )
     });
-    assert!(run.status.success(), "client: {out}\ncoordinator: {}", coord.stderr());
+    assert!(
+        run.status.success(),
+        "client: {out}\ncoordinator: {}",
+        coord.stderr()
+    );
     assert_eq!(out["subprotocol"], "foxglove.sdk.v1", "{out}");
     let fleet = "ppc/foxlive";
     for (topic, schema, enc) in [
-        (format!("{fleet}/viz/scene"), "foxglove.SceneUpdate", "protobuf"),
+        (
+            format!("{fleet}/viz/scene"),
+            "foxglove.SceneUpdate",
+            "protobuf",
+        ),
         (format!("{fleet}/viz/log"), "foxglove.Log", "protobuf"),
         (format!("{fleet}/events"), "ppc.Event/v1", "jsonschema"),
     ] {
         let c = channel(&out, &topic);
-        assert_eq!((c["schemaName"].as_str(), c["schemaEncoding"].as_str()), (Some(schema), Some(enc)), "{c}");
+        assert_eq!(
+            (c["schemaName"].as_str(), c["schemaEncoding"].as_str()),
+            (Some(schema), Some(enc)),
+            "{c}"
+        );
     }
     for (id, links, dof) in ROBOTS {
         let tf_topic = format!("{fleet}/viz/tf/{id}");
         let c = channel(&out, &tf_topic);
         assert_eq!(c["schemaName"], "foxglove.FrameTransforms", "{c}");
         assert_eq!(c["schemaEncoding"], "protobuf", "{c}");
-        assert!(c["schemaBytes"].as_u64().unwrap_or(0) > 100, "a FileDescriptorSet: {c}");
+        assert!(
+            c["schemaBytes"].as_u64().unwrap_or(0) > 100,
+            "a FileDescriptorSet: {c}"
+        );
         let state_topic = format!("{fleet}/robot/{id}/state");
         let c = channel(&out, &state_topic);
-        assert_eq!((c["encoding"].as_str(), c["schemaEncoding"].as_str()), (Some("json"), Some("jsonschema")), "{c}");
-        assert!(c["schemaName"].as_str().unwrap_or("").starts_with("ppc.State/"), "{c}");
-        assert!(c["schema"]["properties"]["x"].is_object(), "the recorder's JSON Schema: {c}");
+        assert_eq!(
+            (c["encoding"].as_str(), c["schemaEncoding"].as_str()),
+            (Some("json"), Some("jsonschema")),
+            "{c}"
+        );
+        assert!(
+            c["schemaName"]
+                .as_str()
+                .unwrap_or("")
+                .starts_with("ppc.State/"),
+            "{c}"
+        );
+        assert!(
+            c["schema"]["properties"]["x"].is_object(),
+            "the recorder's JSON Schema: {c}"
+        );
         // the first frames received decode as FrameTransforms: the base and one per link
         let tf = &out["received"][&tf_topic];
-        let bytes = unhex(tf["first_hex"].as_str().unwrap_or_else(|| panic!("{tf_topic}: nothing received: {out}")));
+        let bytes = unhex(
+            tf["first_hex"]
+                .as_str()
+                .unwrap_or_else(|| panic!("{tf_topic}: nothing received: {out}")),
+        );
         let ft = FrameTransforms::decode(&bytes[..]).unwrap_or_else(|e| panic!("{tf_topic}: {e}"));
-        let got: Vec<(String, String)> =
-            ft.transforms.iter().map(|t| (t.parent_frame_id.clone(), t.child_frame_id.clone())).collect();
+        let got: Vec<(String, String)> = ft
+            .transforms
+            .iter()
+            .map(|t| (t.parent_frame_id.clone(), t.child_frame_id.clone()))
+            .collect();
         assert_eq!(got, expected_frames(id, links), "{tf_topic}");
         let state = &out["received"][&state_topic]["first_json"];
         assert_eq!(state["robot"], id, "{state_topic}: {state}");
-        assert_eq!(state["x"].as_array().map(Vec::len), Some(dof), "{state_topic}: {state}");
+        assert_eq!(
+            state["x"].as_array().map(Vec::len),
+            Some(dof),
+            "{state_topic}: {state}"
+        );
         // the log time is the state's run time, as in the recording
         let t_ns = (state["t"].as_f64().unwrap_or(-1.0) * 1e9).round() as u64;
-        let log_ns: u64 = out["received"][&state_topic]["first_log_time"].as_str().and_then(|s| s.parse().ok()).unwrap_or(0);
+        let log_ns: u64 = out["received"][&state_topic]["first_log_time"]
+            .as_str()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
         assert_eq!(log_ns, t_ns, "{state_topic}");
     }
-    let status = coord.wait_timeout(Duration::from_secs(600)).expect("the run ends");
+    let status = coord
+        .wait_timeout(Duration::from_secs(600))
+        .expect("the run ends");
     assert!(status.success(), "coordinator: {}", coord.stderr());
 }
 
@@ -158,11 +211,21 @@ fn a_recorded_runs_3d_channels_hold_one_transform_per_link_per_decimated_tick() 
     let script = client("mcap-3d.py");
     let dir = TempDir::new("fox-rec");
     let (mut coord, out) = run_spawning(&dir, &manifest("foxrec", 3.0), &["--no-plots"]);
-    let status = coord.wait_timeout(Duration::from_secs(600)).expect("the run ends");
+    let status = coord
+        .wait_timeout(Duration::from_secs(600))
+        .expect("the run ends");
     assert!(status.success(), "coordinator: {}", coord.stderr());
     let file = out.join("run.mcap");
-    let run = Command::new(&python).arg(&script).arg(&file).output().expect("python runs");
-    assert!(run.status.success(), "mcap-3d.py: {}", String::from_utf8_lossy(&run.stderr));
+    let run = Command::new(&python)
+        .arg(&script)
+        .arg(&file)
+        .output()
+        .expect("python runs");
+    assert!(
+        run.status.success(),
+        "mcap-3d.py: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let o: Value = serde_json::from_slice(&run.stdout).expect("mcap-3d.py prints JSON");
     let fleet = "ppc/foxrec";
     for (topic, schema) in [
@@ -174,10 +237,16 @@ fn a_recorded_runs_3d_channels_hold_one_transform_per_link_per_decimated_tick() 
         assert_eq!(c["schema_encoding"], "protobuf", "{topic}: {c}");
     }
     // the drawing is sent again every second of run time, with every robot's path
-    assert!(o["scene"]["messages"].as_u64().unwrap_or(0) >= 3, "{}", o["scene"]);
+    assert!(
+        o["scene"]["messages"].as_u64().unwrap_or(0) >= 3,
+        "{}",
+        o["scene"]
+    );
     for (id, links, _) in ROBOTS {
         let topic = format!("{fleet}/viz/tf/{id}");
-        let tf = o["tf"][&topic].as_array().unwrap_or_else(|| panic!("{topic}: not in the file"));
+        let tf = o["tf"][&topic]
+            .as_array()
+            .unwrap_or_else(|| panic!("{topic}: not in the file"));
         // the decimated ticks: the first recorded state of every 1/HZ slot of run time
         let slot = |ns: u64| (ns as f64 * 1e-9 * HZ).floor() as i64;
         let states: BTreeSet<i64> = o["ticks"][id]
@@ -187,26 +256,57 @@ fn a_recorded_runs_3d_channels_hold_one_transform_per_link_per_decimated_tick() 
             .filter_map(Value::as_u64)
             .map(slot)
             .collect();
-        assert!(states.len() as f64 >= 3.0 * HZ, "{id}: {} slots", states.len());
+        assert!(
+            states.len() as f64 >= 3.0 * HZ,
+            "{id}: {} slots",
+            states.len()
+        );
         let mut seen = BTreeSet::new();
         let want = expected_frames(id, links);
         for m in tf {
             let log = m["log_time"].as_u64().unwrap_or(u64::MAX);
-            assert_eq!(m["stamp"].as_u64(), Some(log), "{topic}: stamped with its log time");
-            assert!(seen.insert(slot(log)), "{topic}: two messages in slot {}", slot(log));
+            assert_eq!(
+                m["stamp"].as_u64(),
+                Some(log),
+                "{topic}: stamped with its log time"
+            );
+            assert!(
+                seen.insert(slot(log)),
+                "{topic}: two messages in slot {}",
+                slot(log)
+            );
             let frames: Vec<(String, String)> = m["frames"]
                 .as_array()
                 .into_iter()
                 .flatten()
-                .map(|p| (p[0].as_str().unwrap_or("").to_string(), p[1].as_str().unwrap_or("").to_string()))
+                .map(|p| {
+                    (
+                        p[0].as_str().unwrap_or("").to_string(),
+                        p[1].as_str().unwrap_or("").to_string(),
+                    )
+                })
                 .collect();
-            assert_eq!(frames, want, "{topic} at {log} ns: the base and one transform per link");
+            assert_eq!(
+                frames, want,
+                "{topic} at {log} ns: the base and one transform per link"
+            );
         }
         assert_eq!(seen, states, "{topic}: one message per decimated tick");
-        let entities: Vec<&str> = o["scene"]["entities"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
-        assert!(entities.contains(&format!("{id}/path").as_str()), "{id}: {entities:?}");
+        let entities: Vec<&str> = o["scene"]["entities"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(Value::as_str)
+            .collect();
+        assert!(
+            entities.contains(&format!("{id}/path").as_str()),
+            "{id}: {entities:?}"
+        );
         for l in links {
-            assert!(entities.contains(&format!("{id}/{l}").as_str()), "{id}/{l} drawn: {entities:?}");
+            assert!(
+                entities.contains(&format!("{id}/{l}").as_str()),
+                "{id}/{l} drawn: {entities:?}"
+            );
         }
     }
 }

@@ -3,8 +3,8 @@
 mod baselines;
 mod control_core;
 mod feasibility;
-mod foxglove;
 mod fleet;
+mod foxglove;
 mod harness;
 mod hostile;
 mod models;

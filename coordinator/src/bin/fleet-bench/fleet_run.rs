@@ -146,7 +146,12 @@ impl FleetRun<'_> {
             .stderr(err)
             .spawn()
             .map(Some)
-            .with_context(|| format!("starting node {} (tests/clients/setup.sh installs it)", script.display()))
+            .with_context(|| {
+                format!(
+                    "starting node {} (tests/clients/setup.sh installs it)",
+                    script.display()
+                )
+            })
     }
 
     /// The coordinator's failure, with its last log lines.
