@@ -9,6 +9,7 @@
 # for two fleets, REPEATS times each; prints one Markdown row per run, then the medians.
 #
 #   docs/bench/foxglove-cost.sh            (BIN=target/release REPEATS=3 DUR=10)
+#   SUMMARY_ONLY=1 OUT=dir docs/bench/foxglove-cost.sh   (the tables of runs already made)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 BIN=${BIN:-target/release}
@@ -16,10 +17,11 @@ REPEATS=${REPEATS:-3}
 DUR=${DUR:-10}
 OUT=${OUT:-out/foxglove-cost}
 mkdir -p "$OUT"
-tests/clients/setup.sh >/dev/null
+[ -n "${SUMMARY_ONLY:-}" ] || tests/clients/setup.sh >/dev/null
 FLEETS=("--scara 5 --in-plant" "--scara 20 --batch --in-plant")
 declare -A CFG=([off]="--no-3d" [rec3d]="" [server]="--foxglove" [client]="--foxglove-client")
 for f in "${!FLEETS[@]}"; do
+    [ -n "${SUMMARY_ONLY:-}" ] && break
     for r in $(seq "$REPEATS"); do
         for c in off rec3d server client; do
             # shellcheck disable=SC2086
@@ -43,7 +45,7 @@ for f, flags in enumerate(fleets):
             rows.append(j)
             cl = j.get("foxglove_client") or {}
             print(f"| `{flags}` | {c} | {p.rsplit('-', 1)[1][:-5]} | {j['deadline_miss_share']:.2e} | {j['worst_robot_miss_share']:.2e} "
-                  f"| {j['realtime_rtt_p50_us']:.0f} / {j['realtime_rtt_p99_us']:.0f} "
+                  f"| {j['realtime_rtt_p50_us']:.2f} / {j['realtime_rtt_p99_us']:.1f} "
                   f"| {j['bare_zenoh_rtt_p50_us']:.0f} / {j['bare_zenoh_rtt_p99_us']:.0f} | {cl.get('messages', '-')} |")
         med[(f, c)] = rows
 print()
@@ -55,6 +57,6 @@ for f, flags in enumerate(fleets):
         if not rows:
             continue
         m = lambda k: statistics.median(r[k] for r in rows)
-        print(f"| `{flags}` | {c} | {m('deadline_miss_share'):.2e} | {m('realtime_rtt_p50_us'):.0f} / {m('realtime_rtt_p99_us'):.0f} "
+        print(f"| `{flags}` | {c} | {m('deadline_miss_share'):.2e} | {m('realtime_rtt_p50_us'):.2f} / {m('realtime_rtt_p99_us'):.1f} "
               f"| {m('bare_zenoh_rtt_p50_us'):.0f} / {m('bare_zenoh_rtt_p99_us'):.0f} |")
 PY

@@ -7,7 +7,9 @@
 //! 3. realtime at dt, the coordinator recording: state→command round trip p50/p99/p99.9/max,
 //!    deadline misses (fleet and worst robot), messages per second, MCAP received / written /
 //!    dropped, CPU time and peak memory of each process, and memory growth after the first
-//!    minute (sampled every second).
+//!    minute (sampled every second). With `--foxglove` its coordinator also serves Foxglove,
+//!    with `--foxglove-client` one client (the tests' Node client) is connected to it, and
+//!    `--no-3d` turns the view off entirely (docs/foxglove.md, docs/bench/foxglove-cost.sh).
 //!
 //! It prints a Markdown table and, with `--json`, one JSON object. Figures, not assertions:
 //! the machine is shared and noisy.
