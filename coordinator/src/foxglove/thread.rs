@@ -51,6 +51,21 @@ pub struct VizInput {
 }
 
 impl VizInput {
+    /// A queue of `capacity` items and its receiving end (what [`Viz::start`] gives its thread).
+    pub fn channel(capacity: usize) -> (VizInput, Receiver<VizItem>) {
+        let (tx, rx) = channel(capacity.max(1));
+        let input = VizInput {
+            tx,
+            dropped: Arc::default(),
+        };
+        (input, rx)
+    }
+
+    /// Items dropped because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
     /// Queues `item`, or drops and counts it when the queue is full.
     pub fn offer(&self, item: VizItem) {
         if self.tx.try_send(item).is_err() {
@@ -88,7 +103,7 @@ impl Viz {
         for e in errors {
             eprintln!("foxglove: {e} (not drawn)");
         }
-        let (tx, rx) = channel(VIZ_QUEUE);
+        let (input, rx) = VizInput::channel(VIZ_QUEUE);
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();
         let keys = fleet.keys.clone();
         let (addr, hz) = (opts.addr.clone(), opts.hz);
@@ -112,10 +127,7 @@ impl Viz {
             .recv()
             .map_err(|_| VizError::Thread("the thread ended before starting".into()))??;
         Ok(Viz {
-            input: Some(VizInput {
-                tx,
-                dropped: Arc::default(),
-            }),
+            input: Some(input),
             thread: Some(thread),
             addr,
         })
@@ -129,10 +141,7 @@ impl Viz {
     /// Ends the view once every [`VizInput`] is dropped: the queue is drained, the server
     /// stopped, the recorder's input released. Blocks until then.
     pub fn finish(mut self) -> VizTotals {
-        let dropped = self
-            .input
-            .take()
-            .map_or(0, |i| i.dropped.load(Ordering::Relaxed));
+        let dropped = self.input.take().map_or(0, |i| i.dropped());
         let sent = self.thread.take().and_then(|t| t.join().ok()).unwrap_or(0);
         VizTotals { sent, dropped }
     }

@@ -341,6 +341,35 @@ mod tests {
     }
 
     #[test]
+    fn this_runs_messages_and_the_events_go_to_the_view_without_waiting() {
+        let fleet = demo();
+        let (input, mut rx) = VizInput::channel(1);
+        let mut w = Watch::new(&fleet, 7, 30.0, false).with_viz(Some(input.clone()));
+        w.on_traffic(1, state(&fleet, 0, 8, 10));
+        w.on_traffic(1, state(&fleet, 0, 7, 11));
+        w.hand_to_viz();
+        match rx.try_recv() {
+            Ok(VizItem::Traffic(items)) => {
+                assert_eq!(items.len(), 1, "only this run's state: {items:?}");
+                assert!(matches!(&items[0], Traffic::State(s) if s.seq == 11));
+            }
+            other => panic!("{other:?}"),
+        }
+        // a full queue drops and counts; the pump goes on
+        w.on_traffic(1, state(&fleet, 0, 7, 12));
+        w.hand_to_viz();
+        w.on_traffic(1, state(&fleet, 0, 7, 13));
+        w.hand_to_viz();
+        assert_eq!(input.dropped(), 1);
+        w.take_viz();
+        w.on_traffic(1, state(&fleet, 0, 7, 14));
+        assert!(
+            w.viz_batch.is_empty(),
+            "nothing is kept once the view is gone"
+        );
+    }
+
+    #[test]
     fn a_stall_names_the_robots_not_finished() {
         let fleet = demo();
         let mut w = Watch::new(&fleet, 7, 1.0, false);

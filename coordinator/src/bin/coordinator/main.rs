@@ -68,7 +68,9 @@ enum Cmd {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    node_runtime::node::init_tracing("warn");
+    // a Foxglove viewer that leaves without closing its socket is not the run's error: the
+    // server's per-client poller would log one line per message still queued for it
+    node_runtime::node::init_tracing("warn,foxglove::websocket::connected_client::poller=off");
     let cli = Cli::parse();
     let shutdown = Shutdown::new();
     shutdown.on_signals();
