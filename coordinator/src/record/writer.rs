@@ -50,6 +50,10 @@ pub struct RecorderOptions {
     pub chunk_size: u64,
     /// Metadata records written at the start of every file (name → key/value map).
     pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Lockstep, where no deadline binds: a full queue makes an offer wait up to this long
+    /// for room (holding back the sender, and through Zenoh's reliable channel the plant's
+    /// tap and its tick thread) before it drops; `None` (realtime): drop at once.
+    pub wait_when_full: Option<Duration>,
 }
 
 impl Default for RecorderOptions {
@@ -62,6 +66,7 @@ impl Default for RecorderOptions {
             queue_bytes: 256 << 20,
             chunk_size: 1 << 20,
             metadata: Vec::new(),
+            wait_when_full: None,
         }
     }
 }
@@ -156,8 +161,29 @@ pub enum RecordError {
     Thread,
 }
 
+/// The schema of messages encoded before they reach the recorder (the 3D view's
+/// `foxglove.*` messages, protobuf), and their message encoding.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EncodedSchema {
+    /// Schema name (`foxglove.FrameTransforms`).
+    pub name: String,
+    /// Schema encoding (`protobuf`).
+    pub encoding: String,
+    /// Schema data (a serialized FileDescriptorSet for protobuf).
+    pub data: Vec<u8>,
+    /// The messages' encoding (`protobuf`).
+    pub message_encoding: String,
+}
+
+/// What an item is: a wire payload of a fleet key, or a message encoded already, with its
+/// schema and log time (ns).
+enum What {
+    Wire(Kind),
+    Encoded(Arc<EncodedSchema>, u64),
+}
+
 struct Item {
-    kind: Kind,
+    what: What,
     key: String,
     encoding: zenoh::bytes::Encoding,
     bytes: Vec<u8>,
@@ -177,12 +203,15 @@ pub struct RecorderInput {
     /// Payload bytes queued and not yet written, and the limit.
     queued_bytes: Arc<AtomicU64>,
     max_bytes: u64,
+    /// How long an offer waits for room in a full queue before it drops ([`RecorderOptions`]).
+    wait_when_full: Option<Duration>,
     fleet: Arc<String>,
     counters: Arc<Mutex<BTreeMap<String, Arc<Counters>>>>,
 }
 
 impl RecorderInput {
-    /// Offers one received payload; never blocks. Unknown keys are ignored.
+    /// Offers one received payload; never blocks (unless the recorder was started with
+    /// `wait_when_full`). Unknown keys are ignored.
     pub fn offer(&self, key: &str, encoding: &zenoh::bytes::Encoding, bytes: Vec<u8>) {
         self.offer_received(key, encoding, bytes, node_runtime::node::unix_now_ns());
     }
@@ -199,31 +228,74 @@ impl RecorderInput {
         let Some(kind) = Kind::of_key(&self.fleet, key) else {
             return;
         };
+        self.offer_item(What::Wire(kind), key, encoding, bytes, received_ns);
+    }
+
+    /// Offers one message encoded already (`schema`'s message encoding), logged at `log_time`
+    /// (ns) on channel `topic`; never blocks.
+    pub fn offer_encoded(
+        &self,
+        topic: &str,
+        schema: &Arc<EncodedSchema>,
+        bytes: Vec<u8>,
+        log_time: u64,
+    ) {
+        let what = What::Encoded(schema.clone(), log_time);
+        let now = node_runtime::node::unix_now_ns();
+        self.offer_item(what, topic, &zenoh::bytes::Encoding::default(), bytes, now);
+    }
+
+    fn offer_item(
+        &self,
+        what: What,
+        key: &str,
+        encoding: &zenoh::bytes::Encoding,
+        bytes: Vec<u8>,
+        received_ns: u64,
+    ) {
         let c = {
             let mut m = self.counters.lock().unwrap_or_else(|e| e.into_inner());
             m.entry(key.to_string()).or_default().clone()
         };
         c.received.fetch_add(1, Ordering::Relaxed);
+        let deadline = self.wait_when_full.map(|w| Instant::now() + w);
         let len = bytes.len() as u64;
-        if self.queued_bytes.fetch_add(len, Ordering::Relaxed) + len > self.max_bytes {
+        while self.queued_bytes.fetch_add(len, Ordering::Relaxed) + len > self.max_bytes {
             self.queued_bytes.fetch_sub(len, Ordering::Relaxed);
-            c.dropped.fetch_add(1, Ordering::Relaxed);
-            return;
+            if !wait_a_moment(deadline) {
+                c.dropped.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
         }
-        let item = Item {
-            kind,
+        let mut item = Item {
+            what,
             key: key.to_string(),
             encoding: encoding.clone(),
             bytes,
             received_ns,
         };
-        match self.tx.try_send(item) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
-                self.queued_bytes.fetch_sub(len, Ordering::Relaxed);
-                c.dropped.fetch_add(1, Ordering::Relaxed);
+        loop {
+            match self.tx.try_send(item) {
+                Ok(()) => return,
+                Err(TrySendError::Full(back)) if wait_a_moment(deadline) => item = back,
+                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                    self.queued_bytes.fetch_sub(len, Ordering::Relaxed);
+                    c.dropped.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
             }
         }
+    }
+}
+
+/// Sleeps a millisecond if `deadline` is set and not past: whether to try again.
+fn wait_a_moment(deadline: Option<Instant>) -> bool {
+    match deadline {
+        Some(d) if Instant::now() < d => {
+            std::thread::sleep(Duration::from_millis(1));
+            true
+        }
+        _ => false,
     }
 }
 
@@ -249,6 +321,7 @@ impl Recorder {
         let path = path.to_path_buf();
         let queued_bytes = Arc::new(AtomicU64::new(0));
         let max_bytes = opts.queue_bytes.max(1);
+        let wait_when_full = opts.wait_when_full;
         let q = queued_bytes.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
@@ -262,6 +335,7 @@ impl Recorder {
                 tx,
                 queued_bytes,
                 max_bytes,
+                wait_when_full,
                 fleet: Arc::new(fleet.to_string()),
                 counters: Arc::default(),
             }),
@@ -317,6 +391,7 @@ fn unreachable_input() -> RecorderInput {
         tx,
         queued_bytes: Arc::default(),
         max_bytes: 0,
+        wait_when_full: None,
         fleet: Arc::new(String::new()),
         counters: Arc::default(),
     }
@@ -327,6 +402,7 @@ struct Open {
     writer: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<String, u16>,
     schemas: BTreeMap<Kind, u16>,
+    encoded_schemas: BTreeMap<String, u16>,
     opened: Instant,
     bytes: u64,
     seq: u32,
@@ -382,6 +458,7 @@ fn open(path: &Path, opts: &RecorderOptions) -> Result<Open, RecordError> {
         writer,
         channels: BTreeMap::new(),
         schemas: BTreeMap::new(),
+        encoded_schemas: BTreeMap::new(),
         opened: Instant::now(),
         bytes: 0,
         seq: 0,
@@ -469,60 +546,35 @@ impl Writing {
             let next = open(&numbered(&self.base, self.file_no), opts)?;
             close(std::mem::replace(&mut self.cur, next), totals)?;
         }
+        let kind = match &it.what {
+            What::Wire(kind) => *kind,
+            What::Encoded(schema, log_time) => {
+                let (schema, log_time) = (schema.clone(), *log_time);
+                return self.write_encoded(it, &schema, log_time, totals);
+            }
+        };
         let cur = &mut self.cur;
-        match it.kind.to_json(&it.encoding, &it.bytes) {
+        match kind.to_json(&it.encoding, &it.bytes) {
             Ok((t, json)) => {
-                let mcap_err = |e| RecordError::Mcap {
-                    path: cur.path.clone(),
-                    source: e,
-                };
-                let schema = match cur.schemas.get(&it.kind) {
+                let schema = match cur.schemas.get(&kind) {
                     Some(id) => *id,
                     None => {
-                        let schema = serde_json::to_vec(&it.kind.json_schema()).unwrap_or_default();
+                        let schema = serde_json::to_vec(&kind.json_schema()).unwrap_or_default();
                         let id = cur
                             .writer
-                            .add_schema(&it.kind.schema_name(), "jsonschema", &schema)
-                            .map_err(mcap_err)?;
-                        cur.schemas.insert(it.kind, id);
+                            .add_schema(&kind.schema_name(), "jsonschema", &schema)
+                            .map_err(|e| cur.err(e))?;
+                        cur.schemas.insert(kind, id);
                         id
                     }
                 };
-                let channel = match cur.channels.get(&it.key) {
-                    Some(id) => *id,
-                    None => {
-                        let id = cur
-                            .writer
-                            .add_channel(schema, &it.key, "json", &BTreeMap::new())
-                            .map_err(|e| RecordError::Mcap {
-                                path: cur.path.clone(),
-                                source: e,
-                            })?;
-                        cur.channels.insert(it.key.clone(), id);
-                        id
-                    }
-                };
+                let channel = cur.channel(&it.key, schema, "json")?;
                 // log time = the message's run time; publish time = receipt
                 let log_time = t
                     .filter(|t| t.is_finite() && *t >= 0.0)
                     .map(|t| (t * 1e9).round() as u64)
                     .unwrap_or(0);
-                cur.seq = cur.seq.wrapping_add(1);
-                cur.writer
-                    .write_to_known_channel(
-                        &mcap::records::MessageHeader {
-                            channel_id: channel,
-                            sequence: cur.seq,
-                            log_time,
-                            publish_time: it.received_ns,
-                        },
-                        &json,
-                    )
-                    .map_err(|e| RecordError::Mcap {
-                        path: cur.path.clone(),
-                        source: e,
-                    })?;
-                cur.bytes += json.len() as u64 + 40;
+                cur.message(channel, log_time, it.received_ns, &json)?;
                 *totals.written.entry(it.key).or_default() += 1;
             }
             Err(e) => {
@@ -530,6 +582,76 @@ impl Writing {
                 *totals.rejected.entry(it.key).or_default() += 1;
             }
         }
+        Ok(())
+    }
+
+    /// Writes a message encoded already on its channel, with its own schema.
+    fn write_encoded(
+        &mut self,
+        it: Item,
+        schema: &EncodedSchema,
+        log_time: u64,
+        totals: &mut WriterTotals,
+    ) -> Result<(), RecordError> {
+        let cur = &mut self.cur;
+        let sid = match cur.encoded_schemas.get(&schema.name) {
+            Some(id) => *id,
+            None => {
+                let id = cur
+                    .writer
+                    .add_schema(&schema.name, &schema.encoding, &schema.data)
+                    .map_err(|e| cur.err(e))?;
+                cur.encoded_schemas.insert(schema.name.clone(), id);
+                id
+            }
+        };
+        let channel = cur.channel(&it.key, sid, &schema.message_encoding)?;
+        cur.message(channel, log_time, it.received_ns, &it.bytes)?;
+        *totals.written.entry(it.key).or_default() += 1;
+        Ok(())
+    }
+}
+
+impl Open {
+    fn err(&self, e: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            path: self.path.clone(),
+            source: e,
+        }
+    }
+
+    /// The id of `key`'s channel, added with `schema` and `encoding` the first time.
+    fn channel(&mut self, key: &str, schema: u16, encoding: &str) -> Result<u16, RecordError> {
+        if let Some(id) = self.channels.get(key) {
+            return Ok(*id);
+        }
+        let id = self
+            .writer
+            .add_channel(schema, key, encoding, &BTreeMap::new())
+            .map_err(|e| self.err(e))?;
+        self.channels.insert(key.to_string(), id);
+        Ok(id)
+    }
+
+    /// Writes one message on `channel`.
+    fn message(
+        &mut self,
+        channel: u16,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        self.seq = self.seq.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.seq,
+            log_time,
+            publish_time,
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.err(e))?;
+        self.bytes += data.len() as u64 + 40;
         Ok(())
     }
 }

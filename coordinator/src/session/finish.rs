@@ -95,7 +95,7 @@ impl RunSession {
         &self,
         served: &Served,
         started: Started,
-        mut watch: Watch<'_>,
+        (mut watch, viz): (Watch<'_>, Option<crate::foxglove::Viz>),
         interrupted: bool,
         wall_time_s: f64,
     ) -> Result<Outcome, RunError> {
@@ -105,11 +105,14 @@ impl RunSession {
             closing.extend(t.close_monitors());
         }
         publish_events(served, &closing, &self.lines).await;
+        watch.offer_events(&closing);
         if !interrupted && started.recorder.is_some() {
             started.reports.wait_for_all(&self.fleet, run_id).await;
         }
         // let the last messages (and our own closing events) reach the recorder
         tokio::time::sleep(Duration::from_millis(300)).await;
+        watch.take_viz();
+        super::viz::finish_viz(viz).await;
         drop(started.rec_subs);
         let mut recording = match started.recorder {
             Some(r) => Some(
@@ -141,13 +144,22 @@ impl RunSession {
         started: Started,
     ) -> Result<Outcome, RunError> {
         let stall = self.opts.stall_timeout;
+        let viz = super::viz::start_viz(&self.opts, &self.fleet, started.recorder.as_ref())?;
         let robots = self.fleet.robots.len();
         let view = LiveView::open(self.lines.clone(), self.tty, robots);
-        let mut watch = Watch::new(&self.fleet, started.run_id, stall, view);
+        let mut watch = Watch::new(&self.fleet, started.run_id, stall, view)
+            .with_viz(viz.as_ref().and_then(|v| v.input()));
         let run_started = Instant::now();
         let end = watch.pump(served, feed, &self.shutdown).await;
         watch.close_view(served);
-        let end = end?;
+        let end = match end {
+            Ok(end) => end,
+            Err(e) => {
+                watch.take_viz();
+                super::viz::finish_viz(viz).await;
+                return Err(e);
+            }
+        };
         if end == PumpEnd::Stopped {
             let (_, t) = served.status.run_and_t();
             self.print_line(&format!(
@@ -168,7 +180,7 @@ impl RunSession {
                 .await;
         }
         let wall_time_s = run_started.elapsed().as_secs_f64();
-        self.finish(served, started, watch, interrupted, wall_time_s)
+        self.finish(served, started, (watch, viz), interrupted, wall_time_s)
             .await
     }
 

@@ -2,6 +2,8 @@
 //! the trackers, takes the nodes' events, checks for stale robots and stalls, publishes the
 //! monitors' events, answers the status and redraws the live view, until every robot
 //! reached its last tick, the run is interrupted, or a stop was requested (`ppc stop`).
+//! This run's messages and the events go on to the Foxglove view's queue
+//! ([`crate::foxglove::VizInput`], never waited on).
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -19,6 +21,7 @@ use super::traffic::{NodeEvents, TrafficFeed, TrafficItem};
 use super::RunError;
 use crate::batch::Traffic;
 use crate::fleet::Fleet;
+use crate::foxglove::{VizInput, VizItem};
 use crate::live_view::{LiveView, Progress};
 use crate::summary::RobotTracker;
 
@@ -51,6 +54,10 @@ pub struct Watch<'a> {
     status: Every,
     print: Every,
     view: LiveView,
+    /// The Foxglove view's queue, and what this turn hands it.
+    viz: Option<VizInput>,
+    viz_batch: Vec<Traffic>,
+    viz_events: Vec<EventMsg>,
 }
 
 /// How the watch loop ended.
@@ -85,6 +92,41 @@ impl<'a> Watch<'a> {
             status: Every::new(STATUS_PACE, now),
             print: Every::new(view.period(), now),
             view,
+            viz: None,
+            viz_batch: Vec::new(),
+            viz_events: Vec::new(),
+        }
+    }
+
+    /// This watch, handing this run's messages and the events to the Foxglove view's queue
+    /// (never waiting on it) when `viz` is set.
+    pub fn with_viz(mut self, viz: Option<VizInput>) -> Watch<'a> {
+        self.viz = viz;
+        self
+    }
+
+    /// Lets go of the view's queue (the view ends once it is released).
+    pub fn take_viz(&mut self) {
+        self.viz = None;
+    }
+
+    /// Hands `evs` to the view.
+    pub fn offer_events(&self, evs: &[EventMsg]) {
+        if let (Some(v), false) = (&self.viz, evs.is_empty()) {
+            v.offer(VizItem::Events(evs.to_vec()));
+        }
+    }
+
+    /// Hands what this turn took to the view.
+    fn hand_to_viz(&mut self) {
+        let Some(v) = &self.viz else {
+            return;
+        };
+        if !self.viz_batch.is_empty() {
+            v.offer(VizItem::Traffic(std::mem::take(&mut self.viz_batch)));
+        }
+        if !self.viz_events.is_empty() {
+            v.offer(VizItem::Events(std::mem::take(&mut self.viz_events)));
         }
     }
 
@@ -114,26 +156,31 @@ impl<'a> Watch<'a> {
             }
         };
         let run_id = self.run_id;
-        match msg {
-            Traffic::State(s) if s.run_id == run_id => {
-                if let Some(tr) = self.trackers.get_mut(&s.robot) {
+        let evs = match &msg {
+            Traffic::State(s) if s.run_id == run_id => match self.trackers.get_mut(&s.robot) {
+                Some(tr) => {
                     self.stall.progressed(Instant::now());
-                    return tr.on_state(&s, received_ns);
+                    tr.on_state(s, received_ns)
                 }
-            }
-            Traffic::Cmd(c) if c.run_id == run_id => {
-                if let Some(tr) = self.trackers.get_mut(&c.robot) {
-                    return tr.on_cmd(&c);
+                None => return Vec::new(),
+            },
+            Traffic::Cmd(c) if c.run_id == run_id => match self.trackers.get_mut(&c.robot) {
+                Some(tr) => tr.on_cmd(c),
+                None => return Vec::new(),
+            },
+            Traffic::Telemetry(t) if t.run_id == run_id => match self.trackers.get_mut(&t.robot) {
+                Some(tr) => {
+                    tr.on_telemetry(t);
+                    Vec::new()
                 }
-            }
-            Traffic::Telemetry(t) if t.run_id == run_id => {
-                if let Some(tr) = self.trackers.get_mut(&t.robot) {
-                    tr.on_telemetry(&t);
-                }
-            }
-            _ => {}
+                None => return Vec::new(),
+            },
+            _ => return Vec::new(),
+        };
+        if self.viz.is_some() {
+            self.viz_batch.push(msg);
         }
-        Vec::new()
+        evs
     }
 
     /// Feeds a burst of channel items: the monitors' events.
@@ -165,14 +212,17 @@ impl<'a> Watch<'a> {
         while let Ok(Some(sample)) = sub.try_recv() {
             let bytes = sample.payload().to_bytes();
             match EventMsg::decode(sample.encoding(), &bytes) {
-                Ok(e) if is_tracked_node_event(&e) => {
-                    if let Some(tr) = e.robot.as_deref().and_then(|r| self.trackers.get_mut(r)) {
+                Ok(e) => {
+                    let tracked = e.robot.as_deref().and_then(|r| self.trackers.get_mut(r));
+                    if let (true, Some(tr)) = (is_tracked_node_event(&e), tracked) {
                         tr.on_node_event(&e);
                         self.view.node_event(&e);
-                        taken.push(e);
+                        taken.push(e.clone());
+                    }
+                    if self.viz.is_some() {
+                        self.viz_events.push(e);
                     }
                 }
-                Ok(_) => {}
                 Err(err) => self.rejects.record(&self.fleet.keys.events(), &err),
             }
         }
@@ -251,6 +301,10 @@ impl<'a> Watch<'a> {
         let from_nodes = self.on_node_events(&feed.node_events);
         served.status.events(&from_nodes);
         evs.extend(self.check_stale(Instant::now()));
+        if self.viz.is_some() {
+            self.viz_events.extend(evs.iter().cloned());
+        }
+        self.hand_to_viz();
         if !evs.is_empty() {
             publish_events(served, &evs, self.view.sink()).await;
         }
@@ -337,6 +391,35 @@ mod tests {
         w.on_traffic(1, state(&fleet, 0, 7, 10));
         assert_eq!(w.trackers[&id].stats.last_seq, Some(10));
         assert_eq!(w.progress().pct, 0, "the other robots are at tick 0");
+    }
+
+    #[test]
+    fn this_runs_messages_and_the_events_go_to_the_view_without_waiting() {
+        let fleet = demo();
+        let (input, mut rx) = VizInput::channel(1);
+        let mut w = Watch::new(&fleet, 7, 30.0, false).with_viz(Some(input.clone()));
+        w.on_traffic(1, state(&fleet, 0, 8, 10));
+        w.on_traffic(1, state(&fleet, 0, 7, 11));
+        w.hand_to_viz();
+        match rx.try_recv() {
+            Ok(VizItem::Traffic(items)) => {
+                assert_eq!(items.len(), 1, "only this run's state: {items:?}");
+                assert!(matches!(&items[0], Traffic::State(s) if s.seq == 11));
+            }
+            other => panic!("{other:?}"),
+        }
+        // a full queue drops and counts; the pump goes on
+        w.on_traffic(1, state(&fleet, 0, 7, 12));
+        w.hand_to_viz();
+        w.on_traffic(1, state(&fleet, 0, 7, 13));
+        w.hand_to_viz();
+        assert_eq!(input.dropped(), 1);
+        w.take_viz();
+        w.on_traffic(1, state(&fleet, 0, 7, 14));
+        assert!(
+            w.viz_batch.is_empty(),
+            "nothing is kept once the view is gone"
+        );
     }
 
     #[test]
