@@ -239,6 +239,8 @@ mod tests {
             topic: topic.into(),
             schema_name: String::new(),
             schema: Vec::new(),
+            schema_encoding: "jsonschema".into(),
+            message_encoding: "json".into(),
             log_time,
             publish_time: 0,
             data: serde_json::to_vec(&data).unwrap(),

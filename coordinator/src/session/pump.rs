@@ -397,7 +397,7 @@ mod tests {
     fn this_runs_messages_and_the_events_go_to_the_view_without_waiting() {
         let fleet = demo();
         let (input, mut rx) = VizInput::channel(1);
-        let mut w = Watch::new(&fleet, 7, 30.0, false).with_viz(Some(input.clone()));
+        let mut w = Watch::new(&fleet, 7, 30.0, LiveView::plain()).with_viz(Some(input.clone()));
         w.on_traffic(1, state(&fleet, 0, 8, 10));
         w.on_traffic(1, state(&fleet, 0, 7, 11));
         w.hand_to_viz();

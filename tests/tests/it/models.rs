@@ -109,6 +109,9 @@ fn plant_reports_joint_range_exits_as_events() {
     let mut q0: BTreeMap<u64, (f64, f64)> = BTreeMap::new(); // seq → (t, q0)
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
+        if m.channel.message_encoding != "json" {
+            continue; // the 3D view's protobuf channels
+        }
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
         if m.channel.topic == "ppc/range1/events" && v["kind"] == "joint-range" {
             range_events.push(v);

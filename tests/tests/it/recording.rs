@@ -585,3 +585,40 @@ fn the_coordinator_subscribes_to_no_loop_key_and_records_the_loop_from_the_taps(
         assert_eq!(ch.published, Some(ticks), "{leaf}: {ch:?}");
     }
 }
+
+/// The README's demo (five robots, every law in its plant's process) for 20 s in lockstep:
+/// nothing but the tap and the recorder paces an in-plant lockstep run, and the run must
+/// neither outrun them (the plant dropped the states past ~18.7 s and the coordinator
+/// stalled waiting for them) nor lose any of the file: every channel holds every tick.
+#[test]
+fn an_in_plant_lockstep_demo_of_20_s_records_every_tick() {
+    let dir = TempDir::new("demo-lockstep-20");
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/fleets/demo.toml");
+    let manifest = std::fs::read_to_string(&demo).expect("deploy/fleets/demo.toml");
+    let extra = ["--time-mode", "lockstep", "--duration", "20", "--no-plots"];
+    let (mut coord, out) = run_spawning(&dir, &manifest, &extra);
+    assert!(
+        coord.wait_ok(Duration::from_secs(600)).success(),
+        "{}",
+        coord.stderr()
+    );
+    let summary = run_summary(&out);
+    let rec = summary.recording.as_ref().expect("recording");
+    let c = rec.completeness.as_ref().expect("completeness checked");
+    assert!(c.missing.is_empty(), "{c:?}");
+    let ticks = 20_001; // seq 0..=20 000
+    assert_eq!(summary.robots.len(), 5);
+    for r in &summary.robots {
+        assert_eq!(r.ticks_seen, ticks, "{}: {r:?}", r.robot);
+        for leaf in ["state", "cmd", "telemetry"] {
+            let ch = &rec.channels[&format!("ppc/demo/robot/{}/{leaf}", r.robot)];
+            assert_eq!(
+                (ch.written, ch.dropped),
+                (ticks, 0),
+                "{} {leaf}: {ch:?}",
+                r.robot
+            );
+            assert_eq!(ch.published, Some(ticks), "{} {leaf}: {ch:?}", r.robot);
+        }
+    }
+}

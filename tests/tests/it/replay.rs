@@ -300,8 +300,14 @@ fn replay_round_trip(name: &str, batch: bool, speed: f64) {
     }
     assert_same("robots", &a["robots"], &b["robots"]);
     assert_same("events", &a["events"], &b["events"]);
-    // every channel holds the same messages; the run channel gains the replay's Stop
+    // every fleet channel holds the same messages; the run channel gains the replay's Stop;
+    // the 3D view's channels (`…/viz/…`, derived, not wire messages) are not replayed
     let (mut ca, mut cb) = (counts(&original, name), counts(&file, &replayed));
+    assert!(
+        ca.keys().any(|k| k.contains("/viz/tf/")),
+        "3D channels: {ca:?}"
+    );
+    ca.retain(|k, _| !k.contains("/viz/"));
     assert_eq!(ca.remove("ppc/<fleet>/run"), Some(1), "the run's Start");
     assert_eq!(
         cb.remove("ppc/<fleet>/run"),
