@@ -273,10 +273,10 @@ fn row_ok(l: &str, ids: &[String]) -> bool {
 
 #[test]
 fn ppc_top_scrolls_twenty_robots_in_twelve_lines_and_echo_splits_batches() {
-    if Command::new("tmux").arg("-V").output().is_err() {
-        eprintln!("SKIPPED ppc top test: tmux is not installed");
-        return;
-    }
+    assert!(
+        Command::new("tmux").arg("-V").output().is_ok(),
+        "tmux is not installed: run tests/clients/setup.sh (it installs it)"
+    );
     let name = "cli2";
     let dir = TempDir::new(name);
     let manifest = mixed_manifest(name, 10, 10, 600.0, "lockstep").replacen(
