@@ -7,13 +7,13 @@
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
-use node_runtime::ZenohCodec;
-use protocol::{FleetKeys, RobotConfig, Role};
+use protocol::{FleetKeys, Role};
 use serde::Serialize;
 use zenoh::query::Queryable;
 
 use super::error::zerr;
 use super::ReplayError;
+use crate::session::serve::{config_queryable, status_queryable};
 use crate::summary::RobotStats;
 
 /// The replay's status answer (JSON): the live coordinator's fields, and what is replayed.
@@ -72,34 +72,14 @@ pub async fn serve(
     configs: &BTreeMap<String, Vec<u8>>,
     board: Board,
 ) -> Result<Served, ReplayError> {
-    let configs: Arc<Vec<(String, Vec<u8>)>> = Arc::new(
-        configs
-            .iter()
-            .map(|(id, j)| (keys.config(id), j.clone()))
-            .collect(),
-    );
-    let configs_q = session
-        .declare_queryable(keys.every_config())
-        .callback(move |query| {
-            for (key, bytes) in configs.iter() {
-                let matches = zenoh::key_expr::KeyExpr::try_from(key.as_str())
-                    .is_ok_and(|k| query.key_expr().intersects(&k));
-                if matches {
-                    let reply = query.reply(key.clone(), bytes.clone());
-                    if let Err(e) = zenoh::Wait::wait(reply.encoding(RobotConfig::encoding())) {
-                        tracing::warn!("config reply: {e}");
-                    }
-                }
-            }
-        })
+    let configs = configs
+        .iter()
+        .map(|(id, j)| (id.clone(), j.clone()))
+        .collect();
+    let configs_q = config_queryable(session, keys, configs)
         .await
         .map_err(zerr("declaring the config queryable"))?;
-    let status_q = session
-        .declare_queryable(keys.status())
-        .callback(move |query| {
-            let reply = query.reply(query.key_expr().clone(), board.answer());
-            let _ = zenoh::Wait::wait(reply.encoding(zenoh::bytes::Encoding::APPLICATION_JSON));
-        })
+    let status_q = status_queryable(session, keys, move || board.answer())
         .await
         .map_err(zerr("declaring the status queryable"))?;
     let id = format!("replay-{}", std::process::id());

@@ -91,12 +91,23 @@ impl Served {
 
 /// Every robot's config, on one queryable for the whole fleet.
 async fn serve_configs(session: &zenoh::Session, fleet: &Fleet) -> Result<Queryable<()>, RunError> {
-    let keys = &fleet.keys;
+    let configs = fleet.robots.iter().map(|c| (c.id.clone(), c.encode()));
+    config_queryable(session, &fleet.keys, configs.collect())
+        .await
+        .map_err(zerr("declaring the config queryable"))
+}
+
+/// `ppc/<fleet>/config/*` answering each of `configs` (robot id → encoded `RobotConfig`)
+/// whose key the query intersects; a live run's and a replay's.
+pub(crate) async fn config_queryable(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    configs: Vec<(String, Vec<u8>)>,
+) -> zenoh::Result<Queryable<()>> {
     let configs: Arc<Vec<(String, Vec<u8>)>> = Arc::new(
-        fleet
-            .robots
-            .iter()
-            .map(|c| (keys.config(&c.id), c.encode()))
+        configs
+            .into_iter()
+            .map(|(id, bytes)| (keys.config(&id), bytes))
             .collect(),
     );
     session
@@ -104,21 +115,16 @@ async fn serve_configs(session: &zenoh::Session, fleet: &Fleet) -> Result<Querya
         .callback(move |query| {
             for (key, bytes) in configs.iter() {
                 let matches = zenoh::key_expr::KeyExpr::try_from(key.as_str())
-                    .map(|k| query.key_expr().intersects(&k))
-                    .unwrap_or(false);
+                    .is_ok_and(|k| query.key_expr().intersects(&k));
                 if matches {
-                    if let Err(e) = zenoh::Wait::wait(
-                        query
-                            .reply(key.clone(), bytes.clone())
-                            .encoding(RobotConfig::encoding()),
-                    ) {
+                    let reply = query.reply(key.clone(), bytes.clone());
+                    if let Err(e) = zenoh::Wait::wait(reply.encoding(RobotConfig::encoding())) {
                         tracing::warn!("config reply: {e}");
                     }
                 }
             }
         })
         .await
-        .map_err(zerr("declaring the config queryable"))
 }
 
 /// The status queryable, answering from `board`.
@@ -127,17 +133,24 @@ async fn serve_status(
     keys: &FleetKeys,
     board: StatusBoard,
 ) -> Result<Queryable<()>, RunError> {
+    status_queryable(session, keys, move || board.answer())
+        .await
+        .map_err(zerr("declaring the status queryable"))
+}
+
+/// `ppc/<fleet>/status` answering `answer()` as JSON; a live run's and a replay's.
+pub(crate) async fn status_queryable(
+    session: &zenoh::Session,
+    keys: &FleetKeys,
+    answer: impl Fn() -> Vec<u8> + Send + Sync + 'static,
+) -> zenoh::Result<Queryable<()>> {
     session
         .declare_queryable(keys.status())
         .callback(move |query| {
-            let _ = zenoh::Wait::wait(
-                query
-                    .reply(query.key_expr().clone(), board.answer())
-                    .encoding(zenoh::bytes::Encoding::APPLICATION_JSON),
-            );
+            let reply = query.reply(query.key_expr().clone(), answer());
+            let _ = zenoh::Wait::wait(reply.encoding(zenoh::bytes::Encoding::APPLICATION_JSON));
         })
         .await
-        .map_err(zerr("declaring the status queryable"))
 }
 
 /// A request to end the run now, as if its duration were over: set by the stop queryable,

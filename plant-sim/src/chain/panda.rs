@@ -62,7 +62,7 @@ pub const FR3_LIMITS: ArmLimits = ArmLimits {
 };
 
 /// (a, d, α) per joint, modified DH; θ offsets are 0.
-const MDH: [(f64, f64, f64); 7] = [
+pub(crate) const MDH: [(f64, f64, f64); 7] = [
     (0.0, 0.333, 0.0),
     (0.0, 0.0, -FRAC_PI_2),
     (0.0, 0.316, FRAC_PI_2),

@@ -35,7 +35,6 @@ impl SerialChain {
 
 #[cfg(test)]
 mod tests {
-    use std::f64::consts::FRAC_PI_2;
 
     use nalgebra::{Matrix4, Vector3};
 
@@ -63,16 +62,6 @@ mod tests {
             1.0,
         )
     }
-
-    const PANDA_MDH: [(f64, f64, f64); 7] = [
-        (0.0, 0.333, 0.0),
-        (0.0, 0.0, -FRAC_PI_2),
-        (0.0, 0.316, FRAC_PI_2),
-        (0.0825, 0.0, FRAC_PI_2),
-        (-0.0825, 0.384, -FRAC_PI_2),
-        (0.0, 0.0, FRAC_PI_2),
-        (0.088, 0.0, FRAC_PI_2),
-    ];
 
     #[test]
     fn the_panda_at_zero_stands_upright_with_its_wrist_offset_by_88_mm() {
@@ -114,7 +103,7 @@ mod tests {
         let q = [0.3, -0.7, 0.2, -2.1, 0.4, 1.6, -0.9];
         let poses = arm.link_poses(&q);
         let mut t = Matrix4::identity();
-        for (i, (a, d, alpha)) in PANDA_MDH.iter().enumerate() {
+        for (i, (a, d, alpha)) in super::super::panda::MDH.iter().enumerate() {
             t *= mdh(*a, *d, *alpha, q[i]);
             let got = poses[i].to_homogeneous();
             assert!(
