@@ -348,3 +348,118 @@ fn a_monitor_may_not_stop_the_run_and_an_operator_may() {
     let last = summary.robots[0].last_seq.expect("states seen");
     assert!(last > 0 && last < 120_000, "stopped early at tick {last}");
 }
+
+/// Issue 17: under the shipped access control a streamed reference (the Python `Fleet`
+/// client's `stream_reference`, a teleoperator) needs the operator role: an operator's
+/// samples reach a controller, a monitor's are dropped at the router.
+#[test]
+fn an_operator_may_stream_a_reference_and_a_monitor_may_not() {
+    use protocol::RefSampleMsg;
+    use std::sync::Mutex;
+    if std::process::Command::new("openssl")
+        .arg("version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED TLS test: openssl (for make-certs.sh) is not installed");
+        return;
+    }
+    let dir = TempDir::new("secure3");
+    let certs = dir.path().join("certs");
+    let made = std::process::Command::new(deploy_dir().join("make-certs.sh"))
+        .arg(&certs)
+        .output()
+        .expect("make-certs.sh runs");
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let pr = free_port();
+    let router_ep = format!("quic/localhost:{pr}");
+    let _router = Proc::start(
+        dir.path(),
+        "router",
+        "zenoh-router",
+        &[
+            "-c".into(),
+            config_for("router", &certs, &dir).display().to_string(),
+            "-l".into(),
+            format!("quic/127.0.0.1:{pr}"),
+        ],
+    );
+    let open = |role: &str| {
+        let start = std::time::Instant::now();
+        loop {
+            match session_from(&config_for(role, &certs, &dir), &router_ep) {
+                Ok(s) => return s,
+                Err(e) if start.elapsed() > START_TIMEOUT => panic!("{role} session: {e}"),
+                Err(_) => std::thread::sleep(Duration::from_millis(200)),
+            }
+        }
+    };
+    let controller = open("controller");
+    let got: Arc<Mutex<Vec<RefSampleMsg>>> = Arc::default();
+    let g = got.clone();
+    let _sub = controller
+        .declare_subscriber("ppc/secure3/ref/teleop")
+        .callback(move |s| {
+            if let Ok(m) = RefSampleMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                g.lock().unwrap_or_else(|e| e.into_inner()).push(m);
+            }
+        })
+        .wait()
+        .expect("controller subscribes");
+    let sample = |x: f64, seq: u64| RefSampleMsg {
+        name: "teleop".into(),
+        seq,
+        t: 0.0,
+        x: vec![x, 0.0, 0.0],
+        v: vec![0.0; 3],
+    };
+    let put = |s: &zenoh::Session, m: RefSampleMsg| {
+        s.put("ppc/secure3/ref/teleop", m.encode())
+            .encoding(RefSampleMsg::encoding())
+            .wait()
+            .expect("put")
+    };
+    let (operator, monitor) = (open("operator"), open("monitor"));
+    let from = |x: f64| {
+        got.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .filter(|m| m.x[0] == x)
+            .count()
+    };
+    // the operator's samples arrive once the subscription has reached the router
+    let start = std::time::Instant::now();
+    let mut seq = 0;
+    while from(1.0) == 0 {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "no operator sample reached the controller"
+        );
+        put(&operator, sample(1.0, seq));
+        seq += 1;
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for k in 0..50 {
+        put(&monitor, sample(2.0, k));
+    }
+    // a marker from the operator after the monitor's samples: once it is in, they had time
+    put(&operator, sample(3.0, seq));
+    let start = std::time::Instant::now();
+    while from(3.0) == 0 {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "the operator's marker never arrived"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(
+        from(2.0),
+        0,
+        "a monitor's reference samples reached the controller"
+    );
+}
