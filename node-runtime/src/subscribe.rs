@@ -32,6 +32,12 @@ impl Received<'_> {
         self.rejects
             .record(self.key, &DecodeError::Malformed(why.into()));
     }
+
+    /// Counts a well-formed message (or item of a batch) refused for its sequence number
+    /// `seq`, outside what the receiver accepts now (`window`).
+    pub fn refuse_seq(&self, seq: u64, window: &dyn std::fmt::Display) {
+        self.rejects.record_out_of_window(self.key, seq, window);
+    }
 }
 
 /// Subscribes `key`: on each sample `stamp` runs first (the arrival time, before decoding),

@@ -152,6 +152,7 @@ impl DecodeError {
 pub struct RejectCounter {
     wrong_encoding: AtomicU64,
     malformed: AtomicU64,
+    out_of_window: AtomicU64,
 }
 
 impl RejectCounter {
@@ -162,9 +163,29 @@ impl RejectCounter {
             _ => &self.malformed,
         };
         let n = c.fetch_add(1, Ordering::Relaxed);
-        if n == 0 || (n + 1) % 10_000 == 0 {
+        if n == 0 || (n + 1).is_multiple_of(10_000) {
             tracing::warn!(key, count = n + 1, "refused payload: {err}");
         }
+    }
+
+    /// Records a well-formed message on `key` refused for its sequence number: `seq` lies
+    /// outside what the receiver accepts now (`window`, e.g. `≤ 41 (the newest state
+    /// published)`). A forged far-future number is refused so, instead of blocking the
+    /// real stream until it is passed.
+    pub fn record_out_of_window(&self, key: &str, seq: u64, window: &dyn fmt::Display) {
+        let n = self.out_of_window.fetch_add(1, Ordering::Relaxed);
+        if n == 0 || (n + 1).is_multiple_of(10_000) {
+            tracing::warn!(
+                key,
+                count = n + 1,
+                "refused sequence number {seq}: accepting {window}"
+            );
+        }
+    }
+
+    /// Well-formed messages refused for a sequence number outside the receiver's window.
+    pub fn out_of_window(&self) -> u64 {
+        self.out_of_window.load(Ordering::Relaxed)
     }
 
     /// Payloads refused for their encoding.
@@ -179,7 +200,7 @@ impl RejectCounter {
 
     /// All refused payloads.
     pub fn total(&self) -> u64 {
-        self.wrong_encoding() + self.malformed()
+        self.wrong_encoding() + self.malformed() + self.out_of_window()
     }
 
     /// Logs the totals once, at shutdown, when anything was refused.
@@ -188,6 +209,7 @@ impl RejectCounter {
             tracing::warn!(
                 wrong_encoding = self.wrong_encoding(),
                 malformed = self.malformed(),
+                out_of_window = self.out_of_window(),
                 "refused payloads"
             );
         }

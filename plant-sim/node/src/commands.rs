@@ -1,7 +1,8 @@
 //! The command subscribers of the robots with a separate controller: per robot, or in batch
 //! mode one for the command batches of every controller. A command that decodes and is
-//! valid (the right robot, finite) goes to its robot's [`Inbox`] slot, a copy of its message
-//! to the tap; the others are counted in the node's rejects.
+//! valid (the right robot, finite, answering a state this plant published) goes to its
+//! robot's [`Inbox`] slot, a copy of its message to the tap; the others are counted in the
+//! node's rejects (a command for a tick not yet published as out of window).
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -13,7 +14,7 @@ use node_runtime::ZenohCodec;
 use protocol::{CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig};
 use zenoh::pubsub::Subscriber;
 
-use crate::inbox::{accept, Inbox};
+use crate::inbox::{accept, Inbox, PublishedUpTo, Verdict};
 use crate::outbox::{Item, Kind, Outbox, TapKey};
 
 /// A separate controller's commands for robot `i`, into its inbox slot.
@@ -40,17 +41,22 @@ pub async fn cmd_subscriber(
             if !cmd.is_sane_for(&id) {
                 return rx.refuse("wrong robot or non-finite command");
             }
+            let seq = cmd.seq;
+            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+            let verdict = accept(&mut slots[i], cmd, now);
+            drop(slots);
+            match verdict {
+                Verdict::Unpublished { newest } => {
+                    return rx.refuse_seq(seq, &PublishedUpTo(newest));
+                }
+                Verdict::Taken => inbox.cv.notify_all(),
+                Verdict::Dropped => {}
+            }
             tap.send(Item {
                 to: to.clone(),
                 kind: Kind::Cmd,
                 bytes: rx.bytes.to_vec(),
             });
-            let seq = cmd.seq;
-            let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
-            if accept(&mut slots[i], cmd, now) {
-                drop(slots);
-                inbox.cv.notify_all();
-            }
             if let Some(t) = rx_ns {
                 trace::mark_ns(i, seq, Stage::CmdRx, t);
             }
@@ -84,8 +90,7 @@ pub async fn batch_cmd_subscriber(
             if batch.node == own {
                 return; // this node's in-plant laws' commands: tapped where they were made
             }
-            copy_to_tap(&tap, rx.sample, rx.bytes);
-            let mut taken = false;
+            let (mut taken, mut real) = (false, false);
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             for cmd in batch.cmds {
                 match index.get(&cmd.robot) {
@@ -93,7 +98,13 @@ pub async fn batch_cmd_subscriber(
                         if let Some(t) = rx_ns {
                             trace::mark_ns(i, cmd.seq, Stage::CmdRx, t);
                         }
-                        taken |= accept(&mut slots[i], cmd, now);
+                        let seq = cmd.seq;
+                        match accept(&mut slots[i], cmd, now) {
+                            Verdict::Unpublished { newest } => {
+                                rx.refuse_seq(seq, &PublishedUpTo(newest))
+                            }
+                            v => (taken, real) = (taken || v == Verdict::Taken, true),
+                        }
                     }
                     _ => rx.refuse("unknown robot or non-finite command in a batch"),
                 }
@@ -101,6 +112,10 @@ pub async fn batch_cmd_subscriber(
             drop(slots);
             if taken {
                 inbox.cv.notify_all();
+            }
+            // a batch of commands for unpublished ticks only is refused whole, not recorded
+            if real {
+                copy_to_tap(&tap, rx.sample, rx.bytes);
             }
         }
     })

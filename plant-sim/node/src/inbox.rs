@@ -39,15 +39,34 @@ pub struct Slot {
     pub late_rtt_ns: Option<u64>,
 }
 
-/// Takes `cmd` into slot `s` unless it belongs to another run or is not newer than the one
-/// held (never apply a stale or reordered command); stamps its arrival and round trip. A
-/// command answering an older state than the last one published is late: its round trip
-/// goes to `late_rtt_ns`. `true` if taken.
-pub fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> bool {
-    if cmd.run_id != s.run_id || s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
-        return false;
-    }
+/// What [`accept`] did with a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Taken: the newest command of the run so far.
+    Taken,
+    /// Not newer than the command held, or of another run: dropped (a stale or reordered
+    /// command is never applied), but real.
+    Dropped,
+    /// Answers a state not yet published (`cmd.seq` above the newest sent, or none sent):
+    /// refused and counted, so a forged far-future number cannot block the real commands.
+    Unpublished {
+        /// The newest state published to this robot, if any.
+        newest: Option<u64>,
+    },
+}
+
+/// Takes `cmd` into slot `s` if it answers a state this plant has published to the robot
+/// and is newer than the one held, of this run (never apply a stale or reordered command);
+/// stamps its arrival and round trip. A command answering an older state than the last one
+/// published is late: its round trip goes to `late_rtt_ns`.
+pub fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> Verdict {
     let latest = s.sent.map(|(seq, _)| seq);
+    if cmd.run_id == s.run_id && latest.is_none_or(|newest| cmd.seq > newest) {
+        return Verdict::Unpublished { newest: latest };
+    }
+    if cmd.run_id != s.run_id || s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
+        return Verdict::Dropped;
+    }
     if let Some((seq, at)) = s.history[(cmd.seq % HISTORY) as usize] {
         if seq == cmd.seq {
             let rtt = now.duration_since(at).as_nanos() as u64;
@@ -60,5 +79,88 @@ pub fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> bool {
     }
     s.cmd = Some(cmd);
     s.arrived = Some(now);
-    true
+    Verdict::Taken
+}
+
+/// How a refused [`Verdict::Unpublished`] command's window reads in the log.
+pub struct PublishedUpTo(pub Option<u64>);
+
+impl std::fmt::Display for PublishedUpTo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(n) => write!(f, "commands for ticks <= {n} (the newest state published)"),
+            None => write!(f, "no command yet (no state published)"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(run_id: u64, seq: u64) -> CmdMsg {
+        CmdMsg {
+            robot: "a".into(),
+            run_id,
+            seq,
+            t: seq as f64 * 1e-3,
+            u: vec![0.5],
+        }
+    }
+
+    fn slot_sent_up_to(newest: u64) -> Slot {
+        let now = Instant::now();
+        let mut s = Slot {
+            run_id: 7,
+            sent: Some((newest, now)),
+            ..Slot::default()
+        };
+        s.history[(newest % HISTORY) as usize] = Some((newest, now));
+        s
+    }
+
+    #[test]
+    fn a_command_for_an_unpublished_tick_is_refused_and_does_not_block_the_real_ones() {
+        let now = Instant::now();
+        let mut s = slot_sent_up_to(41);
+        assert_eq!(
+            accept(&mut s, cmd(7, u64::MAX / 2), now),
+            Verdict::Unpublished { newest: Some(41) }
+        );
+        assert_eq!(
+            accept(&mut s, cmd(7, 42), now),
+            Verdict::Unpublished { newest: Some(41) }
+        );
+        assert!(s.cmd.is_none(), "nothing taken");
+        // the real command of the tick the plant waits for is taken after the forged ones
+        assert_eq!(accept(&mut s, cmd(7, 41), now), Verdict::Taken);
+        assert!(s.rtt_ns.is_some(), "its round trip is measured");
+        assert_eq!(accept(&mut s, cmd(7, 41), now), Verdict::Dropped, "once");
+        assert_eq!(
+            accept(&mut s, cmd(7, 40), now),
+            Verdict::Dropped,
+            "never regresses"
+        );
+    }
+
+    #[test]
+    fn before_any_state_every_command_of_the_run_is_refused_and_other_runs_dropped() {
+        let now = Instant::now();
+        let mut s = Slot {
+            run_id: 7,
+            ..Slot::default()
+        };
+        assert_eq!(
+            accept(&mut s, cmd(7, 0), now),
+            Verdict::Unpublished { newest: None }
+        );
+        let mut s = slot_sent_up_to(5);
+        assert_eq!(accept(&mut s, cmd(6, 3), now), Verdict::Dropped);
+        assert_eq!(accept(&mut s, cmd(8, 900), now), Verdict::Dropped);
+        assert_eq!(accept(&mut s, cmd(7, 3), now), Verdict::Taken);
+        assert!(
+            s.late_rtt_ns.is_none(),
+            "tick 3's send time is not in the history"
+        );
+    }
 }

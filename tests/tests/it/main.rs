@@ -5,6 +5,7 @@ mod control_core;
 mod feasibility;
 mod fleet;
 mod fleet_cli;
+mod forged_seq;
 mod foxglove;
 mod harness;
 mod hostile;

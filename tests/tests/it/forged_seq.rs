@@ -1,0 +1,200 @@
+//! Issue 19: a well-formed command from an allowed publisher with a far-future sequence
+//! number. Before, a plant took it as the newest command and refused every real one until
+//! the number was passed (applying the forged torque meanwhile, or stopping the robot). Now a
+//! plant accepts a command only for a tick it has published: the forged ones are refused and
+//! counted (`out_of_window`), none is applied or recorded, and the real controller keeps the
+//! arm tracking with no safe stop. Lockstep, per-robot keys and batches.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use node_runtime::ZenohCodec;
+use protocol::{CmdBatchMsg, CmdMsg, RunMsg, StateBatchMsg, WireMessage, SAFE_STOP_EVENT};
+use zenoh::Wait;
+
+use crate::harness::*;
+
+/// The forged command's torque: far from what the law asks, so one applied tick shows.
+const FORGED_U: [f64; 2] = [9.5, -9.5];
+
+#[test]
+fn forged_future_commands_are_refused_and_the_arm_keeps_tracking() {
+    forged_future_commands(false);
+}
+
+#[test]
+fn forged_future_command_batches_are_refused_and_the_arm_keeps_tracking() {
+    forged_future_commands(true);
+}
+
+fn forged_future_commands(batch: bool) {
+    let name = if batch { "forged2" } else { "forged1" };
+    let dir = TempDir::new(name);
+    let mut manifest = mixed_manifest(name, 1, 0, 3.0, "lockstep");
+    if batch {
+        manifest = manifest.replacen("[run]\n", "[run]\nbatch = true\n", 1);
+    }
+    let path = dir.write("fleet.toml", &manifest);
+    let (pc, pp, pk) = (free_port(), free_port(), free_port());
+    let node = |z: Vec<String>| node_args(name, z);
+    let mut plant = Proc::start(
+        dir.path(),
+        "plant",
+        "plant-sim",
+        &node(zenoh_args(pp, &[pc])),
+    );
+    let mut ctl = Proc::start(
+        dir.path(),
+        "controller",
+        "controller",
+        &node(zenoh_args(pk, &[pc, pp])),
+    );
+    let out = dir.path().join("out");
+    let mut coord = Proc::start(
+        dir.path(),
+        "coordinator",
+        "coordinator",
+        &coordinator_args(&path, &out, zenoh_args(pc, &[pp, pk])),
+    );
+    // the forger: its own session, connected to every node; it learns the run id and the
+    // plant's node id from the wire, as any allowed publisher could
+    let args = node_runtime::zenoh_args::CommonArgs {
+        connect: [pc, pp, pk].iter().map(|p| endpoint(*p)).collect(),
+        no_multicast_scouting: true,
+        ..Default::default()
+    };
+    let session = zenoh::open(args.to_config().unwrap()).wait().unwrap();
+    let run_id = Arc::new(AtomicU64::new(0));
+    let r = run_id.clone();
+    let _run = session
+        .declare_subscriber(format!("ppc/{name}/run"))
+        .callback(move |s| {
+            if let Ok(RunMsg::Start { run_id, .. }) =
+                RunMsg::decode(s.encoding(), &s.payload().to_bytes())
+            {
+                r.store(run_id, Ordering::SeqCst);
+            }
+        })
+        .wait()
+        .unwrap();
+    let plant_node: Arc<Mutex<Option<String>>> = Arc::default();
+    let pn = plant_node.clone();
+    let _batches = session
+        .declare_subscriber(format!("ppc/{name}/batch/*/state"))
+        .callback(move |s| {
+            if let Ok(b) = StateBatchMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                *pn.lock().unwrap_or_else(|e| e.into_inner()) = Some(b.node);
+            }
+        })
+        .wait()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while run_id.load(Ordering::SeqCst) == 0 || (batch && plant_node.lock().unwrap().is_none()) {
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "no run started: {}",
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let (run_id, plant_node) = (
+        run_id.load(Ordering::SeqCst),
+        plant_node.lock().unwrap().clone(),
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    let st = stop.clone();
+    let forger = std::thread::spawn(move || {
+        let key = match &plant_node {
+            Some(node) => format!("ppc/{name}/batch/{node}/cmd/forger"),
+            None => format!("ppc/{name}/robot/arm-0/cmd"),
+        };
+        let mut sent = 0u64;
+        while !st.load(Ordering::SeqCst) {
+            let cmd = CmdMsg {
+                robot: "arm-0".into(),
+                run_id,
+                seq: (1 << 40) + sent,
+                t: 1e6,
+                u: FORGED_U.to_vec(),
+            };
+            let (bytes, enc) = if batch {
+                let b = CmdBatchMsg {
+                    node: "forger".into(),
+                    cmds: vec![cmd],
+                };
+                (b.encode(), CmdBatchMsg::encoding())
+            } else {
+                (cmd.encode(), CmdMsg::encoding())
+            };
+            session.put(&key, bytes).encoding(enc).wait().unwrap();
+            sent += 1;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        sent
+    });
+    let status = coord.wait_ok(START_TIMEOUT);
+    stop.store(true, Ordering::SeqCst);
+    let sent = forger.join().expect("forger");
+    assert!(
+        status.success(),
+        "coordinator ({status}): {}",
+        coord.stderr()
+    );
+    assert!(sent > 100, "the forger sent {sent}");
+    plant.wait_ok(START_TIMEOUT);
+    ctl.wait_ok(START_TIMEOUT);
+
+    let summary = run_summary(&out);
+    let arm = &summary.robots[0];
+    assert_eq!(arm.last_seq, Some(3000), "the arm ran to the end");
+    assert_eq!(
+        arm.events.get(SAFE_STOP_EVENT),
+        None,
+        "no safe stop: {:?}",
+        arm.events
+    );
+    assert_eq!(arm.ticks_outside_x, 0, "{arm:?}");
+    assert!(arm.worst_ex_ratio < 1.0, "{arm:?}");
+    assert_eq!(
+        arm.last_cmd_seq,
+        Some(3000),
+        "every command recorded is a real one"
+    );
+    // none applied: no state reports the forged torque as the one the actuator applied
+    let rec = coordinator::record::reader::read_recording(&out.join("run.mcap")).unwrap();
+    let applied_forged = rec
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/arm-0/state"))
+        .filter_map(|m| serde_json::from_slice::<serde_json::Value>(&m.data).ok())
+        .filter(|s| s["u_applied"] == serde_json::json!(FORGED_U))
+        .count();
+    assert_eq!(applied_forged, 0, "states with the forged torque applied");
+    // and counted where they were refused
+    let err = strip_ansi(&plant.stderr());
+    let refused: u64 = err
+        .split("out_of_window=")
+        .nth(1)
+        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no out_of_window count in the plant's log: {err}"));
+    assert!(
+        refused >= 100 && refused <= sent,
+        "refused {refused} of {sent}"
+    );
+}
+
+/// `text` without its ANSI colour sequences (`ESC [ … m`), as tracing writes a log.
+fn strip_ansi(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' {
+            chars.by_ref().find(|&c| c == 'm');
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
