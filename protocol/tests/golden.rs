@@ -43,11 +43,14 @@ fn fixtures() -> Vec<(String, Fixture)> {
         if path.extension().and_then(|e| e.to_str()) != Some("json") {
             continue;
         }
-        let text = std::fs::read_to_string(&path)
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let text =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let fixture: Fixture =
             serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+        let name = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or_default();
         out.push((name.to_string(), fixture));
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
@@ -71,11 +74,21 @@ fn check<T: WireMessage + PartialEq + std::fmt::Debug>(name: &str, f: &Fixture) 
     let golden = std::fs::read(&bin).unwrap_or_else(|e| {
         panic!("{}: {e} (PPC_BLESS=1 writes it)", bin.display());
     });
-    assert_eq!(bytes, golden, "{name}: the encoder no longer gives the golden bytes");
+    assert_eq!(
+        bytes, golden,
+        "{name}: the encoder no longer gives the golden bytes"
+    );
     let back = T::decode_wire(&T::wire_encoding(), &golden)
         .unwrap_or_else(|e| panic!("{name}.bin does not decode: {e}"));
-    assert_eq!(back, msg, "{name}.bin decodes to another value than {name}.json");
-    assert_eq!(back.encode(), golden, "{name}: decode → encode is not bit exact");
+    assert_eq!(
+        back, msg,
+        "{name}.bin decodes to another value than {name}.json"
+    );
+    assert_eq!(
+        back.encode(),
+        golden,
+        "{name}: decode → encode is not bit exact"
+    );
     golden
 }
 
@@ -181,7 +194,8 @@ fn every_postcard_message_type_has_a_fixture() {
 fn telemetry_and_run_fixtures_cover_both_shapes() {
     let all = fixtures();
     let has = |ty: &str, pred: &dyn Fn(&serde_json::Value) -> bool| {
-        all.iter().any(|(_, f)| f.type_name == ty && pred(&f.message))
+        all.iter()
+            .any(|(_, f)| f.type_name == ty && pred(&f.message))
     };
     assert!(has("Telemetry", &|m| m["fault"].is_null()));
     assert!(has("Telemetry", &|m| m["fault"].is_string()));

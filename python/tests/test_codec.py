@@ -157,7 +157,7 @@ def test_oversized_payloads_are_refused_before_decoding():
 def test_events_decode_from_json_and_refuse_bad_fields():
     enc = "application/json;ppc.Event/v1"
     ev = {"kind": "reference-resumed", "robot": "omni-0", "axis": None, "severity": "info",
-          "t_start": 0.25, "t_end": None, "value": None, "message": "streamed reference samples resumed"}  # fmt: skip
+          "t_start": 0.25, "t_end": None, "value": None, "message": "streamed reference samples resumed"}
     got = codec.decode(enc, json.dumps(ev).encode())
     assert got == m.Event("reference-resumed", "omni-0", None, m.Severity.INFO, 0.25, None, None, ev["message"])
     for field, bad in [("severity", "fatal"), ("t_start", "0"), ("kind", None), ("axis", 1.5)]:

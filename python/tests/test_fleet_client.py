@@ -59,7 +59,7 @@ def test_tap_states_takes_the_robots_own_and_batched_states_in_order():
         m.TapItem("ppc/f/robot/b/state", own, codec.encode(state("b", 1))),
         m.TapItem("ppc/f/robot/a/cmd", codec.encoding_of(m.Cmd), codec.encode(m.Cmd("a", 9, 1, 0.0, [0.0]))),
         m.TapItem("ppc/f/batch/p/state", batch,
-                  codec.encode(m.StateBatch("p", [state("b", 2), state("a", 2)]))),  # fmt: skip
+                  codec.encode(m.StateBatch("p", [state("b", 2), state("a", 2)]))),
         m.TapItem("ppc/g/robot/a/state", own, codec.encode(state("a", 3))),  # another fleet
     ]
     got = tap_states("f", "a", m.Tap("plant-1", items))
@@ -91,7 +91,7 @@ def test_stream_reference_puts_refsamples_with_their_encoding():
     with Fleet("f", mode="peer", listen=[ep]) as rx, Fleet("f", connect=[ep], open_timeout=10) as tx:
         got = []
         sub = rx.session.declare_subscriber("ppc/f/ref/teleop", lambda s: got.append(
-            (str(s.encoding), s.payload.to_bytes())))  # fmt: skip
+            (str(s.encoding), s.payload.to_bytes())))
         deadline = time.monotonic() + 10
         while not got and time.monotonic() < deadline:  # until the subscription is known
             tx.stream_reference("teleop", [([0.0, 0.0], [0.0, 0.0])], rate=20.0)

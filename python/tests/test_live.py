@@ -73,7 +73,10 @@ def start_coordinator(tmp_path: Path, fleet: str, port: int) -> subprocess.Popen
     manifest = tmp_path / "fleet.toml"
     manifest.write_text(MANIFEST.format(fleet=fleet, duration=DURATION, robot=ROBOT))
     argv = [str(binary("coordinator")), "run", str(manifest), "--out", str(tmp_path / "out"),
-            "-l", f"tcp/127.0.0.1:{port}", "--no-multicast-scouting"]  # fmt: skip
+            "-l", f"tcp/127.0.0.1:{port}", "--no-multicast-scouting",
+            # the funnel is asserted from summary.json below; the verdict's deadline-miss
+            # budget (1 %) is not this test's subject on a loaded 2-core debug build
+            "--verdict", "report"]
     log = open(tmp_path / "coordinator.log", "w")
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
 
@@ -81,7 +84,7 @@ def start_coordinator(tmp_path: Path, fleet: str, port: int) -> subprocess.Popen
 def start_streamer(tmp_path: Path, fleet: str, endpoint: str) -> subprocess.Popen:
     script = Path(__file__).with_name("stream_circle.py")
     argv = [sys.executable, str(script), fleet, endpoint, ROBOT, "circle", "0", "0",
-            str(RADIUS), str(OMEGA), str(RATE)]  # fmt: skip
+            str(RADIUS), str(OMEGA), str(RATE)]
     out = open(tmp_path / "streamer.log", "w")
     return subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, cwd=tmp_path)
 
@@ -119,7 +122,7 @@ def test_a_python_process_streams_a_circle_into_a_realtime_fleet(tmp_path):
 def check_live_run(fleet: Fleet, logs) -> None:
     """During the run: status answers, states come in order, the robot follows the circle."""
     st = wait_for("a running status with progress", lambda: (s := status_or_none(fleet))
-                  and s["phase"] == "running" and s["progress"] > 0 and s, START_TIMEOUT, why=logs)  # fmt: skip
+                  and s["phase"] == "running" and s["progress"] > 0 and s, START_TIMEOUT, why=logs)
     assert st["fleet"] == fleet.name and st["run_id"] > 0 and 0 < st["progress"] < 1, st
     assert [r["robot"] for r in st["robots"]] == [ROBOT], st["robots"]
     with fleet.states(ROBOT, idle_timeout=10.0) as states:
@@ -131,7 +134,7 @@ def check_live_run(fleet: Fleet, logs) -> None:
     # let the reference travel an arc of 1 rad (a chord of 0.19 m, ~4 times the funnel's floor)
     t_arc = 1.0 / OMEGA + 1.0
     wait_for(f"run time {t_arc} s", lambda: (s := status_or_none(fleet)) and s["t"] >= t_arc,
-             START_TIMEOUT, why=logs)  # fmt: skip
+             START_TIMEOUT, why=logs)
     with fleet.states(ROBOT, idle_timeout=10.0) as states:
         last = next(states)
     want = (RADIUS * (math.cos(OMEGA * last.t) - 1), RADIUS * math.sin(OMEGA * last.t))

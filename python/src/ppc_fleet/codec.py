@@ -105,7 +105,7 @@ def _read_kind(r: Reader, kind: Any, f: str) -> Any:
     simple = {
         "str": r.string, "u64": r.u64, "f64": r.f64, "bool": r.boolean, "f64s": r.f64_vec,
         "bytes": r.raw_bytes,
-    }  # fmt: skip
+    }
     if isinstance(kind, str) and kind in simple:
         return simple[kind]()
     if kind == "opt_str":

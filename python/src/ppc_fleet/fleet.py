@@ -60,12 +60,12 @@ Source = Union[Callable[[float], Sample], Iterable[Sample]]
 
 
 def _config(mode: str, connect: Sequence[str], listen: Sequence[str], config: str | Path | None,
-            tls: Tls | None, open_timeout: float) -> zenoh.Config:  # fmt: skip
+            tls: Tls | None, open_timeout: float) -> zenoh.Config:
     """The session's configuration: the file's (if any), then these settings."""
     for ep in [*connect, *listen]:
         if ep.startswith("tls/"):
             raise FleetError(f"{ep}: tls/ links are refused, as by the Rust nodes (zenoh 1.10's "
-                             "TLS link is unsound, zenoh#2557); use quic/ with the same files")  # fmt: skip
+                             "TLS link is unsound, zenoh#2557); use quic/ with the same files")
     cfg = zenoh.Config.from_file(str(config)) if config is not None else zenoh.Config()
     settings: dict[str, Any] = {
         "mode": mode,
@@ -163,7 +163,7 @@ class Fleet:
             if time.monotonic() >= until:
                 why = f" (replies were errors: {errors[-1]})" if errors else ""
                 raise NoAnswer(f"fleet {self.name!r}: no answer on {key} within {timeout} s via "
-                               f"{self._where()}: {hint}{why}")  # fmt: skip
+                               f"{self._where()}: {hint}{why}")
 
     def _json(self, rest: str, timeout: float, hint: str) -> dict:
         raw = self.query(rest, timeout, hint)
@@ -177,7 +177,7 @@ class Fleet:
         ``progress`` (0 to 1), ``t``, ``dt``, ``duration``, ``robots`` (per-robot statistics so
         far) and ``events`` (the run's latest 256, as JSON objects)."""
         return self._json("status", timeout, "no coordinator of this fleet is reachable, "
-                          "or the access control refused the query")  # fmt: skip
+                          "or the access control refused the query")
 
     def stop(self, timeout: float = 10.0) -> dict:
         """Asks the coordinator to end the run now, as if its duration were over; its answer
@@ -185,7 +185,7 @@ class Fleet:
         control only the ``operator`` and ``coordinator`` roles may."""
         return self._json("control/stop", timeout, "no coordinator of this fleet is reachable, "
                           "or the access control refused this role (only operator and coordinator "
-                          "may stop a run)")  # fmt: skip
+                          "may stop a run)")
 
     def events(self, idle_timeout: float | None = None) -> Subscription:
         """The events published on ``ppc/<fleet>/events`` from now on (:class:`m.Event`), as

@@ -76,7 +76,7 @@ class State:
         ("x", "f64s"), ("v", "f64s"), ("d", "f64s"), ("u_applied", "f64s"),
         ("deadline_misses", "u64"), ("clamps", "u64"), ("rtt_ns", "u64"),
         ("late_rtt_ns", "u64"), ("tick_late_ns", "u64"),
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -97,7 +97,7 @@ class Cmd:
     """The command u (τ or body velocity)."""
     LAYOUT: ClassVar[tuple] = (
         ("robot", "str"), ("run_id", "u64"), ("seq", "u64"), ("t", "f64"), ("u", "f64s"),
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -141,7 +141,7 @@ class Telemetry:
         ("x_ref", "f64s"), ("v_ref", "f64s"), ("e_x", "f64s"), ("rho_x", "f64s"),
         ("e_v", "f64s"), ("rho_v", "f64s"), ("v_r", "f64s"), ("u", "f64s"),
         ("fault", "opt_str"), ("ref_stale", "bool"), ("compute_ns", "u64"),
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -166,7 +166,7 @@ class RefSample:
     """Velocity ẋ_ref."""
     LAYOUT: ClassVar[tuple] = (
         ("name", "str"), ("seq", "u64"), ("t", "f64"), ("x", "f64s"), ("v", "f64s"),
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -187,7 +187,7 @@ class RunStart:
     """Number of ticks to run."""
     LAYOUT: ClassVar[tuple] = (
         ("run_id", "u64"), ("mode", "mode"), ("t0_unix_ns", "u64"), ("ticks", "u64"),
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -291,7 +291,7 @@ class Published:
     """Messages handed to Zenoh, per key expression (written in key order)."""
     LAYOUT: ClassVar[tuple] = (
         ("node", "str"), ("run_id", "u64"), ("robots", "strs"), ("keys", "map_u64"),
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -321,13 +321,13 @@ class Event:
 POSTCARD_TYPES: tuple[type, ...] = (
     State, Cmd, Telemetry, RefSample, RunStart, StateBatch, CmdBatch, TelemetryBatch, Tap,
     Published,
-)  # fmt: skip
+)
 """One class per postcard schema (``Run`` by its ``RunStart`` variant)."""
 
 Message = Union[
     State, Cmd, Telemetry, RefSample, RunStart, RunStop, StateBatch, CmdBatch,
     TelemetryBatch, Tap, Published,
-]  # fmt: skip
+]
 
 
 def schema(cls: Any) -> str:
