@@ -153,3 +153,63 @@ def check_summary(path: Path, logs) -> None:
     assert r["last_seq"] * 0.002 < DURATION - 5, f"stop did not end the run early: {r['last_seq']}"
     assert r["ticks_outside_x"] == 0, f"{r}{logs()}"
     assert r["worst_ex_ratio"] < 1.0, r
+
+
+BATCH_MANIFEST = """[run]
+name = "{fleet}"
+duration = 600.0
+dt = 0.01
+mode = "lockstep"
+batch = true
+
+[references.ring]
+type = "circle"
+center = [0.0, 0.0]
+radius = 0.2
+omega = 0.1
+{robots}"""
+
+BATCH_ROBOT = """
+[[robots]]
+id = "{id}"
+kind = "omni"
+reference = "ring"
+phase = {phase}
+funnel_x = {{ p = 0.2, q = 0.05, mu = 0.2 }}
+v_bar = [0.08, 0.08, 0.1]
+bounds = {{ d_bar = 0.0 }}
+"""
+
+
+def test_states_of_a_batched_lockstep_fleet_and_a_stop(tmp_path):
+    """One plant hosting two robots sends StateBatches: states(robot) takes that robot's out
+    of the tapped batches; the run clock follows the Start; stop() ends a 600 s run."""
+    port = free_port()
+    fleet_name, endpoint = f"pyb{port}", f"tcp/127.0.0.1:{port}"
+    robots = "".join(BATCH_ROBOT.format(id=f"omni-{i}", phase=3.14159 * i) for i in range(2))
+    manifest = tmp_path / "fleet.toml"
+    manifest.write_text(BATCH_MANIFEST.format(fleet=fleet_name, robots=robots))
+    argv = [str(binary("coordinator")), "run", str(manifest), "-l", endpoint, "--no-multicast-scouting"]
+    log = open(tmp_path / "coordinator.log", "w")
+    coord = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
+    why = lambda: "\n" + (tmp_path / "coordinator.log").read_text()[-3000:]  # noqa: E731
+    try:
+        with Fleet(fleet_name, connect=[endpoint], open_timeout=START_TIMEOUT) as fleet:
+            with fleet.states("omni-1", idle_timeout=START_TIMEOUT) as states:
+                got = [s for _, s in zip(range(300), states)]
+            assert len(got) == 300, f"{len(got)} states{why()}"
+            assert all(s.robot == "omni-1" for s in got)
+            seqs = [s.seq for s in got]
+            assert all(b > a for a, b in zip(seqs, seqs[1:])), seqs
+            start = fleet.clock.wait_start(1.0)
+            assert start is not None and start.mode == m.Mode.LOCKSTEP and start.ticks == 60000
+            assert got[0].run_id == start.run_id and fleet.clock.t() > 0
+            answer = fleet.stop()
+            assert answer["accepted"] is True and answer["run_id"] == start.run_id, answer
+            assert coord.wait(START_TIMEOUT) == 0, why()
+            wait_for("the run's Stop", fleet.clock.is_stopped, 10.0, why=why)
+        assert "stop requested" in (tmp_path / "coordinator.log").read_text(), why()
+    finally:
+        if coord.poll() is None:
+            coord.kill()
+            coord.wait()
