@@ -3,6 +3,8 @@
 //! ## Layout
 //!
 //! * [`analyze`]: a run's summary recomputed from its recording alone, and its plots' data.
+//! * [`export`]: `coordinator export`, a recording written out plainly (JSON lines per robot
+//!   and channel, the metadata) as the Rust reader reads it.
 //! * [`bench`](mod@bench): `fleet-bench`'s per-process figures (CPU, memory, threads, growth).
 //! * [`batch`]: robot traffic for the trackers: per-robot payloads, batches decoded once.
 //! * [`fuzzing`]: fuzz targets of every decoder (wire, recorder, manifest) and a bounded
@@ -58,6 +60,7 @@ pub mod batch;
 pub mod bench;
 pub mod client;
 pub mod compare;
+pub mod export;
 pub mod feasibility;
 pub mod fleet;
 pub mod foxglove;

@@ -4,6 +4,7 @@
 mod analyze_cmd;
 mod check;
 mod compare_cmd;
+mod export_cmd;
 mod plan_cmd;
 mod replay_cmd;
 mod run;
@@ -62,6 +63,9 @@ enum Cmd {
     Analyze(analyze_cmd::AnalyzeArgs),
     /// Rewrite a recording left by a killed recorder with a proper summary.
     Recover(analyze_cmd::RecoverArgs),
+    /// Write a recording out plainly, as the reader reads it: per robot
+    /// `<robot>/{state,cmd,telemetry}.jsonl`, `events.jsonl`, `metadata.json`.
+    Export(export_cmd::ExportArgs),
     /// Print, per host of the manifest's [deploy] section, the commands to start there (and
     /// write systemd unit instances with --systemd DIR).
     Plan(plan_cmd::PlanArgs),
@@ -87,6 +91,7 @@ async fn main() -> std::process::ExitCode {
         Cmd::Compare(a) => compare_cmd::compare_cmd(a),
         Cmd::Analyze(a) => analyze_cmd::analyze_cmd(a),
         Cmd::Recover(a) => analyze_cmd::recover_cmd(a),
+        Cmd::Export(a) => export_cmd::export_cmd(a),
         Cmd::Plan(a) => plan_cmd::plan_cmd(a),
         Cmd::Replay(a) => replay_cmd::replay_cmd(a, shutdown).await,
         Cmd::Record(a) => replay_cmd::record_cmd(a, shutdown).await,
