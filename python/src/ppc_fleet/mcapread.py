@@ -1,11 +1,14 @@
 """Reading one MCAP file leniently, as the Rust reader (``coordinator::record::reader``) does.
 
-The file is read front to back with ``mcap.stream_reader.StreamReader`` — in file order, not
-log-time order — rather than with ``mcap.reader.make_reader``: its seeking reader needs the
-footer and summary a killed recorder never wrote (``get_summary`` raises ``McapError`` on
-such a file). Reading stops at the first record that does not read whole (a chunk cut
-short), so a truncated file yields everything up to its last complete chunk and says why it
-stopped.
+The file is read front to back, record by record, in file order (not log-time order), with
+the record types of the ``mcap`` package (``mcap.records``) — not with
+``mcap.reader.make_reader``: its seeking reader needs the footer and summary a killed
+recorder never wrote (``get_summary`` raises ``McapError`` on such a file), and its stream
+reader (``mcap.stream_reader.StreamReader``) drops a chunk cut short whole. The Rust reader
+decompresses a chunk as a stream and yields every record that came out whole, so a file cut
+short yields everything up to its last complete record, here too: a torn chunk's data is
+decompressed as far as it goes (zstd and lz4 frames are decoded block by block) and its
+whole records kept. Reading stops at the first record that does not read, and says why.
 """
 
 from __future__ import annotations
@@ -14,17 +17,27 @@ import io
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterator
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Footer, McapRecord, Message, Metadata, Schema
 
-try:  # the mcap package decompresses zstd chunks with zstandard
-    from zstandard import ZstdError
+try:  # the mcap package decompresses zstd chunks with zstandard, lz4 chunks with lz4
+    import zstandard
 except ImportError:  # pragma: no cover - mcap depends on it
-    ZstdError = McapError  # type: ignore[misc,assignment]
+    zstandard = None  # type: ignore[assignment]
+try:
+    import lz4.frame as lz4frame
+except ImportError:  # pragma: no cover
+    lz4frame = None  # type: ignore[assignment]
 
 MAGIC = b"\x89MCAP0\r\n"
+# what a corrupt chunk's decompression raises
+_CODEC_ERRORS: tuple[type[Exception], ...] = (
+    (zstandard.ZstdError,) if zstandard is not None else ()
+) + ((RuntimeError,) if lz4frame is not None else ())
 
 
 class RecordingError(ValueError):
@@ -54,18 +67,72 @@ class RawFile:
     truncated: str | None = None
 
 
-class _Whole:
-    """A file whose ``read(n)`` returns n bytes or raises ``EndOfFile``: the mcap stream
-    reader takes a short read for a whole record otherwise (and fails later, obscurely)."""
+def _parse(op: int, body: bytes) -> McapRecord | None:
+    """The record of opcode ``op`` with ``body`` (the types this reader keeps), else None."""
+    stream = ReadDataStream(io.BytesIO(body))
+    if op == Opcode.SCHEMA:
+        return Schema.read(stream)
+    if op == Opcode.CHANNEL:
+        return Channel.read(stream)
+    if op == Opcode.MESSAGE:
+        return Message.read(stream, len(body))
+    if op == Opcode.METADATA:
+        return Metadata.read(stream)
+    if op == Opcode.FOOTER:
+        return Footer.read(stream)
+    return None
 
-    def __init__(self, f: io.BufferedReader) -> None:
-        self._f = f
 
-    def read(self, n: int = -1) -> bytes:
-        data = self._f.read(n)
-        if n > 0 and len(data) < n:
-            raise EndOfFile(f"{n} bytes wanted, {len(data)} left")
-        return data
+def _decompress(chunk: Chunk) -> bytes:
+    """The chunk's records, decompressed as a stream: as far as they go in a torn chunk."""
+    if chunk.compression == "":
+        return chunk.data
+    if chunk.compression == "zstd" and zstandard is not None:
+        return zstandard.ZstdDecompressor().decompressobj().decompress(chunk.data)
+    if chunk.compression == "lz4" and lz4frame is not None:
+        return lz4frame.LZ4FrameDecompressor().decompress(chunk.data)
+    raise McapError(f"chunk compression {chunk.compression!r} is not supported")
+
+
+def _split(data: bytes, whole: bool) -> Iterator[tuple[int, bytes]]:
+    """(opcode, body) of each record in ``data``; a record cut short raises ``EndOfFile``
+    (after the whole ones before it)."""
+    pos = 0
+    while pos < len(data):
+        if len(data) - pos < 9:
+            raise EndOfFile(f"a record header cut short after {pos} bytes")
+        op, length = struct.unpack_from("<BQ", data, pos)
+        if len(data) - pos - 9 < length:
+            where = "a chunk's" if whole else "a torn chunk's"
+            raise EndOfFile(f"{where} record of {length} bytes cut short")
+        yield op, data[pos + 9 : pos + 9 + length]
+        pos += 9 + length
+
+
+def _records(f: io.BufferedReader) -> Iterator[McapRecord]:
+    """Every record after the magic, chunks' records in place, up to the footer; a record
+    cut short (a torn chunk: after its whole records) raises ``EndOfFile``."""
+    while True:
+        head = f.read(9)
+        if len(head) < 9:
+            raise EndOfFile("the file ends without a footer")
+        op, length = struct.unpack("<BQ", head)
+        body = f.read(length)
+        whole = len(body) == length
+        if op == Opcode.CHUNK:
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+            for inner_op, inner in _split(_decompress(chunk), whole):
+                r = _parse(inner_op, inner)
+                if r is not None:
+                    yield r
+        elif whole:
+            r = _parse(op, body)
+            if r is not None:
+                yield r
+        if not whole:
+            raise EndOfFile(f"a record of {length} bytes cut short after {len(body)}")
+        if op == Opcode.FOOTER:
+            return  # the end magic after it is not read (the Rust reader ignores it too)
 
 
 def _check_magic(path: Path) -> None:
@@ -87,10 +154,11 @@ def read_file(path: Path) -> RawFile:
     out = RawFile(path=path)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    footer = summary = False
+    summary = False
     with path.open("rb") as f:
+        f.read(len(MAGIC))
         try:
-            for r in StreamReader(_Whole(f)).records:
+            for r in _records(f):
                 if isinstance(r, Schema):
                     schemas[r.id] = r
                 elif isinstance(r, Channel):
@@ -100,11 +168,9 @@ def read_file(path: Path) -> RawFile:
                 elif isinstance(r, Message):
                     out.messages.append(_message(path, r, channels, schemas))
                 elif isinstance(r, Footer):
-                    footer, summary = True, r.summary_start != 0
-        except (McapError, struct.error, ValueError, ZstdError) as e:
-            if not footer:  # past the footer only the end magic is left (the Rust reader
-                # ignores it too)
-                out.truncated = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+                    summary = r.summary_start != 0
+        except (McapError, struct.error, ValueError) + _CODEC_ERRORS as e:
+            out.truncated = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
     if out.truncated is None and not summary:
         out.truncated = "no summary section (the recorder did not finish)"
     return out

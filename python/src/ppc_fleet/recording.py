@@ -4,7 +4,9 @@ What it reads is what the Rust reader reads (``coordinator export`` writes the s
 
 * the run's files: ``run.mcap`` (or the folder holding it) and its split files
   ``run.1.mcap``, ``run.2.mcap``, … after it, as one run; a file cut short (a killed
-  recorder) up to its last complete chunk, with a ``TruncatedRecordingWarning`` naming it;
+  recorder) up to where it was cut — every record that came out whole, a torn last chunk's
+  too, as the Rust reader's streaming decompression does — with a
+  ``TruncatedRecordingWarning`` naming the file;
 * the fleet's JSON channels only: ``ppc/<fleet>/robot/<id>/{state,cmd,telemetry}``,
   ``…/events``, ``…/run``, ``…/ref/<name>``; the batch channels
   (``…/batch/<node>/state``, ``…/batch/<node>/cmd/<controller>``,
@@ -48,7 +50,7 @@ _TIMES = ("log_time", "publish_time")
 
 
 class TruncatedRecordingWarning(UserWarning):
-    """A file of the run ended early and was read up to its last complete chunk."""
+    """A file of the run ended early and was read up to its last complete record."""
 
 
 @dataclass
@@ -125,7 +127,7 @@ def read_run(path: Path | str) -> Run:
     for r in raws:
         if r.truncated is not None:
             warnings.warn(
-                f"{r.path}: read up to its last complete chunk ({r.truncated}); "
+                f"{r.path}: read up to where it was cut, its last complete record ({r.truncated}); "
                 "`coordinator recover` makes it whole",
                 TruncatedRecordingWarning,
                 stacklevel=2,
