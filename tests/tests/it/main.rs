@@ -2,6 +2,7 @@
 
 mod baselines;
 mod control_core;
+mod export;
 mod feasibility;
 mod fleet;
 mod fleet_cli;
