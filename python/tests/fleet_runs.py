@@ -27,7 +27,8 @@ omega = 0.1
 [[robots]]
 id = "arm-0"
 kind = "scara2"
-transform = "sat-cubic"
+transform = "tanh"
+phase = 0.7
 reference = "circle"
 funnel_x = { p = 0.2, q = 0.02, mu = 0.1 }
 funnel_v = { p = 2.0, q = 0.02, mu = 0.1 }
@@ -50,8 +51,9 @@ disturbance = { type = "noise", bound = [0.004], seed = 3, hold = 0.01 }
 
 
 def manifest(name: str, batch: bool) -> str:
-    """An arm (two-stage law) and a mobile robot (single-stage, body frame), each law in a
-    controller process; `[run] batch` when asked."""
+    """An arm (two-stage law; its tanh transform exceeds the declared ā_r in the first
+    ticks, so the run has events) and a mobile robot (single-stage, body frame), each law in
+    a controller process; `[run] batch` when asked."""
     run = f'[run]\nname = "{name}"\nduration = 1.0\ndt = 0.001\nmode = "lockstep"\ncontroller = "separate"\n'
     if batch:
         run += "batch = true\n"

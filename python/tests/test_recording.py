@@ -112,6 +112,7 @@ def test_a_per_robot_run_reads_as_the_rust_export(runs, tmp_path):
     viz = sum(n for t, n in counts.items() if "/viz/" in t)
     assert viz > 0 and run.skipped == viz, "the 3D view's protobuf channels are skipped"
     assert_whole_ticks(run)
+    assert set(run.events["robot"]) == {"arm-0"} and run.events["t_end"].isna().any()
     j = run["arm-0"].joined
     assert j.index.name == "t" and len(j) == TICKS
     assert j["u_1"].tolist() == run["arm-0"].cmd["u_1"].tolist()

@@ -2,6 +2,7 @@
 
 - ``ppc_fleet.codec``: the postcard wire codec of every message type, encodings checked.
 - ``ppc_fleet.recording``: ``read_run(path)``, a recorded run as per-robot DataFrames.
+- ``ppc_fleet.analysis``: ``figures(run)``, the per-robot figures of ``coordinator analyze``.
 - ``ppc_fleet.fleet``: ``Fleet``, a Zenoh client of a running fleet.
 - ``ppc_fleet.plot``: the field's figures (e/rho against +-1, u against +-u_bar).
 """
