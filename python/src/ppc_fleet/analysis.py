@@ -160,7 +160,8 @@ def _count_states(f: RobotFigures, state: pd.DataFrame) -> list[int]:
     if state.empty:
         return seqs
     last = None
-    for seq, misses, clamps in zip(state["seq"].tolist(), state["deadline_misses"].tolist(), state["clamps"].tolist()):
+    cols = (state[c].tolist() for c in ("seq", "deadline_misses", "clamps"))
+    for seq, misses, clamps in zip(*cols):
         if last is not None and seq <= last:
             continue
         last = seq
@@ -246,7 +247,10 @@ def figures(run: Run) -> dict[str, RobotFigures]:
 
 def table(figs: dict[str, RobotFigures]) -> str:
     """The figures as a text table, one line per robot."""
-    head = f"{'robot':<12} {'ticks':>7} {'cmds':>7} {'telem':>7} {'RMS e_x':>24} {'max|e|/rx':>10} {'max|e|/rv':>10} {'max|u|/u':>9} {'out x':>6} {'out v':>6}"
+    head = (
+        f"{'robot':<12} {'ticks':>7} {'cmds':>7} {'telem':>7} {'RMS e_x':>24} {'max|e|/rx':>10} "
+        f"{'max|e|/rv':>10} {'max|u|/u':>9} {'out x':>6} {'out v':>6}"
+    )
     lines = [head]
     for f in figs.values():
         rms = ",".join(f"{x:.2e}" for x in f.rms_e_x)

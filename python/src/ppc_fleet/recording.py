@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .mcapread import RawMessage, RecordingError, read_file
+from .mcapread import RawFile, RawMessage, RecordingError, read_file
 
 __all__ = ["Run", "RobotData", "RecordingError", "TruncatedRecordingWarning", "read_run", "run_files"]
 
@@ -306,7 +306,10 @@ def joined(state: pd.DataFrame, cmd: pd.DataFrame, tel: pd.DataFrame, run_id: in
     return out
 
 
-def _assemble(files: list[Path], raws: list, meta: dict[str, dict[str, str]], fleet: str, s: _Sorted) -> Run:
+def _assemble(
+    files: list[Path], raws: list[RawFile], meta: dict[str, dict[str, str]], fleet: str, s: _Sorted
+) -> Run:
+    """The ``Run`` of the sorted messages ``s`` and the first file's metadata ``meta``."""
     fm = meta.get("ppc.fleet", {})
     run_id = int(fm["run_id"]) if fm.get("run_id", "").isdigit() else None
     configs = {}
@@ -323,7 +326,8 @@ def _assemble(files: list[Path], raws: list, meta: dict[str, dict[str, str]], fl
     robots = {}
     for rid in sorted({r for r, _ in s.robot}):
         fr = {ch: frame(s.robot[(rid, ch)], f"{files[0]}: robot {rid} {ch}") for ch in CHANNELS}
-        robots[rid] = RobotData(rid, fr["state"], fr["cmd"], fr["telemetry"], joined(fr["state"], fr["cmd"], fr["telemetry"], run_id))
+        j = joined(fr["state"], fr["cmd"], fr["telemetry"], run_id)
+        robots[rid] = RobotData(rid, fr["state"], fr["cmd"], fr["telemetry"], j)
     trunc = next((f"{r.path}: {r.truncated}" for r in raws if r.truncated is not None), None)
     return Run(
         path=files[0],
