@@ -132,8 +132,9 @@ def test_a_batched_run_is_split_per_robot_as_the_rust_export(runs, tmp_path):
     assert_whole_ticks(run)
 
 
-@pytest.mark.parametrize("kind", ["per_robot", "batched"])
+@pytest.mark.parametrize("kind", ["per_robot", "batched", "split"])
 def test_the_figures_equal_analyze_json(runs, kind):
+    """`analyze --json FIRST_FILE` (split files read after it) against analysis.figures."""
     run = read_run(runs[kind])
     mine = figures(run)
     theirs = {r["robot"]: r for r in fleet_runs.analyze(runs[kind] / "run.mcap")["robots"]}

@@ -237,8 +237,8 @@ impl RunSession {
     }
 }
 
-/// Draws the plots of the recording's first file into `dir/plots` (a failure is printed,
-/// not fatal).
+/// Draws the plots of the recording (its split files read after the first) into
+/// `dir/plots` (a failure is printed, not fatal).
 fn write_plots(recording: Option<&RecordStats>, dir: &Path) {
     let Some(first) = recording.and_then(|rs| rs.files.first()) else {
         return;

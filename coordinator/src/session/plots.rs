@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use crate::analyze::{analyze, Analysis, AnalyzeError};
 use crate::plot::{plot_robot, PlotError};
-use crate::record::{read_recording, RecordError};
+use crate::record::RecordError;
 
 /// Why the plots could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -29,13 +29,14 @@ pub enum PlotsError {
     Plot(#[from] PlotError),
 }
 
-/// Reads and analyses the recording `path`, saying so when it was cut short.
+/// Reads and analyses the recording `path` (a file or the run's folder, its split files
+/// `run.1.mcap`, … after it as one run: [`crate::export::read_run`]), saying so when a file
+/// was cut short.
 pub fn load(path: &Path) -> Result<Analysis, PlotsError> {
-    let rec = read_recording(path)?;
+    let (_, rec) = crate::export::read_run(path)?;
     if let Some(why) = &rec.truncated {
         eprintln!(
-            "{}: read up to its last complete chunk ({why}); `coordinator recover` makes it whole",
-            path.display()
+            "{why}: read up to its last complete chunk; `coordinator recover` makes it whole"
         );
     }
     Ok(analyze(&rec)?)

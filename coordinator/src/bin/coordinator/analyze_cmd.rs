@@ -12,7 +12,7 @@ use crate::ExitCode;
 /// `coordinator analyze` arguments.
 #[derive(Debug, clap::Args)]
 pub struct AnalyzeArgs {
-    /// The recording (run.mcap).
+    /// The recording (run.mcap, or the run's folder); its split files run.1.mcap, … follow it.
     pub file: PathBuf,
     /// Print the summary as JSON.
     #[arg(long)]
