@@ -12,3 +12,4 @@ __version__ = "0.1.0"
 from .codec import MAX_PAYLOAD, decode, decode_as, encode, encoding_of  # noqa: E402
 from .errors import DecodeError, Malformed, TooLarge, WrongEncoding  # noqa: E402
 from .fleet import Fleet, FleetError, NoAnswer, Tls  # noqa: E402
+from .recording import read_run  # noqa: E402

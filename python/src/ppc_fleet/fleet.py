@@ -14,9 +14,9 @@ One Zenoh session, multicast scouting off, per ``Fleet``::
 - :meth:`Fleet.stream_reference`: ``RefSample``s on ``ppc/<fleet>/ref/<name>``;
 - :meth:`Fleet.stop`: ends the run now (``ppc/<fleet>/control/stop``).
 
-Under the shipped access control (deploy/security) only the ``coordinator`` role may put
-``ppc/*/ref/*`` and only the ``operator`` (and coordinator) role may query
-``control/stop``: pass that role's certificates as ``tls``.
+Under the shipped access control (deploy/security) the ``operator`` role (and the
+coordinator's) may put ``ppc/*/ref/*`` and query ``control/stop``; a ``monitor`` may only
+watch: pass the operator's certificates as ``tls`` (or its JSON5 as ``config``).
 """
 
 from __future__ import annotations

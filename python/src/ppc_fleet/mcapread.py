@@ -1,8 +1,10 @@
-"""Reading one MCAP file leniently, as the Rust reader (``coordinator::record::reader``) does.
+"""Reading one MCAP file, leniently, as the Rust reader (``coordinator::record::reader``) does.
 
-The file is read front to back, record by record, in file order (not log-time order), with
-the record types of the ``mcap`` package (``mcap.records``) — not with
-``mcap.reader.make_reader``: its seeking reader needs the footer and summary a killed
+A whole file (footer and summary written) is read with the ``mcap`` package's own reader
+(``mcap.reader.make_reader``, messages in file order). A file a killed recorder left, or one
+cut short, is read by the lenient walker below, front to back, record by record, in file
+order, with the record types of the ``mcap`` package (``mcap.records``), because the seeking
+reader needs the footer and summary a killed
 recorder never wrote (``get_summary`` raises ``McapError`` on such a file), and its stream
 reader (``mcap.stream_reader.StreamReader``) drops a chunk cut short whole. The Rust reader
 decompresses a chunk as a stream and yields every record that came out whole, so a file cut
@@ -22,6 +24,7 @@ from typing import Iterator
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
+from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, McapRecord, Message, Metadata, Schema
 
 try:  # the mcap package decompresses zstd chunks with zstandard, lz4 chunks with lz4
@@ -147,10 +150,43 @@ def _check_magic(path: Path) -> None:
 
 
 def read_file(path: Path) -> RawFile:
-    """Reads ``path`` leniently: every metadata record and message up to the first record
-    that does not read whole; raises ``FileNotFoundError``/``RecordingError`` naming the
-    file when it is missing or not MCAP."""
+    """Reads ``path``: with the ``mcap`` reader when the file is whole, else leniently (every
+    metadata record and message up to the first record that does not read whole); raises
+    ``FileNotFoundError``/``RecordingError`` naming the file when it is missing or not MCAP."""
     _check_magic(path)
+    whole = _read_whole(path)
+    return whole if whole is not None else _read_lenient(path)
+
+
+def _read_whole(path: Path) -> RawFile | None:
+    """``path`` read by ``mcap.reader``'s seeking reader, or ``None`` when the file has no
+    footer and summary (a file left by a killed recorder, or cut short)."""
+    out = RawFile(path=path)
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        try:
+            summary = reader.get_summary()
+        except (McapError, struct.error, ValueError, EndOfFile):
+            return None
+        if summary is None:
+            return None
+        out.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        for schema, channel, m in reader.iter_messages(log_time_order=False):
+            out.messages.append(
+                RawMessage(
+                    topic=channel.topic,
+                    schema_name=schema.name if schema is not None else "",
+                    message_encoding=channel.message_encoding,
+                    log_time=m.log_time,
+                    publish_time=m.publish_time,
+                    data=m.data,
+                )
+            )
+    return out
+
+
+def _read_lenient(path: Path) -> RawFile:
+    """``path`` read record by record, up to the first record that does not read whole."""
     out = RawFile(path=path)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
