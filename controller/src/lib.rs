@@ -20,6 +20,8 @@
 //! * [`error`]: parameter errors that name the field, and step faults.
 //! * [`robot_loop`]: one robot's controller as a node runs it (state in, command and
 //!   telemetry out), in the `controller` process or beside its plant.
+//! * [`state_window`]: which states a separate controller answers: a window on the
+//!   sequence number anchored on the run's clock (forged far-future states refused).
 
 pub mod build;
 pub mod error;
@@ -29,6 +31,7 @@ pub mod law;
 pub mod reference;
 pub mod robot_loop;
 pub mod sampled;
+pub mod state_window;
 pub mod transform;
 
 pub use error::{ParamError, StepFault};

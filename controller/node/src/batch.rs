@@ -109,7 +109,7 @@ impl BatchLoop {
     }
 
     /// Steps the law of each hosted robot of the batch (another controller's are skipped,
-    /// a state its law does not accept is refused).
+    /// a state its law does not accept or its window does not admit is refused).
     #[inline]
     fn answer(&self, rx_ns: Option<u64>, states: Vec<StateMsg>, rx: &Received<'_>) -> Answers {
         let mut out = Answers::default();
@@ -121,6 +121,11 @@ impl BatchLoop {
             if !g.ctl.accepts(&s) {
                 drop(g);
                 rx.refuse("wrong dimension or non-finite state in a batch");
+                continue;
+            }
+            if let Err(up_to) = g.in_window(&s) {
+                drop(g);
+                rx.refuse_seq(s.seq, &up_to);
                 continue;
             }
             g.mark_rx(s.seq, rx_ns);

@@ -182,7 +182,9 @@ impl Node {
                 _ = shutdown.wait() => break,
                 m = runs.recv() => match m {
                     None => break,
-                    Some(RunMsg::Start { run_id, ticks, .. }) => self.end.start(run_id, ticks),
+                    Some(RunMsg::Start { run_id, mode, t0_unix_ns, ticks }) => {
+                        self.end.start(run_id, mode, t0_unix_ns, ticks)
+                    }
                     Some(RunMsg::Stop { run_id }) => {
                         // a run stopped early still reports what it published
                         let end = self.end.clone();

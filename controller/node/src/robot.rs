@@ -4,6 +4,7 @@
 use std::sync::{Arc, Mutex};
 
 use controller::robot_loop::{Answer, RobotLoop};
+use controller::state_window::{Now, StateWindow};
 use node_runtime::declare::loop_publisher;
 use node_runtime::subscribe::subscribe_decoded;
 use node_runtime::trace::{self, Stage};
@@ -22,6 +23,8 @@ pub struct RobotCtl {
     /// Index among this controller's robots (for the trace).
     pub index: usize,
     pub ctl: RobotLoop,
+    /// Which states are answered: the sequence window anchored on the run's clock.
+    window: StateWindow,
     cmd_pub: CountedPublisher,
     tel_pub: Arc<CountedPublisher>,
     events: Publisher<'static>,
@@ -57,6 +60,7 @@ impl RobotCtl {
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.events()))?;
         Ok(RobotCtl {
             index,
+            window: StateWindow::new(cfg.run.dt, cfg.run.mode),
             ctl,
             cmd_pub: CountedPublisher::new(cmd_pub, &end.counts),
             tel_pub: Arc::new(CountedPublisher::new(tel_pub, &end.counts)),
@@ -73,10 +77,21 @@ impl RobotCtl {
         }
     }
 
+    /// Whether `s` is inside this robot's [`StateWindow`]: `Err` (what is accepted now, to
+    /// log) when no real state of the run can be that new yet, as a forged one can.
+    #[inline]
+    pub fn in_window(&self, s: &StateMsg) -> Result<(), TicksUpTo> {
+        self.window
+            .admits(s.run_id, s.seq, self.end.run_start(), Now::read())
+            .map_err(TicksUpTo)
+    }
+
     /// The answer to `s`; a staleness change of a streamed reference is published here.
     pub fn answer(&mut self, s: &StateMsg) -> Option<Answer> {
         self.end.counting(s.run_id);
         let mut a = self.ctl.answer(s)?;
+        self.window
+            .answered(s.run_id, s.seq, std::time::Instant::now());
         trace::mark(self.index, s.seq, Stage::LawDone);
         if let Some(ev) = a.event.take() {
             tracing::warn!(robot = %self.ctl.config().id, "{}", ev.message);
@@ -99,8 +114,8 @@ impl RobotCtl {
     }
 }
 
-/// Per-robot mode: robot `id`'s state subscriber; each state its law accepts is answered in
-/// the callback ([`RobotCtl::on_state`]), the others are refused.
+/// Per-robot mode: robot `id`'s state subscriber; each state its law accepts and its window
+/// admits is answered in the callback ([`RobotCtl::on_state`]), the others are refused.
 pub async fn state_subscriber(
     session: &zenoh::Session,
     keys: &FleetKeys,
@@ -116,14 +131,26 @@ pub async fn state_subscriber(
         move |rx_ns, s: StateMsg, rx| {
             let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
             g.mark_rx(s.seq, rx_ns);
-            if g.ctl.accepts(&s) {
-                g.on_state(&s);
-            } else {
+            if !g.ctl.accepts(&s) {
                 drop(g);
                 rx.refuse("wrong robot or dimension, or non-finite state");
+            } else if let Err(up_to) = g.in_window(&s) {
+                drop(g);
+                rx.refuse_seq(s.seq, &up_to);
+            } else {
+                g.on_state(&s);
             }
         },
     )
     .await
     .map_err(|e| anyhow::anyhow!("subscribing {}: {e}", keys.state(id)))
+}
+
+/// The states a window admits now, as a refusal logs it.
+pub struct TicksUpTo(pub u64);
+
+impl std::fmt::Display for TicksUpTo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "states for ticks <= {} (the run's clock)", self.0)
+    }
 }

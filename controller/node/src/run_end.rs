@@ -4,12 +4,13 @@
 
 use std::collections::BTreeSet;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use controller::state_window::RunStart;
 use node_runtime::paced::PacedPuts;
 use node_runtime::ZenohCodec;
-use protocol::{PublishedMsg, PutCounts, WireMessage};
+use protocol::{Mode, PublishedMsg, PutCounts, WireMessage};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
@@ -22,6 +23,8 @@ pub struct RunEnd {
     pub counts: Arc<PutCounts>,
     report: Publisher<'static>,
     run: Mutex<RunProgress>,
+    /// The Start of the run started last, as this node saw it (the robots' state windows).
+    start: Mutex<Option<RunStart>>,
     /// The telemetry's thread: flushed before the report, which counts its puts.
     pub paced: PacedPuts,
 }
@@ -58,12 +61,23 @@ impl RunEnd {
             counts,
             report,
             run: Mutex::default(),
+            start: Mutex::default(),
             paced,
         })
     }
 
-    /// A run starts (`ticks` states: seq 0..=ticks).
-    pub fn start(&self, run_id: u64, ticks: u64) {
+    /// A run starts (`ticks` states: seq 0..=ticks; tick 0 at `t0_unix_ns` in realtime).
+    pub fn start(&self, run_id: u64, mode: Mode, t0_unix_ns: u64, ticks: u64) {
+        let mut s = self.start.lock().unwrap_or_else(|e| e.into_inner());
+        if s.is_none_or(|s| s.run_id != run_id) {
+            *s = Some(RunStart {
+                run_id,
+                mode,
+                t0_unix_ns,
+                seen: Instant::now(),
+            });
+        }
+        drop(s);
         let mut g = self.run.lock().unwrap_or_else(|e| e.into_inner());
         if g.run.map(|r| r.0) != Some(run_id) {
             *g = RunProgress {
@@ -71,6 +85,11 @@ impl RunEnd {
                 done: Default::default(),
             };
         }
+    }
+
+    /// The Start of the run started last, if this node saw one.
+    pub fn run_start(&self) -> Option<RunStart> {
+        *self.start.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Before answering a state of run `run_id`: count that run.

@@ -1,16 +1,25 @@
-//! Issue 19: a well-formed command from an allowed publisher with a far-future sequence
-//! number. Before, a plant took it as the newest command and refused every real one until
-//! the number was passed (applying the forged torque meanwhile, or stopping the robot). Now a
-//! plant accepts a command only for a tick it has published: the forged ones are refused and
-//! counted (`out_of_window`), none is applied or recorded, and the real controller keeps the
-//! arm tracking with no safe stop. Lockstep, per-robot keys and batches.
+//! Issue 19: well-formed messages from an allowed publisher with far-future sequence numbers.
+//!
+//! * Commands: before, a plant took one as the newest command and refused every real one
+//!   until the number was passed (applying the forged torque meanwhile, or stopping the
+//!   robot). Now a plant accepts a command only for a tick it has published: the forged ones
+//!   are refused and counted (`out_of_window`), none is applied or recorded.
+//! * States: before, a controller answered one and then took every real state for an older
+//!   one, went silent, and the plant's watchdog stopped the robot. Now a controller admits a
+//!   state only inside its window on the run's clock (`controller::state_window`): the
+//!   forged ones are refused and counted.
+//!
+//! Either way the real controller keeps the arm tracking with no safe stop. Lockstep,
+//! per-robot keys and batches.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use node_runtime::ZenohCodec;
-use protocol::{CmdBatchMsg, CmdMsg, RunMsg, StateBatchMsg, WireMessage, SAFE_STOP_EVENT};
+use protocol::{
+    CmdBatchMsg, CmdMsg, RunMsg, StateBatchMsg, StateMsg, WireMessage, SAFE_STOP_EVENT,
+};
 use zenoh::Wait;
 
 use crate::harness::*;
@@ -18,18 +27,98 @@ use crate::harness::*;
 /// The forged command's torque: far from what the law asks, so one applied tick shows.
 const FORGED_U: [f64; 2] = [9.5, -9.5];
 
+/// What the forger sends.
+#[derive(Clone, Copy, PartialEq)]
+enum Forged {
+    /// Commands to the plant.
+    Cmds,
+    /// States to the controller.
+    States,
+}
+
 #[test]
 fn forged_future_commands_are_refused_and_the_arm_keeps_tracking() {
-    forged_future_commands(false);
+    forged_future(false, Forged::Cmds);
 }
 
 #[test]
 fn forged_future_command_batches_are_refused_and_the_arm_keeps_tracking() {
-    forged_future_commands(true);
+    forged_future(true, Forged::Cmds);
 }
 
-fn forged_future_commands(batch: bool) {
-    let name = if batch { "forged2" } else { "forged1" };
+#[test]
+fn forged_future_states_are_refused_and_the_arm_keeps_tracking() {
+    forged_future(false, Forged::States);
+}
+
+#[test]
+fn forged_future_state_batches_are_refused_and_the_arm_keeps_tracking() {
+    forged_future(true, Forged::States);
+}
+
+/// The forged message `sent` for arm-0 of run `run_id`: its payload and encoding.
+fn forged_message(
+    what: Forged,
+    batch: bool,
+    run_id: u64,
+    sent: u64,
+) -> (Vec<u8>, zenoh::bytes::Encoding) {
+    let seq = (1 << 40) + sent;
+    match what {
+        Forged::Cmds => {
+            let cmd = CmdMsg {
+                robot: "arm-0".into(),
+                run_id,
+                seq,
+                t: 1e6,
+                u: FORGED_U.to_vec(),
+            };
+            if batch {
+                let b = CmdBatchMsg {
+                    node: "forger".into(),
+                    cmds: vec![cmd],
+                };
+                (b.encode(), CmdBatchMsg::encoding())
+            } else {
+                (cmd.encode(), CmdMsg::encoding())
+            }
+        }
+        Forged::States => {
+            let state = StateMsg {
+                robot: "arm-0".into(),
+                run_id,
+                seq,
+                t: seq as f64 * 1e-3,
+                x: vec![0.3, -0.3],
+                v: vec![0.0, 0.0],
+                d: vec![0.0, 0.0],
+                u_applied: vec![0.0, 0.0],
+                deadline_misses: 0,
+                clamps: 0,
+                rtt_ns: 0,
+                late_rtt_ns: 0,
+                tick_late_ns: 0,
+            };
+            if batch {
+                let b = StateBatchMsg {
+                    node: "forger".into(),
+                    states: vec![state],
+                };
+                (b.encode(), StateBatchMsg::encoding())
+            } else {
+                (state.encode(), StateMsg::encoding())
+            }
+        }
+    }
+}
+
+fn forged_future(batch: bool, what: Forged) {
+    let name = match (what, batch) {
+        (Forged::Cmds, false) => "forged1",
+        (Forged::Cmds, true) => "forged2",
+        (Forged::States, false) => "forged3",
+        (Forged::States, true) => "forged4",
+    };
     let dir = TempDir::new(name);
     let mut manifest = mixed_manifest(name, 1, 0, 3.0, "lockstep");
     if batch {
@@ -105,28 +194,15 @@ fn forged_future_commands(batch: bool) {
     let stop = Arc::new(AtomicBool::new(false));
     let st = stop.clone();
     let forger = std::thread::spawn(move || {
-        let key = match &plant_node {
-            Some(node) => format!("ppc/{name}/batch/{node}/cmd/forger"),
-            None => format!("ppc/{name}/robot/arm-0/cmd"),
+        let key = match (&plant_node, what) {
+            (Some(node), Forged::Cmds) => format!("ppc/{name}/batch/{node}/cmd/forger"),
+            (None, Forged::Cmds) => format!("ppc/{name}/robot/arm-0/cmd"),
+            (Some(_), Forged::States) => format!("ppc/{name}/batch/forger/state"),
+            (None, Forged::States) => format!("ppc/{name}/robot/arm-0/state"),
         };
         let mut sent = 0u64;
         while !st.load(Ordering::SeqCst) {
-            let cmd = CmdMsg {
-                robot: "arm-0".into(),
-                run_id,
-                seq: (1 << 40) + sent,
-                t: 1e6,
-                u: FORGED_U.to_vec(),
-            };
-            let (bytes, enc) = if batch {
-                let b = CmdBatchMsg {
-                    node: "forger".into(),
-                    cmds: vec![cmd],
-                };
-                (b.encode(), CmdBatchMsg::encoding())
-            } else {
-                (cmd.encode(), CmdMsg::encoding())
-            };
+            let (bytes, enc) = forged_message(what, batch, run_id, sent);
             session.put(&key, bytes).encoding(enc).wait().unwrap();
             sent += 1;
             std::thread::sleep(Duration::from_millis(1));
@@ -172,13 +248,16 @@ fn forged_future_commands(batch: bool) {
         .count();
     assert_eq!(applied_forged, 0, "states with the forged torque applied");
     // and counted where they were refused
-    let err = strip_ansi(&plant.stderr());
+    let err = strip_ansi(&match what {
+        Forged::Cmds => plant.stderr(),
+        Forged::States => ctl.stderr(),
+    });
     let refused: u64 = err
         .split("out_of_window=")
         .nth(1)
         .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
         .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no out_of_window count in the plant's log: {err}"));
+        .unwrap_or_else(|| panic!("no out_of_window count in the log: {err}"));
     assert!(
         refused >= 100 && refused <= sent,
         "refused {refused} of {sent}"
