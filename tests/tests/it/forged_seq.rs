@@ -146,14 +146,82 @@ fn forged_future(batch: bool, what: Forged) {
         "coordinator",
         &coordinator_args(&path, &out, zenoh_args(pc, &[pp, pk])),
     );
-    // the forger: its own session, connected to every node; it learns the run id and the
-    // plant's node id from the wire, as any allowed publisher could
-    let args = node_runtime::zenoh_args::CommonArgs {
-        connect: [pc, pp, pk].iter().map(|p| endpoint(*p)).collect(),
-        no_multicast_scouting: true,
-        ..Default::default()
+    let forger = Forger::start(name, &[pc, pp, pk], batch, what, &coord);
+    let status = coord.wait_ok(START_TIMEOUT);
+    let sent = forger.stop();
+    assert!(
+        status.success(),
+        "coordinator ({status}): {}",
+        coord.stderr()
+    );
+    assert!(sent > 100, "the forger sent {sent}");
+    plant.wait_ok(START_TIMEOUT);
+    ctl.wait_ok(START_TIMEOUT);
+    assert_the_arm_tracked_untouched(&out);
+    // and counted where they were refused
+    let attacked = match what {
+        Forged::Cmds => plant.stderr(),
+        Forged::States => ctl.stderr(),
     };
-    let session = zenoh::open(args.to_config().unwrap()).wait().unwrap();
+    let refused = out_of_window(&attacked);
+    assert!(
+        refused >= 100 && refused <= sent,
+        "refused {refused} of {sent}"
+    );
+}
+
+/// The forger: its own session, connected to every node; it learns the run id (and in
+/// batch mode the plant's node id) from the wire, as any allowed publisher could, then puts
+/// a forged message every millisecond until stopped.
+struct Forger {
+    stop: Arc<AtomicBool>,
+    thread: std::thread::JoinHandle<u64>,
+}
+
+impl Forger {
+    fn start(name: &'static str, ports: &[u16], batch: bool, what: Forged, coord: &Proc) -> Self {
+        let args = node_runtime::zenoh_args::CommonArgs {
+            connect: ports.iter().map(|p| endpoint(*p)).collect(),
+            no_multicast_scouting: true,
+            ..Default::default()
+        };
+        let session = zenoh::open(args.to_config().unwrap()).wait().unwrap();
+        let (run_id, plant_node) = learn_the_run(&session, name, batch, coord);
+        let stop = Arc::new(AtomicBool::new(false));
+        let st = stop.clone();
+        let thread = std::thread::spawn(move || {
+            let key = match (&plant_node, what) {
+                (Some(node), Forged::Cmds) => format!("ppc/{name}/batch/{node}/cmd/forger"),
+                (None, Forged::Cmds) => format!("ppc/{name}/robot/arm-0/cmd"),
+                (Some(_), Forged::States) => format!("ppc/{name}/batch/forger/state"),
+                (None, Forged::States) => format!("ppc/{name}/robot/arm-0/state"),
+            };
+            let mut sent = 0u64;
+            while !st.load(Ordering::SeqCst) {
+                let (bytes, enc) = forged_message(what, batch, run_id, sent);
+                session.put(&key, bytes).encoding(enc).wait().unwrap();
+                sent += 1;
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            sent
+        });
+        Forger { stop, thread }
+    }
+
+    /// Stops it; the messages it sent.
+    fn stop(self) -> u64 {
+        self.stop.store(true, Ordering::SeqCst);
+        self.thread.join().expect("forger")
+    }
+}
+
+/// The run id of fleet `name`'s run once it starts, and in batch mode its plant's node id.
+fn learn_the_run(
+    session: &zenoh::Session,
+    name: &str,
+    batch: bool,
+    coord: &Proc,
+) -> (u64, Option<String>) {
     let run_id = Arc::new(AtomicU64::new(0));
     let r = run_id.clone();
     let _run = session
@@ -187,41 +255,14 @@ fn forged_future(batch: bool, what: Forged) {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    let (run_id, plant_node) = (
-        run_id.load(Ordering::SeqCst),
-        plant_node.lock().unwrap().clone(),
-    );
-    let stop = Arc::new(AtomicBool::new(false));
-    let st = stop.clone();
-    let forger = std::thread::spawn(move || {
-        let key = match (&plant_node, what) {
-            (Some(node), Forged::Cmds) => format!("ppc/{name}/batch/{node}/cmd/forger"),
-            (None, Forged::Cmds) => format!("ppc/{name}/robot/arm-0/cmd"),
-            (Some(_), Forged::States) => format!("ppc/{name}/batch/forger/state"),
-            (None, Forged::States) => format!("ppc/{name}/robot/arm-0/state"),
-        };
-        let mut sent = 0u64;
-        while !st.load(Ordering::SeqCst) {
-            let (bytes, enc) = forged_message(what, batch, run_id, sent);
-            session.put(&key, bytes).encoding(enc).wait().unwrap();
-            sent += 1;
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        sent
-    });
-    let status = coord.wait_ok(START_TIMEOUT);
-    stop.store(true, Ordering::SeqCst);
-    let sent = forger.join().expect("forger");
-    assert!(
-        status.success(),
-        "coordinator ({status}): {}",
-        coord.stderr()
-    );
-    assert!(sent > 100, "the forger sent {sent}");
-    plant.wait_ok(START_TIMEOUT);
-    ctl.wait_ok(START_TIMEOUT);
+    let node = plant_node.lock().unwrap().clone();
+    (run_id.load(Ordering::SeqCst), node)
+}
 
-    let summary = run_summary(&out);
+/// The arm ran to its last tick inside its funnels with no safe stop, every command
+/// recorded is a real one, and no state shows the forged torque applied.
+fn assert_the_arm_tracked_untouched(out: &std::path::Path) {
+    let summary = run_summary(out);
     let arm = &summary.robots[0];
     assert_eq!(arm.last_seq, Some(3000), "the arm ran to the end");
     assert_eq!(
@@ -237,7 +278,6 @@ fn forged_future(batch: bool, what: Forged) {
         Some(3000),
         "every command recorded is a real one"
     );
-    // none applied: no state reports the forged torque as the one the actuator applied
     let rec = coordinator::record::reader::read_recording(&out.join("run.mcap")).unwrap();
     let applied_forged = rec
         .messages
@@ -247,21 +287,16 @@ fn forged_future(batch: bool, what: Forged) {
         .filter(|s| s["u_applied"] == serde_json::json!(FORGED_U))
         .count();
     assert_eq!(applied_forged, 0, "states with the forged torque applied");
-    // and counted where they were refused
-    let err = strip_ansi(&match what {
-        Forged::Cmds => plant.stderr(),
-        Forged::States => ctl.stderr(),
-    });
-    let refused: u64 = err
-        .split("out_of_window=")
+}
+
+/// The `out_of_window` count of a node's `refused payloads` line.
+fn out_of_window(log: &str) -> u64 {
+    let log = strip_ansi(log);
+    log.split("out_of_window=")
         .nth(1)
         .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
         .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no out_of_window count in the log: {err}"));
-    assert!(
-        refused >= 100 && refused <= sent,
-        "refused {refused} of {sent}"
-    );
+        .unwrap_or_else(|| panic!("no out_of_window count in the log: {log}"))
 }
 
 /// `text` without its ANSI colour sequences (`ESC [ … m`), as tracing writes a log.
