@@ -33,6 +33,8 @@
 //! * [`start_funnel`]: the premise |e(0)| < ρ(0) at t = 0, per robot, axis and stage
 //!   (`check` and `run` refuse a start outside its funnel unless `--allow-outside-funnel`).
 //! * [`seq_window`]: ticks already seen (commands counted once per tick).
+//! * [`acl`]: least-privilege access control per node and robot from `[deploy]` (common
+//!   names, the router's ACL, the nodes' client configs).
 //! * [`plan`]: `coordinator plan`: per host, the processes of a multi-host run and their
 //!   systemd unit instances.
 //! * [`verdict`]: a run's verdict per robot (funnels, input bound, deadline budget, safe
@@ -55,6 +57,7 @@
 //! The `coordinator` binary (`src/bin/coordinator/`) wraps these: `run` and `check`; the `ppc`
 //! binary (`src/bin/ppc/`) wraps [`client`].
 
+pub mod acl;
 pub mod analyze;
 pub mod batch;
 pub mod bench;

@@ -21,6 +21,10 @@ pub struct PlanOptions {
     /// Mutual TLS + access control: the directory of the role configs
     /// (`deploy/security/*.json5` with their certificate paths), on every host.
     pub tls_dir: Option<String>,
+    /// Per-node access control (`crate::acl`, with `tls_dir`): each node takes its own
+    /// config `<tls_dir>/<cn>.json5` and `--node-id <kind>-<host>`, the coordinator
+    /// `<tls_dir>/coordinator.<fleet>.json5`.
+    pub per_node: bool,
 }
 
 /// One process to start on a host.
@@ -80,7 +84,11 @@ pub fn plan(fleet: &Fleet, o: &PlanOptions) -> Result<BTreeMap<String, Vec<Proce
             procs.extend(node(fleet, d, o, host, role, bin));
         }
         if *host == d.coordinator_host {
-            procs.push(coordinator(d, o));
+            let name = match o.per_node {
+                true => crate::acl::coordinator_cn(fleet.name()),
+                false => "coordinator".into(),
+            };
+            procs.push(coordinator(d, o, &name));
         }
         out.insert(host.clone(), procs);
     }
@@ -176,16 +184,25 @@ fn node(
     }
     // a plant-sim running laws needs the rights of both (the plant-controller role)
     let runs_laws = role == "plant" && ids.iter().any(|id| in_plant(id));
-    argv.extend(zenoh_args(
-        d,
-        o,
-        if runs_laws { "plant-controller" } else { role },
-    ));
+    let config = if o.per_node {
+        // its own certificate and node id (crate::acl names both)
+        let kind = match role {
+            "plant" => crate::acl::NodeKind::Plant,
+            _ => crate::acl::NodeKind::Controller,
+        };
+        argv.extend(["--node-id".into(), crate::acl::node_id(kind, host)]);
+        crate::acl::cn(kind, host, fleet.name())
+    } else if runs_laws {
+        "plant-controller".into()
+    } else {
+        role.into()
+    };
+    argv.extend(zenoh_args(d, o, &config));
     Some(Process { role: bin, argv })
 }
 
 /// The coordinator, on the coordinator host, attaching to the nodes the plan starts.
-fn coordinator(d: &DeploySettings, o: &PlanOptions) -> Process {
+fn coordinator(d: &DeploySettings, o: &PlanOptions, config: &str) -> Process {
     let mut argv = vec![
         "coordinator".to_string(),
         "run".into(),
@@ -194,7 +211,7 @@ fn coordinator(d: &DeploySettings, o: &PlanOptions) -> Process {
         "--out".into(),
         o.out.clone(),
     ];
-    argv.extend(zenoh_args(d, o, "coordinator"));
+    argv.extend(zenoh_args(d, o, config));
     Process {
         role: "coordinator",
         argv,

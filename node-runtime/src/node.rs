@@ -245,9 +245,29 @@ pub struct NodeArgs {
     /// ([`crate::trace`]; what `fleet-bench --hops` reads).
     #[arg(long)]
     pub trace: Option<std::path::PathBuf>,
+    /// This node's id on the wire (its `tap/<id>`, `published/<id>` and batch keys; a key
+    /// chunk): what a generated per-node access control names (`coordinator plan --acl`).
+    /// Default: `<role>-<pid>`.
+    #[arg(long, value_parser = parse_node_id)]
+    pub node_id: Option<String>,
     /// Zenoh flags.
     #[command(flatten)]
     pub zenoh: crate::zenoh_args::CommonArgs,
+}
+
+impl NodeArgs {
+    /// `--node-id`, or `<role>-<pid>` without it.
+    pub fn node_id_or(&self, role: &str) -> String {
+        self.node_id
+            .clone()
+            .unwrap_or_else(|| format!("{role}-{}", std::process::id()))
+    }
+}
+
+/// `--node-id`: one key-expression chunk.
+fn parse_node_id(s: &str) -> Result<String, String> {
+    protocol::keys::check_chunk("--node-id", s).map_err(|e| e.to_string())?;
+    Ok(s.to_string())
 }
 
 /// Why a node could not start.

@@ -96,7 +96,7 @@ impl Node {
         let rejects = Arc::new(RejectCounter::default());
         let batch = configs.first().is_some_and(|c| c.run.batch);
         let mode = configs.first().map(|c| c.run.mode).unwrap_or_default();
-        let node_id = format!("controller-{}", std::process::id());
+        let node_id = args.node_id_or("controller");
         let configs = hosted_here(&args.fleet, configs)?;
         let ids: Vec<String> = configs.iter().map(|c| c.id.clone()).collect();
         let counts = Arc::new(PutCounts::default());

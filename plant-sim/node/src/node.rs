@@ -167,7 +167,7 @@ impl Node {
         *inbox.slots.lock().unwrap_or_else(|e| e.into_inner()) =
             vec![Slot::default(); configs.len()];
         let rejects = Arc::new(RejectCounter::default());
-        let node_id = format!("plant-{}", std::process::id());
+        let node_id = args.node_id_or("plant");
         let counts = Arc::new(PutCounts::default());
         let (outbox, outbox_thread) = start_tap(&session, &keys, &node_id).await?;
         let ends = crate::hosting::Ends {

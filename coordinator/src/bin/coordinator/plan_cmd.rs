@@ -28,6 +28,16 @@ pub struct PlanArgs {
     /// (deploy/security/*.json5 with their certificate paths) on every host.
     #[arg(long)]
     pub tls_dir: Option<String>,
+    /// Least privilege per node: write into DIR the router's access control generated from
+    /// `[deploy]` (router.json5: each node may send and receive only its own robots' keys)
+    /// and one client config per node (<cn>.json5, CN = <plant|controller>.<host>.<fleet>,
+    /// coordinator.<fleet>); the plan's nodes then use them (from --tls-dir, with
+    /// --node-id). Prints the make-certs.sh command that issues their certificates.
+    #[arg(long, requires = "tls_dir")]
+    pub acl_out: Option<PathBuf>,
+    /// With --acl-out: where the certificates are on every host.
+    #[arg(long, default_value = "/etc/ppc/certs")]
+    pub cert_dir: String,
     /// Write systemd unit instances (environment files for deploy/systemd's templates and an
     /// enable.sh) into DIR/<host>/.
     #[arg(long)]
@@ -53,7 +63,14 @@ pub fn plan_cmd(a: PlanArgs) -> anyhow::Result<ExitCode> {
             .unwrap_or_else(|| format!("out/{}", fleet.name())),
         one_shot: a.one_shot,
         tls_dir: a.tls_dir.clone(),
+        per_node: a.acl_out.is_some(),
     };
+    if let Some(dir) = &a.acl_out {
+        if let Err(e) = write_acl(&fleet, dir, &a.cert_dir) {
+            eprintln!("{e:#}");
+            return Ok(ExitCode::Invalid);
+        }
+    }
     let hosts = match plan(&fleet, &o) {
         Ok(h) => h,
         Err(e) => {
@@ -95,4 +112,23 @@ pub fn plan_cmd(a: PlanArgs) -> anyhow::Result<ExitCode> {
         eprintln!("systemd unit instances written under {}", dir.display());
     }
     Ok(ExitCode::Ok)
+}
+
+/// `--acl-out`: the generated router config and client configs, and the command that issues
+/// their certificates (on stderr).
+fn write_acl(fleet: &Fleet, dir: &std::path::Path, cert_dir: &str) -> anyhow::Result<()> {
+    let files = coordinator::acl::files(fleet, cert_dir)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (name, text) in files {
+        let p = dir.join(&name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    let cns = coordinator::acl::common_names(fleet)?;
+    eprintln!(
+        "per-node access control written under {}; issue the certificates with\n  \
+         deploy/security/make-certs.sh {cert_dir} {}",
+        dir.display(),
+        cns.join(" ")
+    );
+    Ok(())
 }
