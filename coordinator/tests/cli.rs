@@ -153,6 +153,58 @@ fn plan_prints_each_hosts_router_nodes_and_coordinator() {
     );
 }
 
+/// `--acl-out`: the generated router config and one client config per node, the plan's
+/// nodes on their own configs and node ids, and the make-certs.sh command.
+#[test]
+fn plan_acl_out_writes_per_node_configs_and_names_their_certificates() {
+    let dir = std::env::temp_dir().join(format!("ppc-plan-acl-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = coordinator()
+        .arg("plan")
+        .arg(multihost())
+        .args([
+            "--host",
+            "control",
+            "--tls-dir",
+            "/etc/ppc/security",
+            "--acl-out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let (text, err) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{err}");
+    assert!(text.contains("controller --fleet multihost --robots omni-1,omni-2 --node-id controller-control -c /etc/ppc/security/controller.control.multihost.json5"), "{text}");
+    assert!(
+        text.contains("-c /etc/ppc/security/coordinator.multihost.json5"),
+        "{text}"
+    );
+    assert!(err.contains("make-certs.sh /etc/ppc/certs coordinator.multihost plant.arms.multihost controller.arms.multihost controller.control.multihost plant.mobile.multihost"), "{err}");
+    let router = std::fs::read_to_string(dir.join("router.json5")).unwrap();
+    assert!(
+        router.contains("\"ppc/multihost/robot/omni-1/cmd\""),
+        "{router}"
+    );
+    let client = std::fs::read_to_string(dir.join("plant.mobile.multihost.json5")).unwrap();
+    assert!(
+        client.contains("/etc/ppc/certs/plant.mobile.multihost.pem"),
+        "{client}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    // without --tls-dir the nodes would not use them: refused
+    let out = coordinator()
+        .arg("plan")
+        .arg(multihost())
+        .arg("--acl-out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+}
+
 #[test]
 fn plan_writes_systemd_instances_and_names_a_missing_host() {
     let dir = std::env::temp_dir().join(format!("ppc-plan-{}", std::process::id()));

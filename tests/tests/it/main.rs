@@ -1,5 +1,6 @@
 //! The workspace's integration tests: one binary, one module per capability.
 
+mod acl;
 mod baselines;
 mod control_core;
 mod export;

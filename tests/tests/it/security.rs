@@ -16,12 +16,12 @@ use zenoh::Wait;
 
 use crate::harness::*;
 
-fn deploy_dir() -> PathBuf {
+pub(crate) fn deploy_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/security")
 }
 
 /// The shipped config of `role`, its certificate paths pointed at `certs`.
-fn config_for(role: &str, certs: &Path, dir: &TempDir) -> PathBuf {
+pub(crate) fn config_for(role: &str, certs: &Path, dir: &TempDir) -> PathBuf {
     let text = std::fs::read_to_string(deploy_dir().join(format!("{role}.json5")))
         .unwrap_or_else(|e| panic!("deploy/security/{role}.json5: {e}"));
     dir.write(
@@ -31,7 +31,7 @@ fn config_for(role: &str, certs: &Path, dir: &TempDir) -> PathBuf {
 }
 
 /// A test-side session from a config file, connecting to `endpoint`.
-fn session_from(config: &Path, endpoint: &str) -> zenoh::Result<zenoh::Session> {
+pub(crate) fn session_from(config: &Path, endpoint: &str) -> zenoh::Result<zenoh::Session> {
     let mut c = zenoh::Config::from_file(config)?;
     c.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))?;
     zenoh::open(c).wait()
