@@ -7,6 +7,8 @@
 //!   controller per host), each with its certificate common name ([`cn`]), its node id on
 //!   the wire (`--node-id`) and its robots.
 //! * [`rules`]: the router's `access_control` section for them (JSON).
+//! * [`TapScope`]: what a plant node's tap may carry (the coordinator's check of what the
+//!   router cannot see inside it).
 //! * [`files`]: the files to write: `router.json5`, `<cn>.json5` per node and
 //!   `coordinator.<fleet>.json5`.
 //!
@@ -17,6 +19,7 @@
 //! shipped shared roles (`monitor`, `operator`, `router`).
 
 mod rules;
+mod tap_scope;
 
 use protocol::keys::check_chunk;
 
@@ -24,6 +27,7 @@ use crate::fleet::Fleet;
 use crate::plan::expected_host;
 
 pub use rules::{access_control, router_config};
+pub use tap_scope::TapScope;
 
 /// What a node is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]

@@ -142,3 +142,20 @@ fn a_host_that_is_no_key_chunk_is_named() {
     let e = identities(&f).unwrap_err().to_string();
     assert!(e.contains("deploy.hosts.bad.host"), "{e}");
 }
+
+#[test]
+fn a_plant_nodes_tap_may_carry_only_its_own_robots() {
+    let s = TapScope::of(&fleet(false, false));
+    let tap = "ppc/f/tap/plant-ha";
+    assert!(s.allows(tap, "ppc/f/robot/a/state"));
+    assert!(s.allows(tap, "ppc/f/robot/a/cmd"));
+    assert!(
+        !s.allows(tap, "ppc/f/robot/b/state"),
+        "B's robot in A's tap"
+    );
+    assert!(!s.allows(tap, "ppc/f/batch/plant-hb/state"));
+    assert!(s.allows(tap, "ppc/f/batch/plant-ha/cmd/controller-ha"));
+    assert!(!s.allows(tap, "ppc/f/run"));
+    // a node id the plan does not give (plant-<pid>): taken as it is
+    assert!(s.allows("ppc/f/tap/plant-123", "ppc/f/robot/b/state"));
+}

@@ -121,7 +121,12 @@ impl RunSession {
     /// whatever happens once they are launched.
     pub async fn run(self) -> Result<RunExit, RunError> {
         let served = Served::open(&self.opts, &self.fleet).await?;
-        let mut feed = TrafficFeed::subscribe(&served.session, &self.fleet.keys).await?;
+        let mut feed = TrafficFeed::subscribe(
+            &served.session,
+            &self.fleet.keys,
+            crate::acl::TapScope::of(&self.fleet),
+        )
+        .await?;
         let mut nodes = launch::launch(&self.opts, &self.fleet, &served.zenoh).await?;
         let result = self.watch(&served, &mut feed).await;
         if let Ok((run_id, _)) = &result {

@@ -98,6 +98,7 @@ pub fn start_recorder(
 pub async fn recorder_subscribers(
     session: &zenoh::Session,
     keys: &FleetKeys,
+    scope: crate::acl::TapScope,
     r: &Recorder,
 ) -> Result<Vec<Subscriber<()>>, RunError> {
     let mut subs = Vec::new();
@@ -124,8 +125,11 @@ pub async fn recorder_subscribers(
             let Ok(items) = batch::tap_items(s.encoding(), &s.payload().to_bytes()) else {
                 return;
             };
+            // a tap carries only its own node's robots (crate::acl::TapScope)
             for (key, enc, bytes) in items {
-                input.offer(&key, &enc, bytes);
+                if scope.allows(s.key_expr().as_str(), &key) {
+                    input.offer(&key, &enc, bytes);
+                }
             }
         })
         .await

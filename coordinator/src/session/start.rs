@@ -125,7 +125,13 @@ impl RunSession {
         };
         let opts = recorder_options(&self.opts, &self.fleet, &self.feas, run_id)?;
         let recorder = start_recorder(dir, &self.fleet, opts)?;
-        let subs = recorder_subscribers(&served.session, &self.fleet.keys, &recorder).await?;
+        let subs = recorder_subscribers(
+            &served.session,
+            &self.fleet.keys,
+            crate::acl::TapScope::of(&self.fleet),
+            &recorder,
+        )
+        .await?;
         Ok((Some(recorder), subs))
     }
 

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use node_runtime::node::unix_now_ns;
-use protocol::RejectCounter;
+use protocol::{DecodeError, RejectCounter};
 use tokio::sync::mpsc::{channel, Receiver};
 use zenoh::handlers::{RingChannel, RingChannelHandler};
 use zenoh::pubsub::Subscriber;
@@ -43,6 +43,7 @@ impl TrafficFeed {
     pub async fn subscribe(
         session: &zenoh::Session,
         keys: &protocol::FleetKeys,
+        scope: crate::acl::TapScope,
     ) -> Result<TrafficFeed, RunError> {
         let (tx, rx) = channel::<TrafficItem>(1 << 16);
         let lost = Arc::new(AtomicU64::new(0));
@@ -72,7 +73,7 @@ impl TrafficFeed {
                 .map_err(zerr("subscribing to robot traffic"))?;
             subs.push(sub);
         }
-        subs.push(subscribe_taps(session, keys, offer, rejects.clone()).await?);
+        subs.push(subscribe_taps(session, keys, scope, offer, rejects.clone()).await?);
         let node_events = session
             .declare_subscriber(keys.events())
             .with(RingChannel::new(1 << 12))
@@ -97,6 +98,7 @@ impl TrafficFeed {
 async fn subscribe_taps(
     session: &zenoh::Session,
     keys: &protocol::FleetKeys,
+    scope: crate::acl::TapScope,
     offer: impl Fn(Vec<Traffic>) + Send + Sync + 'static,
     br: Arc<RejectCounter>,
 ) -> Result<Subscriber<()>, RunError> {
@@ -111,6 +113,14 @@ async fn subscribe_taps(
             };
             let mut all = Vec::new();
             for (key, enc, bytes) in items {
+                if !scope.allows(s.key_expr().as_str(), &key) {
+                    let e = DecodeError::Malformed(format!(
+                        "the tap {} carries {key}, not its node's",
+                        s.key_expr()
+                    ));
+                    br.record(&key, &e);
+                    continue;
+                }
                 match batch::traffic_of(&keys2, &key, &enc, &bytes) {
                     Ok(t) => all.extend(t),
                     Err((key, e)) => br.record(&key, &e),

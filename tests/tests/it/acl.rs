@@ -10,7 +10,10 @@
 //! certificate puts well-formed commands for `arm-1` with the live run's id and the ticks the
 //! plant waits for (u = (10, −10)); each also puts a probe on its own robot's key. A monitor
 //! session subscribed to every robot's state and command keys sees what the router lets
-//! through: the probes (their own keys work), none of the forgeries.
+//! through: the probes (their own keys work), none of the forgeries. Plant A's certificate
+//! also puts B's forged state inside a tap message on its own tap key (which the router
+//! allows, and cannot look into): the coordinator's `TapScope` drops it, so the recording
+//! of `arm-1` holds only real states.
 //!
 //! Each check can fail: under the shipped role-based ACL (`deploy/security/router.json5`,
 //! CN = `plant`/`controller`), where any plant may put any robot's state and any controller
@@ -25,7 +28,7 @@ use std::time::{Duration, Instant};
 use coordinator::fleet::Fleet;
 use coordinator::plan::{plan, PlanOptions};
 use node_runtime::ZenohCodec;
-use protocol::{CmdMsg, StateMsg, WireMessage};
+use protocol::{CmdMsg, StateMsg, TapItem, TapMsg, WireMessage};
 use zenoh::Wait;
 
 use crate::harness::*;
@@ -163,6 +166,19 @@ fn forge(
                     .wait(),
             ];
             sent += puts.iter().filter(|r| r.is_ok()).count() as u64;
+            // inside its own tap (a key the router lets it put): B's state, for the recorder
+            let tap = TapMsg {
+                node: "plant-host-a".into(),
+                items: vec![TapItem {
+                    key: key("arm-1", "state"),
+                    encoding: StateMsg::encoding().to_string(),
+                    bytes: state.encode(),
+                }],
+            };
+            let _ = plant
+                .put(format!("ppc/{fleet}/tap/plant-host-a"), tap.encode())
+                .encoding(TapMsg::encoding())
+                .wait();
             let _ = plant.put(key("arm-0", "state"), PROBE).wait();
             let _ = ctl.put(key("arm-0", "cmd"), PROBE).wait();
             std::thread::sleep(Duration::from_millis(5));
