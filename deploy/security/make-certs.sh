@@ -4,7 +4,8 @@
 # A test CA for one fleet and one certificate per role, for Zenoh's mutual TLS and the
 # role-based access control in router.json5: the role is the certificate's common name
 # (CN=router, coordinator, plant, plant-controller, controller, monitor, operator, plus any
-# EXTRA_ROLE).
+# EXTRA_ROLE, e.g. the per-node names `coordinator plan --acl-out` prints:
+# plant.<host>.<fleet>, controller.<host>.<fleet>, coordinator.<fleet>).
 #
 # Every certificate carries subjectAltName DNS:localhost, IP:127.0.0.1 plus $PPC_CERT_SANS
 # (comma-separated, e.g. "DNS:robot-host-1,IP:10.0.0.2") so the name check on connect passes

@@ -329,8 +329,14 @@ fn generated_acl_keeps_each_node_to_its_own_robots_while_the_fleet_completes() {
         assert!(s.success(), "{} ({s}): {}", p.name, p.stderr());
     }
 
+    assert_fleet_completed_untouched(name, &out, &seen, forged);
+}
+
+/// After the run: every robot tracked to the end inside its funnels, the forgers' own keys
+/// went through, none of their forgeries reached anyone or the recording.
+fn assert_fleet_completed_untouched(name: &str, out: &Path, seen: &Seen, forged: u64) {
     // the fleet completed under the generated ACL: every state, every command, every funnel
-    let summary = run_summary(&out);
+    let summary = run_summary(out);
     assert_eq!(summary.robots.len(), 2);
     for r in &summary.robots {
         let id = &r.robot;
