@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# netns-fleet.sh MANIFEST OUT_DIR [--tls] [--cut HOST AFTER_S FOR_S] [--verdict report] [--bin-dir DIR]
+# netns-fleet.sh MANIFEST OUT_DIR [--tls|--acl] [--cut HOST AFTER_S FOR_S] [--verdict report] [--bin-dir DIR]
 #
 # Runs a multi-host fleet on one machine: every host of MANIFEST's [deploy] section becomes
 # a network namespace, joined to the coordinator's host by a veth link (a star, the
@@ -14,6 +14,9 @@
 #   --tls           mutual TLS + access control: certificates from deploy/security/make-certs.sh
 #                   (with the coordinator host's address in their names) into OUT_DIR/certs,
 #                   the shipped configs pointed at them in OUT_DIR/security
+#   --acl           as --tls, with the least-privilege access control per node that
+#                   `coordinator plan --acl-out` generates (router.json5 and one config per
+#                   node in OUT_DIR/security; make-certs.sh issues the per-node certificates)
 #   --cut H A F     A seconds after the coordinator starts, take H's link down for F seconds
 #   --verdict report  the coordinator only prints its verdict (default: it exits 5, and so
 #                   does this script, when a robot broke its guarantee)
@@ -23,13 +26,14 @@
 # Logs: OUT_DIR/logs/<host>-<process>.log. Exit status: the coordinator's.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-manifest=${1:?usage: netns-fleet.sh MANIFEST OUT_DIR [--tls] [--cut HOST AFTER_S FOR_S] [--verdict report] [--bin-dir DIR]}
+manifest=${1:?usage: netns-fleet.sh MANIFEST OUT_DIR [--tls|--acl] [--cut HOST AFTER_S FOR_S] [--verdict report] [--bin-dir DIR]}
 out=${2:?usage: netns-fleet.sh MANIFEST OUT_DIR ...}
 shift 2
-tls=0; cut_host=""; cut_after=0; cut_for=0; bin_dir=""; verdict=""
+tls=0; acl=0; cut_host=""; cut_after=0; cut_for=0; bin_dir=""; verdict=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --tls) tls=1; shift ;;
+    --acl) tls=1; acl=1; shift ;;
     --cut) cut_host=$2; cut_after=$3; cut_for=$4; shift 4 ;;
     --bin-dir) bin_dir=$2; shift 2 ;;
     --verdict) verdict="--verdict $2"; shift 2 ;;
@@ -94,12 +98,20 @@ done
 
 plan_args=(--one-shot --out "$out")
 if [ $tls = 1 ]; then
-  PPC_CERT_SANS="IP:$hub_addr" "$here/../security/make-certs.sh" "$out/certs" >/dev/null
   mkdir -p "$out/security"
   for f in "$here"/../security/*.json5; do
     sed "s#/etc/ppc/certs#$out/certs#g" "$f" > "$out/security/$(basename "$f")"
   done
   plan_args+=(--tls-dir "$out/security")
+  names=()
+  if [ $acl = 1 ]; then
+    # the generated router.json5 replaces the shipped one; the plan names the certificates
+    plan_args+=(--acl-out "$out/security" --cert-dir "$out/certs")
+    read -r -a names < <(coordinator plan "$manifest" "${plan_args[@]}" 2>&1 >/dev/null \
+      | sed -n 's#^ *[^ ]*make-certs\.sh [^ ]* ##p') || true
+    [ ${#names[@]} -gt 0 ] || { echo "netns-fleet.sh: coordinator plan --acl-out named no certificates" >&2; exit 2; }
+  fi
+  PPC_CERT_SANS="IP:$hub_addr" "$here/../security/make-certs.sh" "$out/certs" "${names[@]}" >/dev/null
 fi
 
 start() { # host, index, command line

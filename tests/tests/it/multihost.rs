@@ -192,6 +192,32 @@ fn mixed_fleet_across_three_hosts_with_tls_and_access_control_lockstep() {
     }
 }
 
+/// The same under the least-privilege access control per node that `coordinator plan
+/// --acl-out` generates (the script's `--acl`): every host's router runs the generated
+/// config, every node its own certificate (CN `plant.<host>.<fleet>`, …) and `--node-id`;
+/// the omni robots' loop crosses two routers. Lockstep: every state, command, funnel.
+#[test]
+fn mixed_fleet_across_three_hosts_with_per_node_access_control_lockstep() {
+    if Command::new("openssl").arg("version").output().is_err() {
+        eprintln!("SKIPPED multi-host ACL test: openssl (for make-certs.sh) is not installed");
+        return;
+    }
+    let text = manifest("mhacl", "lockstep", 0.001, 3.0);
+    if let Some((_d, o)) = run("mh-acl", &text, &["--acl"], 0) {
+        let certs = o.out.join("certs");
+        assert!(
+            certs.join("controller.control.mhacl.pem").exists(),
+            "per-node certificates"
+        );
+        let router = std::fs::read_to_string(o.out.join("security/router.json5")).unwrap();
+        assert!(
+            router.contains("plant.mobile.mhacl"),
+            "the generated router config"
+        );
+        assert_tracked(&o, 3000, true, 0, &[]);
+    }
+}
+
 /// And realtime at 200 Hz through mutual TLS and the access control.
 #[test]
 fn mixed_fleet_across_three_hosts_with_tls_and_access_control_realtime() {

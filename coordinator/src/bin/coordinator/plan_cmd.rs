@@ -121,7 +121,14 @@ fn write_acl(fleet: &Fleet, dir: &std::path::Path, cert_dir: &str) -> anyhow::Re
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for (name, text) in files {
         let p = dir.join(&name);
-        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+        // a file that is already so stays; others are replaced whole (a router reading it
+        // while another host's plan writes it sees the old or the new file, never half)
+        if std::fs::read_to_string(&p).is_ok_and(|t| t == text) {
+            continue;
+        }
+        let tmp = dir.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, &p).with_context(|| format!("writing {}", p.display()))?;
     }
     let cns = coordinator::acl::common_names(fleet)?;
     eprintln!(
