@@ -261,17 +261,18 @@ pub fn access_control(fleet: &str, nodes: &[NodeIdentity], batch: bool) -> Value
     for n in nodes {
         let id = &n.node_id;
         let [send, recv, tokens] = node_keys(&k, n, nodes, batch);
-        rules.push(rule(&format!("{id}-sends"), "ingress", &["put"], send));
-        rules.push(rule(&format!("{id}-receives"), "egress", &["put"], recv));
-        rules.push(rule(
-            &format!("{id}-tokens"),
-            "ingress",
-            &["liveliness_token"],
-            tokens,
-        ));
         subjects.push(json!({ "id": id, "cert_common_names": [n.cn] }));
         let mut own: Vec<String> = common.iter().map(|s| s.to_string()).collect();
-        own.extend(["sends", "receives", "tokens"].map(|s| format!("{id}-{s}")));
+        let mine = [
+            ("sends", "ingress", "put", send),
+            ("receives", "egress", "put", recv),
+            ("tokens", "ingress", "liveliness_token", tokens),
+        ];
+        // Zenoh refuses a rule with no key (an in-plant plant receives no command)
+        for (what, flow, message, keys) in mine.into_iter().filter(|m| !m.3.is_empty()) {
+            rules.push(rule(&format!("{id}-{what}"), flow, &[message], keys));
+            own.push(format!("{id}-{what}"));
+        }
         if n.kind == NodeKind::Controller || !n.laws.is_empty() {
             own.push("references-received".into());
         }

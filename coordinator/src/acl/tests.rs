@@ -79,19 +79,20 @@ fn each_node_sends_and_receives_only_its_own_robots_keys() {
         keys_of(&acl, "controller-hb-tokens"),
         ["ppc/f/alive/controller/b"]
     );
-    // the generated text is the router config Zenoh reads
-    let text = router_config("f", &nodes, false, "/c", 7447);
-    let mut c = zenoh::Config::default();
-    let parsed: serde_json::Value = serde_json::from_str(
-        &text
-            .lines()
-            .filter(|l| !l.starts_with("//"))
-            .collect::<Vec<_>>()
-            .join("\n"),
-    )
-    .unwrap();
-    c.insert_json5("access_control", &parsed["access_control"].to_string())
-        .unwrap_or_else(|e| panic!("zenoh refuses the access control: {e}"));
+    zenoh_reads(&router_config("f", &nodes, false, "/c", 7447));
+}
+
+/// The generated text is a router config Zenoh reads.
+fn zenoh_reads(text: &str) {
+    let dir = std::env::temp_dir().join(format!("ppc-acl-{}-{}", std::process::id(), text.len()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("router.json5");
+    std::fs::write(&p, text).unwrap();
+    let r = zenoh::Config::from_file(&p);
+    let _ = std::fs::remove_dir_all(&dir);
+    if let Err(e) = r {
+        panic!("zenoh refuses the generated router config: {e}");
+    }
 }
 
 #[test]
@@ -110,7 +111,13 @@ fn in_plant_and_batch_nodes_get_their_node_keys() {
             "ppc/f/batch/plant-hb/telemetry"
         ]
     );
-    assert!(keys_of(&acl, "plant-hb-receives").is_empty());
+    let rules = acl["rules"].as_array().unwrap();
+    let no_rule = rules.iter().all(|r| r["id"] != "plant-hb-receives");
+    assert!(
+        no_rule,
+        "an in-plant plant receives no command: no (empty) rule"
+    );
+    zenoh_reads(&router_config("f", &nodes, true, "/c", 7447));
     assert_eq!(
         keys_of(&acl, "plant-hb-tokens"),
         ["ppc/f/alive/plant/b", "ppc/f/alive/controller/b"]

@@ -303,7 +303,29 @@ fn in_plant_fleet_across_three_hosts_with_tls_records_every_message() {
     let Some((_d, o)) = run_tls("mh-ip", &text, &["--verdict", "report"]) else {
         return;
     };
-    assert_tracked(&o, 3000, false, 100, &[]);
+    assert_in_plant_recorded(&o);
+}
+
+/// The same under the per-node ACL that `coordinator plan --acl-out` generates: each
+/// plant-sim (CN `plant.<host>.<fleet>`) may send its own robots' commands and telemetry as
+/// the laws' host, and nothing of the other hosts' robots.
+#[test]
+fn in_plant_fleet_across_three_hosts_with_per_node_acl_records_every_message() {
+    if Command::new("openssl").arg("version").output().is_err() {
+        eprintln!("SKIPPED multi-host ACL test: openssl (for make-certs.sh) is not installed");
+        return;
+    }
+    let text = manifest_of("multihost-in-plant", "mhipacl", "realtime", 0.001, 3.0);
+    let Some((_d, o)) = run("mh-ip-acl", &text, &["--acl", "--verdict", "report"], 0) else {
+        return;
+    };
+    assert_in_plant_recorded(&o);
+}
+
+/// No controller process, every robot tracked to the end, and every state, command and
+/// telemetry message of the 5 robots recorded.
+fn assert_in_plant_recorded(o: &Outcome) {
+    assert_tracked(o, 3000, false, 100, &[]);
     let logs: Vec<String> = std::fs::read_dir(o.out.join("logs"))
         .unwrap()
         .flatten()
