@@ -18,7 +18,10 @@
 //! Each check can fail: under the shipped role-based ACL (`deploy/security/router.json5`,
 //! CN = `plant`/`controller`), where any plant may put any robot's state and any controller
 //! any robot's command, the same forger's states and commands do reach the monitor
-//! (`shipped_role_acl_lets_any_plant_and_controller_touch_any_robot`).
+//! (`shipped_role_acl_lets_any_plant_and_controller_touch_any_robot`); and granting plant
+//! nodes `robot/*/state` / `batch/*/state` or controllers `robot/*/cmd` /
+//! `batch/*/cmd/<node>` in the generated rules fails these tests (tried by hand, see
+//! docs/reliability-security.md). The batch variant forges on plant B's node keys.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -28,7 +31,7 @@ use std::time::{Duration, Instant};
 use coordinator::fleet::Fleet;
 use coordinator::plan::{plan, PlanOptions};
 use node_runtime::ZenohCodec;
-use protocol::{CmdMsg, StateMsg, TapItem, TapMsg, WireMessage};
+use protocol::{CmdBatchMsg, CmdMsg, StateBatchMsg, StateMsg, TapItem, TapMsg, WireMessage};
 use zenoh::Wait;
 
 use crate::harness::*;
@@ -87,26 +90,117 @@ fn open(config: &Path, endpoint: &str) -> zenoh::Session {
     }
 }
 
-/// The monitor's subscribers on every robot's state and command keys of `fleet`.
+/// The keys the forgers use and the monitor watches, per robot or batched.
+#[derive(Clone)]
+struct Layout {
+    fleet: String,
+    batch: bool,
+}
+
+impl Layout {
+    fn key(&self, rest: &str) -> String {
+        format!("ppc/{}/{rest}", self.fleet)
+    }
+    /// (B's state key, A's own state key, B's command key, A's own command key): per robot
+    /// `robot/arm-1/…` and `robot/arm-0/…`; batched, plant B's node keys and plant A's.
+    fn keys(&self) -> [String; 4] {
+        let k = |r: &str| self.key(r);
+        match self.batch {
+            false => [
+                "robot/arm-1/state",
+                "robot/arm-0/state",
+                "robot/arm-1/cmd",
+                "robot/arm-0/cmd",
+            ]
+            .map(k),
+            true => [
+                "batch/plant-host-b/state",
+                "batch/plant-host-a/state",
+                "batch/plant-host-b/cmd/controller-host-a",
+                "batch/plant-host-a/cmd/controller-host-a",
+            ]
+            .map(k),
+        }
+    }
+    /// What the monitor subscribes to: every state and every command key.
+    fn watched(&self) -> [String; 2] {
+        match self.batch {
+            false => ["robot/*/state", "robot/*/cmd"].map(|r| self.key(r)),
+            true => ["batch/*/state", "batch/*/cmd/*"].map(|r| self.key(r)),
+        }
+    }
+    /// The states in a payload of a state key.
+    fn states(&self, m: &zenoh::sample::Sample) -> Vec<StateMsg> {
+        let bytes = m.payload().to_bytes();
+        match self.batch {
+            false => StateMsg::decode(m.encoding(), &bytes).into_iter().collect(),
+            true => StateBatchMsg::decode(m.encoding(), &bytes)
+                .map(|b| b.states)
+                .unwrap_or_default(),
+        }
+    }
+    /// The commands in a payload of a command key.
+    fn cmds(&self, m: &zenoh::sample::Sample) -> Vec<CmdMsg> {
+        let bytes = m.payload().to_bytes();
+        match self.batch {
+            false => CmdMsg::decode(m.encoding(), &bytes).into_iter().collect(),
+            true => CmdBatchMsg::decode(m.encoding(), &bytes)
+                .map(|b| b.cmds)
+                .unwrap_or_default(),
+        }
+    }
+    /// A state message for its key.
+    fn put_state(&self, s: &zenoh::Session, key: &str, m: StateMsg) -> zenoh::Result<()> {
+        match self.batch {
+            false => s.put(key, m.encode()).encoding(StateMsg::encoding()).wait(),
+            true => {
+                let b = StateBatchMsg {
+                    node: "plant-host-b".into(),
+                    states: vec![m],
+                };
+                s.put(key, b.encode())
+                    .encoding(StateBatchMsg::encoding())
+                    .wait()
+            }
+        }
+    }
+    /// A command message for its key.
+    fn put_cmd(&self, s: &zenoh::Session, key: &str, m: CmdMsg) -> zenoh::Result<()> {
+        match self.batch {
+            false => s.put(key, m.encode()).encoding(CmdMsg::encoding()).wait(),
+            true => {
+                let b = CmdBatchMsg {
+                    node: "controller-host-a".into(),
+                    cmds: vec![m],
+                };
+                s.put(key, b.encode())
+                    .encoding(CmdBatchMsg::encoding())
+                    .wait()
+            }
+        }
+    }
+}
+
+/// The monitor's subscribers on every state and command key of the layout.
 fn watch(
     monitor: &zenoh::Session,
-    fleet: &str,
+    l: &Layout,
     seen: &Arc<Seen>,
 ) -> [zenoh::pubsub::Subscriber<()>; 2] {
-    let s = seen.clone();
+    let [states_key, cmds_key] = l.watched();
+    let (s, l2) = (seen.clone(), l.clone());
     let states = monitor
-        .declare_subscriber(format!("ppc/{fleet}/robot/*/state"))
+        .declare_subscriber(states_key)
         .callback(move |m| {
-            let bytes = m.payload().to_bytes();
-            let b = m.key_expr().as_str().ends_with("/arm-1/state");
-            if bytes.as_ref() == PROBE {
+            if m.payload().to_bytes().as_ref() == PROBE {
                 s.own_states.fetch_add(1, Ordering::Relaxed);
-            } else if let Ok(st) = StateMsg::decode(m.encoding(), &bytes) {
+            }
+            for st in l2.states(&m) {
                 if st.t == FORGED_T {
                     s.forged_states.fetch_add(1, Ordering::Relaxed);
                 } else {
                     s.run_id.store(st.run_id, Ordering::Relaxed);
-                    if b {
+                    if st.robot == "arm-1" {
                         s.last_seq_b.store(st.seq, Ordering::Relaxed);
                     }
                 }
@@ -114,34 +208,34 @@ fn watch(
         })
         .wait()
         .expect("a monitor may subscribe to states");
-    let s = seen.clone();
+    let (s, l2) = (seen.clone(), l.clone());
     let cmds = monitor
-        .declare_subscriber(format!("ppc/{fleet}/robot/*/cmd"))
+        .declare_subscriber(cmds_key)
         .callback(move |m| {
-            let bytes = m.payload().to_bytes();
-            if bytes.as_ref() == PROBE {
+            if m.payload().to_bytes().as_ref() == PROBE {
                 s.own_cmds.fetch_add(1, Ordering::Relaxed);
-            } else if CmdMsg::decode(m.encoding(), &bytes).is_ok_and(|c| c.t == FORGED_T) {
-                s.forged_cmds.fetch_add(1, Ordering::Relaxed);
             }
+            let forged = l2.cmds(&m).iter().filter(|c| c.t == FORGED_T).count();
+            s.forged_cmds.fetch_add(forged as u64, Ordering::Relaxed);
         })
         .wait()
         .expect("a monitor may subscribe to commands");
     [states, cmds]
 }
 
-/// Every 5 ms until `stop`: `plant` puts a forged state of `arm-1` and a probe on `arm-0`'s
-/// state key; `ctl` a forged command for `arm-1` (the live run's id, the ticks its plant
-/// waits for) and a probe on `arm-0`'s command key. Returns the forgeries put.
+/// Every 5 ms until `stop`: `plant` puts a forged state of `arm-1` on B's state key, the same
+/// inside its own tap, and a probe on its own state key; `ctl` a forged command for `arm-1`
+/// (the live run's id, the ticks its plant waits for) on B's command key and a probe on its
+/// own. Returns the forgeries put on B's keys.
 fn forge(
     plant: zenoh::Session,
     ctl: zenoh::Session,
-    fleet: String,
+    l: Layout,
     seen: Arc<Seen>,
     stop: Arc<AtomicBool>,
 ) -> std::thread::JoinHandle<u64> {
     std::thread::spawn(move || {
-        let key = |id: &str, leaf: &str| format!("ppc/{fleet}/robot/{id}/{leaf}");
+        let [b_state, a_state, b_cmd, a_cmd] = l.keys();
         let mut sent = 0u64;
         while !stop.load(Ordering::SeqCst) {
             let (run_id, seq) = (
@@ -157,30 +251,25 @@ fn forge(
                 u: vec![10.0, -10.0],
             };
             let puts = [
-                plant
-                    .put(key("arm-1", "state"), state.encode())
-                    .encoding(StateMsg::encoding())
-                    .wait(),
-                ctl.put(key("arm-1", "cmd"), cmd.encode())
-                    .encoding(CmdMsg::encoding())
-                    .wait(),
+                l.put_state(&plant, &b_state, state.clone()),
+                l.put_cmd(&ctl, &b_cmd, cmd),
             ];
             sent += puts.iter().filter(|r| r.is_ok()).count() as u64;
             // inside its own tap (a key the router lets it put): B's state, for the recorder
             let tap = TapMsg {
                 node: "plant-host-a".into(),
                 items: vec![TapItem {
-                    key: key("arm-1", "state"),
+                    key: l.key("robot/arm-1/state"),
                     encoding: StateMsg::encoding().to_string(),
                     bytes: state.encode(),
                 }],
             };
             let _ = plant
-                .put(format!("ppc/{fleet}/tap/plant-host-a"), tap.encode())
+                .put(l.key("tap/plant-host-a"), tap.encode())
                 .encoding(TapMsg::encoding())
                 .wait();
-            let _ = plant.put(key("arm-0", "state"), PROBE).wait();
-            let _ = ctl.put(key("arm-0", "cmd"), PROBE).wait();
+            let _ = plant.put(&a_state, PROBE).wait();
+            let _ = ctl.put(&a_cmd, PROBE).wait();
             std::thread::sleep(Duration::from_millis(5));
         }
         sent
@@ -206,9 +295,11 @@ fn forged_state(run_id: u64, seq: u64) -> StateMsg {
     }
 }
 
-/// Two arms, `arm-0` on host-a and `arm-1` on host-b, lockstep, routers on `port`.
-fn manifest(name: &str, port: u16) -> String {
-    let mut m = mixed_manifest(name, 2, 0, 2.0, "lockstep").replace("dt = 0.001", "dt = 0.005");
+/// Two arms, `arm-0` on host-a and `arm-1` on host-b, lockstep, routers on `port`, batched
+/// or not.
+fn manifest(name: &str, port: u16, batch: bool) -> String {
+    let mut m = mixed_manifest(name, 2, 0, 2.0, "lockstep")
+        .replace("dt = 0.001", &format!("dt = 0.005\nbatch = {batch}"));
     for (id, host) in [("arm-0", "host-a"), ("arm-1", "host-b")] {
         m = m.replace(
             &format!("id = \"{id}\"\n"),
@@ -268,10 +359,23 @@ fn start_plan(dir: &TempDir, fleet: &Fleet, o: &PlanOptions) -> (Vec<Proc>, Proc
 
 #[test]
 fn generated_acl_keeps_each_node_to_its_own_robots_while_the_fleet_completes() {
+    generated_acl_run("acl1", false);
+}
+
+/// The same in batch mode: the rules name node keys (`batch/plant-host-b/state`,
+/// `batch/plant-host-b/cmd/controller-host-a`), and plant A's and controller A's
+/// certificates cannot put on B's node's batch keys either.
+#[test]
+fn generated_acl_keeps_each_node_to_its_own_batch_keys_while_the_fleet_completes() {
+    generated_acl_run("acl3", true);
+}
+
+/// A fleet from the plan under the generated ACL, the forgers all run long (see the module
+/// doc), and the checks.
+fn generated_acl_run(name: &str, batch: bool) {
     if openssl_missing() {
         return;
     }
-    let name = "acl1";
     let dir = TempDir::new(name);
     let (certs, acl, out) = (
         dir.path().join("certs"),
@@ -279,18 +383,22 @@ fn generated_acl_keeps_each_node_to_its_own_robots_while_the_fleet_completes() {
         dir.path().join("out"),
     );
     let port = free_port();
-    let path = dir.write("fleet.toml", &manifest(name, port));
+    let path = dir.write("fleet.toml", &manifest(name, port, batch));
     let fleet = Fleet::load_file(&path).unwrap_or_else(|e| panic!("{e}"));
     let cns = coordinator::acl::common_names(&fleet).expect("common names");
     assert_eq!(
         cns,
         [
-            "coordinator.acl1",
-            "plant.host-a.acl1",
-            "controller.host-a.acl1",
-            "plant.host-b.acl1",
-            "controller.host-b.acl1"
+            "coordinator",
+            "plant.host-a",
+            "controller.host-a",
+            "plant.host-b",
+            "controller.host-b"
         ]
+        .map(|c| match c {
+            "coordinator" => format!("coordinator.{name}"),
+            _ => format!("{c}.{name}"),
+        })
     );
     let said = plan_acl(&path, &acl, &certs);
     assert!(
@@ -314,11 +422,15 @@ fn generated_acl_keeps_each_node_to_its_own_robots_while_the_fleet_completes() {
     let ep = format!("quic/localhost:{port}");
     let seen = Arc::new(Seen::default());
     let monitor = open(&config_for("monitor", &certs, &dir), &ep);
-    let _subs = watch(&monitor, name, &seen);
-    let plant_a = open(&acl.join("plant.host-a.acl1.json5"), &ep);
-    let ctl_a = open(&acl.join("controller.host-a.acl1.json5"), &ep);
+    let layout = Layout {
+        fleet: name.into(),
+        batch,
+    };
+    let _subs = watch(&monitor, &layout, &seen);
+    let plant_a = open(&acl.join(format!("plant.host-a.{name}.json5")), &ep);
+    let ctl_a = open(&acl.join(format!("controller.host-a.{name}.json5")), &ep);
     let stop = Arc::new(AtomicBool::new(false));
-    let forger = forge(plant_a, ctl_a, name.into(), seen.clone(), stop.clone());
+    let forger = forge(plant_a, ctl_a, layout, seen.clone(), stop.clone());
 
     let status = coord.wait_ok(START_TIMEOUT);
     stop.store(true, Ordering::SeqCst);
@@ -421,11 +533,15 @@ fn shipped_role_acl_lets_any_plant_and_controller_touch_any_robot() {
     );
     let seen = Arc::new(Seen::default());
     let monitor = open(&config_for("monitor", &certs, &dir), &ep);
-    let _subs = watch(&monitor, name, &seen);
+    let layout = Layout {
+        fleet: name.into(),
+        batch: false,
+    };
+    let _subs = watch(&monitor, &layout, &seen);
     let plant = open(&config_for("plant", &certs, &dir), &ep);
     let ctl = open(&config_for("controller", &certs, &dir), &ep);
     let stop = Arc::new(AtomicBool::new(false));
-    let forger = forge(plant, ctl, name.into(), seen.clone(), stop.clone());
+    let forger = forge(plant, ctl, layout, seen.clone(), stop.clone());
     let start = Instant::now();
     let leaked = || {
         seen.forged_states.load(Ordering::Relaxed) > 10
