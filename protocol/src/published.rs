@@ -15,7 +15,7 @@ use crate::codec::{Format, WireMessage};
 /// A node → coordinator report: the messages it published in run `run_id`, per key.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PublishedMsg {
-    /// The node (`plant-<pid>`, `controller-<pid>`).
+    /// The node (`--node-id`, default `plant-<pid>`, `controller-<pid>`).
     pub node: String,
     /// The run counted.
     pub run_id: u64,

@@ -40,7 +40,7 @@ pub struct TapItem {
 /// A plant-sim → recorder batch of copied messages, in the order they were published.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TapMsg {
-    /// The plant-sim node (`plant-<pid>`).
+    /// The plant-sim node (`--node-id`, default `plant-<pid>`).
     pub node: String,
     /// The copies.
     pub items: Vec<TapItem>,
