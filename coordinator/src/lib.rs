@@ -13,6 +13,7 @@
 //! * [`hops`]: the loop's latency budget hop by hop, from the nodes' trace files.
 //! * [`histogram`]: constant-memory latency histograms (percentiles within 0.8 %).
 //! * [`fleet`]: manifest loading and validation (every problem at once, by robot and field).
+//! * [`flood`]: floods against the router in phases, and each phase's cost to the loop.
 //! * [`feasibility`]: the fleet's feasibility report as a table and JSON.
 //! * [`sampled`]: the sampled-data condition per robot (the velocity stage's gain from the
 //!   plant over the reference's tube) and its remedy, funnel floors raised to q_min.
@@ -63,6 +64,7 @@ pub mod compare;
 pub mod export;
 pub mod feasibility;
 pub mod fleet;
+pub mod flood;
 pub mod foxglove;
 pub mod fuzzing;
 pub mod histogram;

@@ -5,9 +5,11 @@
 //!
 //! * [`schema`]: key → message type → JSON Schema and JSON conversion.
 //! * [`writer`]: the recorder (bounded queue + writer thread, flush ≤ 1 s, split, counts).
+//! * [`clocked`]: the same writer on a caller's clock (hours written without waiting).
 //! * [`reader`]: lenient reading and `recover`.
 //! * [`published`]: recorded = published, the nodes' end-of-run counts against the file's.
 
+pub mod clocked;
 pub mod published;
 pub mod reader;
 pub mod schema;

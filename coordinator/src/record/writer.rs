@@ -39,7 +39,8 @@ pub struct RecorderOptions {
     pub compression: Compression,
     /// Start a new file after this many bytes.
     pub split_size: Option<u64>,
-    /// Start a new file after this long.
+    /// Start a new file after this long ([`DEFAULT_SPLIT_DURATION`] by default; `None`: one
+    /// file, whose chunk index grows in memory for as long as the run lasts).
     pub split_duration: Option<Duration>,
     /// Queue capacity (messages); a full queue drops and counts.
     pub queue: usize,
@@ -61,7 +62,7 @@ impl Default for RecorderOptions {
         Self {
             compression: Compression::Zstd,
             split_size: None,
-            split_duration: None,
+            split_duration: Some(DEFAULT_SPLIT_DURATION),
             queue: 1 << 16,
             queue_bytes: 256 << 20,
             chunk_size: 1 << 20,
@@ -177,17 +178,17 @@ pub struct EncodedSchema {
 
 /// What an item is: a wire payload of a fleet key, or a message encoded already, with its
 /// schema and log time (ns).
-enum What {
+pub(super) enum What {
     Wire(Kind),
     Encoded(Arc<EncodedSchema>, u64),
 }
 
-struct Item {
-    what: What,
-    key: String,
-    encoding: zenoh::bytes::Encoding,
-    bytes: Vec<u8>,
-    received_ns: u64,
+pub(super) struct Item {
+    pub(super) what: What,
+    pub(super) key: String,
+    pub(super) encoding: zenoh::bytes::Encoding,
+    pub(super) bytes: Vec<u8>,
+    pub(super) received_ns: u64,
 }
 
 #[derive(Default)]
@@ -306,10 +307,10 @@ pub struct Recorder {
 }
 
 #[derive(Default)]
-struct WriterTotals {
-    files: Vec<PathBuf>,
-    written: BTreeMap<String, u64>,
-    rejected: BTreeMap<String, u64>,
+pub(super) struct WriterTotals {
+    pub(super) files: Vec<PathBuf>,
+    pub(super) written: BTreeMap<String, u64>,
+    pub(super) rejected: BTreeMap<String, u64>,
 }
 
 impl Recorder {
@@ -317,7 +318,7 @@ impl Recorder {
     /// extension). The file is created at once, so an unwritable path fails here.
     pub fn start(path: &Path, fleet: &str, opts: RecorderOptions) -> Result<Recorder, RecordError> {
         let (tx, rx) = sync_channel(opts.queue.max(1));
-        let first = open(path, &opts)?;
+        let first = open(path, &opts, Duration::ZERO)?;
         let path = path.to_path_buf();
         let queued_bytes = Arc::new(AtomicU64::new(0));
         let max_bytes = opts.queue_bytes.max(1);
@@ -403,7 +404,8 @@ struct Open {
     channels: BTreeMap<String, u16>,
     schemas: BTreeMap<Kind, u16>,
     encoded_schemas: BTreeMap<String, u16>,
-    opened: Instant,
+    /// When the file was opened, on the writer's clock.
+    opened: Duration,
     bytes: u64,
     seq: u32,
 }
@@ -423,7 +425,7 @@ fn numbered(path: &Path, n: usize) -> PathBuf {
     path.with_file_name(format!("{stem}.{n}.{ext}"))
 }
 
-fn open(path: &Path, opts: &RecorderOptions) -> Result<Open, RecordError> {
+fn open(path: &Path, opts: &RecorderOptions, now: Duration) -> Result<Open, RecordError> {
     let file = File::create(path).map_err(|e| RecordError::Io {
         path: path.to_path_buf(),
         source: e,
@@ -459,7 +461,7 @@ fn open(path: &Path, opts: &RecorderOptions) -> Result<Open, RecordError> {
         channels: BTreeMap::new(),
         schemas: BTreeMap::new(),
         encoded_schemas: BTreeMap::new(),
-        opened: Instant::now(),
+        opened: now,
         bytes: 0,
         seq: 0,
     })
@@ -488,13 +490,8 @@ fn write_loop(
     queued_bytes: &AtomicU64,
 ) -> Result<WriterTotals, RecordError> {
     let mut totals = WriterTotals::default();
-    let mut w = Writing {
-        base,
-        cur: first,
-        file_no: 0,
-        opts,
-    };
-    let mut last_flush = Instant::now();
+    let mut w = Writing::new(base, first, opts);
+    let started = Instant::now();
     'run: loop {
         let mut item = match rx.recv_timeout(Duration::from_millis(200)) {
             Ok(i) => Some(i),
@@ -504,46 +501,95 @@ fn write_loop(
         // write what queued, then sleep a pace: one wake-up per pace, not per message
         while let Some(it) = item.take() {
             queued_bytes.fetch_sub(it.bytes.len() as u64, Ordering::Relaxed);
-            w.write(it, &mut totals)?;
+            w.write(it, started.elapsed(), &mut totals)?;
             item = match rx.try_recv() {
                 Ok(i) => Some(i),
                 Err(TryRecvError::Empty) => None,
                 Err(TryRecvError::Disconnected) => break 'run,
             };
         }
-        if last_flush.elapsed() >= Duration::from_millis(500) {
-            let cur = &mut w.cur;
-            cur.writer.flush().map_err(|e| RecordError::Mcap {
-                path: cur.path.clone(),
-                source: e,
-            })?;
-            last_flush = Instant::now();
-        }
+        w.flush_if_due(started.elapsed())?;
         std::thread::sleep(WRITER_PACE);
     }
-    close(w.cur, &mut totals)?;
+    w.close(&mut totals)?;
     Ok(totals)
 }
 
-/// The file being written and what splitting needs.
-struct Writing {
+/// How often the writer ends its chunk and flushes the file (a SIGKILLed recorder leaves a
+/// file readable up to the last flush); every flush is one more chunk index in the summary.
+pub const FLUSH_EVERY: Duration = Duration::from_millis(500);
+
+/// The default `split_duration` of a recording ([`RecorderOptions::default`], `coordinator
+/// run --split-duration`): the MCAP writer keeps every chunk's index until its file is
+/// finished, so one file of a long run grows the recorder's memory without bound
+/// (docs/fleet-scale.md, "Recorder memory"); a new file every so often bounds it.
+pub const DEFAULT_SPLIT_DURATION: Duration = Duration::from_secs(120);
+
+/// The file being written and what splitting needs. Its clock (`now`, the time since the
+/// recorder started) is given by the caller: the writer thread's wall clock, or a simulated
+/// one ([`super::clocked::ClockedWriter`]).
+pub(super) struct Writing {
     base: PathBuf,
     cur: Open,
     file_no: usize,
     opts: RecorderOptions,
+    last_flush: Duration,
 }
 
 impl Writing {
-    /// Writes one item, opening the next split file first when the current one is full.
-    fn write(&mut self, it: Item, totals: &mut WriterTotals) -> Result<(), RecordError> {
+    fn new(base: PathBuf, first: Open, opts: RecorderOptions) -> Writing {
+        let last_flush = first.opened;
+        Writing {
+            base,
+            cur: first,
+            file_no: 0,
+            opts,
+            last_flush,
+        }
+    }
+
+    /// Opens the first file of a recording into `path`.
+    pub(super) fn create(
+        path: &Path,
+        opts: RecorderOptions,
+        now: Duration,
+    ) -> Result<Writing, RecordError> {
+        let first = open(path, &opts, now)?;
+        Ok(Writing::new(path.to_path_buf(), first, opts))
+    }
+
+    /// Ends the chunk and flushes the file if [`FLUSH_EVERY`] has passed since the last.
+    pub(super) fn flush_if_due(&mut self, now: Duration) -> Result<(), RecordError> {
+        if now.saturating_sub(self.last_flush) < FLUSH_EVERY {
+            return Ok(());
+        }
+        let cur = &mut self.cur;
+        cur.writer.flush().map_err(|e| cur.err(e))?;
+        self.last_flush = now;
+        Ok(())
+    }
+
+    /// Finishes the current file (summary and footer).
+    pub(super) fn close(self, totals: &mut WriterTotals) -> Result<(), RecordError> {
+        close(self.cur, totals)
+    }
+
+    /// Writes one item at `now`, opening the next split file first when the current one is
+    /// full (by size) or old enough (by duration).
+    pub(super) fn write(
+        &mut self,
+        it: Item,
+        now: Duration,
+        totals: &mut WriterTotals,
+    ) -> Result<(), RecordError> {
         let opts = &self.opts;
         let split = opts.split_size.is_some_and(|s| self.cur.bytes >= s)
             || opts
                 .split_duration
-                .is_some_and(|d| self.cur.opened.elapsed() >= d);
+                .is_some_and(|d| now.saturating_sub(self.cur.opened) >= d);
         if split {
             self.file_no += 1;
-            let next = open(&numbered(&self.base, self.file_no), opts)?;
+            let next = open(&numbered(&self.base, self.file_no), opts, now)?;
             close(std::mem::replace(&mut self.cur, next), totals)?;
         }
         let kind = match &it.what {
@@ -556,18 +602,7 @@ impl Writing {
         let cur = &mut self.cur;
         match kind.to_json(&it.encoding, &it.bytes) {
             Ok((t, json)) => {
-                let schema = match cur.schemas.get(&kind) {
-                    Some(id) => *id,
-                    None => {
-                        let schema = serde_json::to_vec(&kind.json_schema()).unwrap_or_default();
-                        let id = cur
-                            .writer
-                            .add_schema(&kind.schema_name(), "jsonschema", &schema)
-                            .map_err(|e| cur.err(e))?;
-                        cur.schemas.insert(kind, id);
-                        id
-                    }
-                };
+                let schema = cur.schema(kind)?;
                 let channel = cur.channel(&it.key, schema, "json")?;
                 // log time = the message's run time; publish time = receipt
                 let log_time = t
@@ -618,6 +653,20 @@ impl Open {
             path: self.path.clone(),
             source: e,
         }
+    }
+
+    /// The id of `kind`'s JSON schema, added the first time.
+    fn schema(&mut self, kind: Kind) -> Result<u16, RecordError> {
+        if let Some(id) = self.schemas.get(&kind) {
+            return Ok(*id);
+        }
+        let schema = serde_json::to_vec(&kind.json_schema()).unwrap_or_default();
+        let id = self
+            .writer
+            .add_schema(&kind.schema_name(), "jsonschema", &schema)
+            .map_err(|e| self.err(e))?;
+        self.schemas.insert(kind, id);
+        Ok(id)
     }
 
     /// The id of `key`'s channel, added with `schema` and `encoding` the first time.

@@ -40,7 +40,8 @@ pub struct RunOptions {
     pub compression: Compression,
     /// Start a new recording file after this many bytes.
     pub split_size: Option<u64>,
-    /// Start a new recording file after this many seconds.
+    /// Start a new recording file after this many seconds (`None`: one file; the command
+    /// line's default is [`crate::record::writer::DEFAULT_SPLIT_DURATION`]).
     pub split_duration: Option<f64>,
     /// Recorder queue capacity (messages).
     pub record_queue: usize,

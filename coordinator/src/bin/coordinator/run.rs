@@ -59,9 +59,13 @@ pub struct RunArgs {
     /// Start a new recording file after this many bytes.
     #[arg(long)]
     pub split_size: Option<u64>,
-    /// Start a new recording file after this many seconds.
-    #[arg(long)]
-    pub split_duration: Option<f64>,
+    /// Start a new recording file after this many seconds (0: one file). The MCAP writer
+    /// keeps every chunk's index in memory until its file is finished, so one file of a long
+    /// run grows the recorder without bound; a new file every two minutes bounds it
+    /// (docs/fleet-scale.md, "Recorder memory"). `analyze`, `export` and the Python
+    /// `read_run` read the split files as one run.
+    #[arg(long, default_value_t = coordinator::record::writer::DEFAULT_SPLIT_DURATION.as_secs_f64())]
+    pub split_duration: f64,
     /// Recorder queue capacity (messages); when full, messages are dropped and counted.
     #[arg(long, default_value_t = 1 << 16)]
     pub record_queue: usize,
@@ -118,7 +122,7 @@ impl From<RunArgs> for RunOptions {
             stall_timeout: a.stall_timeout,
             compression: a.compression.into(),
             split_size: a.split_size,
-            split_duration: a.split_duration,
+            split_duration: Some(a.split_duration).filter(|d| *d > 0.0),
             record_queue: a.record_queue,
             verdict: a.verdict.into(),
             no_preflight: a.no_preflight,
