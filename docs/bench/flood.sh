@@ -7,14 +7,15 @@
 # Per phase: the loop's deadline misses and round-trip p99 (from the run's recording, by
 # receipt time), the router's and the flooder's CPU (% of one core).
 # usage: docs/bench/flood.sh OUT_DIR    env: PHASE_SECS=10 ROUNDS=2 RATE=10000
-#        BIN=target/release (or target/debug) MANIFEST=deploy/fleets/demo.toml
+#        BIN=target/release (or target/debug) MANIFEST=deploy/fleets/demo.toml DT=0.005
 # The fleet's laws run in a controller process (controller = "separate"), so the loop
-# crosses the router twice a tick. Prints the Markdown table.
+# crosses the router twice a tick; DT sets its period (at 1 kHz that loop misses most deadlines
+# through a TLS router on a 2-core machine even without a flood). Prints the Markdown table.
 set -euo pipefail
 out=${1:?usage: flood.sh OUT_DIR}
 root=$(cd "$(dirname "$0")/../.." && pwd)
 bin=${BIN:-$root/target/release}
-phase_secs=${PHASE_SECS:-10}; rounds=${ROUNDS:-2}; rate=${RATE:-10000}
+phase_secs=${PHASE_SECS:-10}; rounds=${ROUNDS:-2}; rate=${RATE:-10000}; dt=${DT:-0.005}
 manifest=${MANIFEST:-$root/deploy/fleets/demo.toml}
 rm -rf "$out"; mkdir -p "$out"
 "$root/deploy/security/make-certs.sh" "$out/certs" > "$out/make-certs.log" 2>&1
@@ -27,7 +28,7 @@ duration=$((lead + nphases * phase_secs + 5))
 fleet=$(sed -n 's/^name = "\(.*\)"/\1/p' "$manifest" | head -1)
 robot=$(sed -n 's/^id = "\(.*\)"/\1/p' "$manifest" | head -1)
 sed -e "s/^duration = .*/duration = $duration.0/" -e 's/^controller = .*/controller = "separate"/' \
-  -e 's/^mode = .*/mode = "realtime"/' "$manifest" > "$out/fleet.toml"
+  -e 's/^mode = .*/mode = "realtime"/' -e "s/^dt = .*/dt = $dt/" "$manifest" > "$out/fleet.toml"
 port=$((24000 + RANDOM % 2000)); ep=quic/localhost:$port
 retry=(--cfg 'connect/timeout_ms:{client: 60000}' --cfg 'connect/retry:{period_init_ms: 100, period_max_ms: 500}')
 pids=()
