@@ -30,7 +30,8 @@ pub struct Args {
     #[arg(long, default_value = "zstd")]
     pub compression: String,
     /// Start a new recording file every this many seconds (the coordinator's
-    /// `--split-duration`; a file's chunk index stays in memory until the file is finished).
+    /// `--split-duration`, every 120 s when not given, 0 for one file; a file's chunk index
+    /// stays in memory until the file is finished).
     #[arg(long)]
     pub split_duration: Option<f64>,
     /// Lockstep run length (simulated s).
