@@ -95,3 +95,71 @@ pub fn table(figs: &[PhaseFigures]) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::RecordedMessage;
+
+    fn state(robot: &str, seq: u64, misses: u64, rtt_us: u64, at_ns: u64) -> RecordedMessage {
+        let s = StateMsg {
+            robot: robot.into(),
+            run_id: 1,
+            seq,
+            t: seq as f64 * 1e-3,
+            x: vec![0.0],
+            v: vec![0.0],
+            d: vec![],
+            u_applied: vec![],
+            deadline_misses: misses,
+            clamps: 0,
+            rtt_ns: rtt_us * 1000,
+            late_rtt_ns: 0,
+            tick_late_ns: 0,
+        };
+        RecordedMessage {
+            topic: format!("ppc/f/robot/{robot}/state"),
+            schema_name: "ppc.State/v1".into(),
+            schema: vec![],
+            schema_encoding: "jsonschema".into(),
+            message_encoding: "json".into(),
+            log_time: 0,
+            publish_time: at_ns,
+            data: serde_json::to_vec(&s).unwrap(),
+        }
+    }
+
+    fn phase(phase: Phase, start_ns: u64, end_ns: u64) -> PhaseRecord {
+        PhaseRecord {
+            phase,
+            start_ns,
+            end_ns,
+            sent: 1000,
+            replies: 0,
+            flooder_cpu_s: 0.5,
+            router_cpu_s: Some(0.25),
+        }
+    }
+
+    /// States are assigned to phases by receipt time, misses are each robot's counter
+    /// differenced within the phase, and CPU shares are per second of the phase.
+    #[test]
+    fn each_phase_counts_its_own_states_and_misses() {
+        let s = 1_000_000_000u64;
+        let mut run = Recording::default();
+        for (k, at) in [(0u64, 0), (1, s / 2), (2, s + 1), (3, 2 * s - 1)].into_iter() {
+            // robot a misses once in the first phase, twice in the second; b never
+            let misses = [0, 1, 1, 3][k as usize];
+            run.messages.push(state("a", k, misses, 100 * (k + 1), at));
+            run.messages.push(state("b", k, 7, 50, at));
+        }
+        let phases = [phase(Phase::None, 0, s), phase(Phase::Denied, s, 2 * s)];
+        let f = figures(&run, &phases);
+        assert_eq!((f[0].ticks, f[0].misses), (4, 1), "{:?}", f[0]);
+        assert_eq!((f[1].ticks, f[1].misses), (4, 2), "{:?}", f[1]);
+        let p99 = f[1].rtt_p99_us.unwrap();
+        assert!((p99 - 400.0).abs() < 4.0, "p99 {p99}");
+        assert_eq!(f[1].router_cpu_pct, Some(25.0));
+        assert_eq!((f[1].flooder_cpu_pct, f[1].sent_per_s), (50.0, 1000.0));
+    }
+}

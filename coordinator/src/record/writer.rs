@@ -1,7 +1,9 @@
 //! The MCAP recorder: a bounded queue in front of a writer thread, so the Zenoh receive path
 //! only copies bytes. The thread decodes each payload, writes it as JSON on the channel of its
 //! key expression, flushes a complete chunk at least every second (a SIGKILLed recorder
-//! leaves a file readable up to the last flush), and splits files by size or duration.
+//! leaves a file readable up to the last flush), and splits files by size or duration (every
+//! [`DEFAULT_SPLIT_DURATION`] by default: the MCAP writer keeps each chunk's index until its
+//! file is finished). [`super::clocked`] drives the same writing on a caller's clock.
 
 use std::collections::BTreeMap;
 use std::fs::File;
