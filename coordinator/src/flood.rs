@@ -5,7 +5,8 @@
 //! * [`send`]: the flooder: phases of no flood, denied commands, allowed status queries, and
 //!   a busy loop burning the CPU the flooder used (the control), with the router's and the
 //!   flooder's CPU time per phase (`/proc`).
-//! * [`figures`]: per phase, the loop's deadline misses, its round-trip p99 and the CPU shares.
+//! * [`figures`](mod@figures): per phase, the loop's deadline misses, its round-trip p99 and
+//!   the CPU shares.
 
 pub mod figures;
 pub mod send;

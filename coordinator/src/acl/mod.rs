@@ -6,7 +6,8 @@
 //! * [`identities`]: the fleet's nodes as the plan starts them (one plant-sim and at most one
 //!   controller per host), each with its certificate common name ([`cn`]), its node id on
 //!   the wire (`--node-id`) and its robots.
-//! * [`rules`]: the router's `access_control` section for them (JSON).
+//! * `rules` ([`access_control`], [`router_config`]): the router's `access_control` section for
+//!   them (JSON).
 //! * [`TapScope`]: what a plant node's tap may carry (the coordinator's check of what the
 //!   router cannot see inside it).
 //! * [`files`]: the files to write: `router.json5`, `<cn>.json5` per node and
