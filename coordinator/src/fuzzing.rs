@@ -32,13 +32,19 @@ fn one<T: WireMessage>(enc: &Encoding, bytes: &[u8]) {
     }
 }
 
-/// The wire target. `data[0]` picks the encoding the payload `data[1..]` arrives with (its
-/// own type's, another type's, a wrong version, none); every decoder then gets it.
-pub fn wire_decode(data: &[u8]) {
-    let Some((&sel, payload)) = data.split_first() else {
-        return;
-    };
-    let encodings = [
+/// `enc` with its schema version replaced by 99, a version no build speaks (the type's own
+/// version may be any number: State is at v2).
+pub fn wrong_version(enc: &Encoding) -> Encoding {
+    let s = enc.to_string();
+    let base = s.rfind("/v").map_or(s.as_str(), |i| &s[..i]);
+    Encoding::from(format!("{base}/v99"))
+}
+
+/// The encodings a wire payload may arrive with, in the order the selector byte of
+/// [`wire_decode`]'s input (and of [`wire_seeds`]) picks them: every type's own, a wrong
+/// schema version, none.
+pub fn wire_encodings() -> [Encoding; 12] {
+    [
         StateMsg::encoding(),
         CmdMsg::encoding(),
         TelemetryMsg::encoding(),
@@ -49,9 +55,18 @@ pub fn wire_decode(data: &[u8]) {
         CmdBatchMsg::encoding(),
         TelemetryBatchMsg::encoding(),
         RobotConfig::encoding(),
-        Encoding::from(StateMsg::encoding().to_string().replace("/v1", "/v2")),
+        wrong_version(&StateMsg::encoding()),
         Encoding::default(),
-    ];
+    ]
+}
+
+/// The wire target. `data[0]` picks the encoding the payload `data[1..]` arrives with (its
+/// own type's, another type's, a wrong version, none); every decoder then gets it.
+pub fn wire_decode(data: &[u8]) {
+    let Some((&sel, payload)) = data.split_first() else {
+        return;
+    };
+    let encodings = wire_encodings();
     let enc = &encodings[sel as usize % encodings.len()];
     one::<StateMsg>(enc, payload);
     one::<CmdMsg>(enc, payload);
@@ -289,6 +304,20 @@ mod tests {
             &wire_seeds()[5][1..]
         )
         .is_some_and(|r| r.is_ok()));
+    }
+
+    #[test]
+    fn the_wrong_version_is_refused_for_every_type_whatever_its_own_version() {
+        let encs = wire_encodings();
+        assert_eq!(encs.len(), 12);
+        let seed = &wire_seeds()[0][1..];
+        let wrong = wrong_version(&StateMsg::encoding());
+        assert_ne!(wrong, StateMsg::encoding());
+        assert!(StateMsg::decode(&wrong, seed).is_err(), "{wrong}");
+        assert_eq!(
+            wrong_version(&CmdMsg::encoding()).to_string(),
+            CmdMsg::encoding().to_string().replace("/v1", "/v99")
+        );
     }
 
     #[test]

@@ -1,5 +1,5 @@
 //! `flood send`: floods a fleet's router in phases (none, denied commands, allowed status
-//! queries, a busy-loop control), one JSON line per phase on stdout; `flood table`: each
+//! queries, a busy-loop control, garbage on the loop keys), one JSON line per phase on stdout; `flood table`: each
 //! phase's loop misses, round-trip p99 and CPU shares from the run's recording, as Markdown.
 //! docs/bench/flood.sh runs both; the library is `coordinator::flood`.
 
@@ -29,7 +29,7 @@ enum Cmd {
         /// The robot whose command key the denied puts go to.
         #[arg(long)]
         robot: String,
-        /// Phases in order (none, denied, queries, busy), comma-separated.
+        /// Phases in order (none, denied, queries, busy, garbage), comma-separated.
         #[arg(
             long,
             value_delimiter = ',',
@@ -42,6 +42,10 @@ enum Cmd {
         /// Messages (puts or queries) per second in a flood phase.
         #[arg(long, default_value_t = 10_000.0)]
         rate: f64,
+        /// The robots whose loop keys the garbage phase puts on (comma-separated; default:
+        /// --robot).
+        #[arg(long, value_delimiter = ',')]
+        garbage_robots: Vec<String>,
         /// The router's pid (its CPU time per phase is reported).
         #[arg(long)]
         router_pid: Option<u32>,
@@ -67,6 +71,7 @@ fn main() -> anyhow::Result<()> {
             phases,
             phase_secs,
             rate,
+            garbage_robots,
             router_pid,
             zenoh,
         } => {
@@ -74,14 +79,20 @@ fn main() -> anyhow::Result<()> {
             let session = zenoh::open(config)
                 .wait()
                 .map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+            let keys =
+                protocol::FleetKeys::new(&fleet).map_err(|e| anyhow::anyhow!("--fleet: {e}"))?;
+            let garbage_robots = if garbage_robots.is_empty() {
+                vec![robot.clone()]
+            } else {
+                garbage_robots
+            };
             let spec = FloodSpec {
                 phases,
                 phase: Duration::from_secs_f64(phase_secs),
                 rate,
                 denied_key: protocol::keys::robot_key(&fleet, &robot, protocol::RobotLeaf::Cmd),
-                query_key: protocol::FleetKeys::new(&fleet)
-                    .map_err(|e| anyhow::anyhow!("--fleet: {e}"))?
-                    .status(),
+                query_key: keys.status(),
+                garbage_keys: coordinator::flood::garbage::garbage_keys(&keys, &garbage_robots),
                 router_pid,
             };
             run_phases(&session, &spec, |r| {

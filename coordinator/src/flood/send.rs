@@ -2,7 +2,8 @@
 //! `denied`: commands put on a key the session's certificate may not put on (the router's
 //! ACL drops them); `queries`: status queries the certificate may send; `busy`: no traffic,
 //! a busy loop using the CPU share the flooder itself used in its flood phases so far (so a
-//! flood's cost to the loop is told apart from the CPU it takes on a small machine); `none`.
+//! flood's cost to the loop is told apart from the CPU it takes on a small machine);
+//! `garbage`: mutated messages on the fleet's loop keys ([`super::garbage`]); `none`.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -27,6 +28,8 @@ pub enum Phase {
     Queries,
     /// A busy loop, no traffic.
     Busy,
+    /// Mutated messages on the fleet's loop keys.
+    Garbage,
 }
 
 impl std::str::FromStr for Phase {
@@ -37,6 +40,7 @@ impl std::str::FromStr for Phase {
             "denied" => Phase::Denied,
             "queries" => Phase::Queries,
             "busy" => Phase::Busy,
+            "garbage" => Phase::Garbage,
             _ => return Err(FloodError::Phase(s.to_string())),
         })
     }
@@ -55,6 +59,8 @@ pub struct FloodSpec {
     pub denied_key: String,
     /// What `queries` asks (`ppc/<fleet>/status`).
     pub query_key: String,
+    /// Where `garbage` puts go ([`super::garbage::garbage_keys`]).
+    pub garbage_keys: Vec<String>,
     /// The router's process, whose CPU time each phase reports.
     pub router_pid: Option<u32>,
 }
@@ -119,11 +125,13 @@ pub fn run_phases(
                 busy(until, flood_share);
                 0
             }
-            Phase::Denied | Phase::Queries => flood(session, spec, phase, until, &replies)?,
+            Phase::Denied | Phase::Queries | Phase::Garbage => {
+                flood(session, spec, phase, until, &replies)?
+            }
         };
         let end_ns = node_runtime::node::unix_now_ns();
         let cpu = cpu_seconds(None).zip(cpu0).map_or(0.0, |(b, a)| b - a);
-        if matches!(phase, Phase::Denied | Phase::Queries) {
+        if matches!(phase, Phase::Denied | Phase::Queries | Phase::Garbage) {
             flood_share = flood_share.max(cpu / spec.phase.as_secs_f64());
         }
         let rec = PhaseRecord {
@@ -165,6 +173,7 @@ fn flood(
         .encoding(CmdMsg::encoding())
         .wait()
         .map_err(zerr)?;
+    let mut garbage = super::garbage::Garbage::new(spec.garbage_keys.clone(), 0x9e37_79b9);
     let start = Instant::now();
     let mut sent = 0u64;
     while Instant::now() < until {
@@ -172,6 +181,10 @@ fn flood(
         while sent < due {
             if phase == Phase::Denied {
                 publisher.put(cmd.clone()).wait().map_err(zerr)?;
+            } else if phase == Phase::Garbage {
+                if let Some((key, enc, bytes)) = garbage.next_put() {
+                    session.put(key, bytes).encoding(enc).wait().map_err(zerr)?;
+                }
             } else {
                 let r = replies.clone();
                 session

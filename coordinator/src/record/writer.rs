@@ -444,6 +444,9 @@ fn open(path: &Path, opts: &RecorderOptions, now: Duration) -> Result<Open, Reco
     let mut writer = mcap::WriteOptions::new()
         .compression(compression)
         .chunk_size(Some(opts.chunk_size))
+        // zstd in the writer's own thread: mcap's default of one worker per physical core
+        // takes CPU from the loop's threads and allocates a ~20 MiB context per file
+        .compression_threads(0)
         .profile("")
         .library(concat!("ppc-fleet ", env!("CARGO_PKG_VERSION")))
         .create(BufWriter::new(file))

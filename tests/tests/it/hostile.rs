@@ -35,7 +35,7 @@ impl Bytes {
 /// The garbage for one key: (encoding, payload) pairs.
 fn garbage_for(key: &str, good: (Encoding, Vec<u8>), rng: &mut Bytes) -> Vec<(Encoding, Vec<u8>)> {
     let (enc, bytes) = good;
-    let wrong_version = Encoding::from(enc.to_string().replace("/v1", "/v99"));
+    let wrong_version = coordinator::fuzzing::wrong_version(&enc);
     let len = 1 + rng.next() as usize % 200;
     let mut v = vec![
         (enc.clone(), rng.take(len)),
