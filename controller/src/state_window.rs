@@ -13,8 +13,15 @@
 //!   re-send of the unanswered state), so the last tick answered + 1 + ⌊elapsed /
 //!   [`LOCKSTEP_RESEND`]⌋ (from the Start before the first answer of a run), plus
 //!   [`SLACK_TICKS`];
-//! * realtime without the Start (a controller restarted mid-run): the last tick answered
-//!   plus one tick per dt since, plus the clock slack.
+//! * realtime without the Start (a controller restarted mid-run): the plant's schedule as
+//!   the answered states show it — the earliest `answered at − seq·dt` seen, which the least
+//!   delayed state gives — plus one tick per dt since, plus the clock slack. A state that came
+//!   late (a stalled host, a congested link) moves nothing, so the on-time ones after it are
+//!   admitted; anchoring on the last answer instead refused every state for good once the
+//!   answer it was anchored on had come late (found by the soak: a restarted controller's
+//!   robots stayed in their safe stop). The anchor moves earlier by at most
+//!   [`ANCHOR_DRIFT_MAX`] in all, so forged states admitted at the window's edge cannot
+//!   widen it step by step.
 //!
 //! Before anything of a run is known (a controller restarted in the middle of a lockstep
 //! run, or of a realtime run before its first answer) the first state is believed: the gap
@@ -34,6 +41,12 @@ pub const LOCKSTEP_RESEND: Duration = Duration::from_millis(50);
 
 /// Ticks admitted beyond the bound, for rounding.
 pub const SLACK_TICKS: u64 = 2;
+
+/// How much earlier than the first answer's, in all, the schedule of a realtime run whose
+/// Start this controller did not see may be put by later answers: the most a state answered
+/// first may have been delayed by (a stall, a congested link). A forger can take the window
+/// this far ahead of the schedule, and no further.
+pub const ANCHOR_DRIFT_MAX: Duration = Duration::from_millis(500);
 
 /// What this controller saw of a run's Start (`ppc/<fleet>/run`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,6 +68,8 @@ pub struct StateWindow {
     dt: Duration,
     mode: Mode,
     last: Option<(u64, u64, Instant)>,
+    /// Realtime without the Start: run id, the first answer's `at − seq·dt`, the earliest.
+    schedule: Option<(u64, Instant, Instant)>,
 }
 
 /// The clock of one check: this host's monotonic and Unix time, read once.
@@ -87,6 +102,7 @@ impl StateWindow {
             dt: Duration::from_secs_f64(dt.max(1e-9)),
             mode,
             last: None,
+            schedule: None,
         }
     }
 
@@ -104,8 +120,17 @@ impl StateWindow {
                 Some(ticks_in(since_t0, self.dt) + slack)
             }
             (Mode::Realtime, None, Some((_, seq, at))) => {
-                let ahead = ticks_in(now.instant.saturating_duration_since(at), self.dt);
-                Some(seq.saturating_add(ahead + 1 + slack))
+                match self.schedule.filter(|a| a.0 == run_id) {
+                    Some((_, _, t0)) => {
+                        let since = now.instant.saturating_duration_since(t0);
+                        Some(ticks_in(since, self.dt) + 1 + slack)
+                    }
+                    // `at − seq·dt` before this process's clock began: from the last answer
+                    None => {
+                        let ahead = ticks_in(now.instant.saturating_duration_since(at), self.dt);
+                        Some(seq.saturating_add(ahead + 1 + slack))
+                    }
+                }
             }
             (Mode::Lockstep, _, Some((_, seq, at))) => {
                 let silent = now.instant.saturating_duration_since(at);
@@ -141,6 +166,20 @@ impl StateWindow {
         if newer {
             self.last = Some((run_id, seq, at));
         }
+        let Some(t0) = self
+            .dt
+            .checked_mul(u32::try_from(seq).unwrap_or(u32::MAX))
+            .and_then(|d| at.checked_sub(d))
+        else {
+            return;
+        };
+        self.schedule = match self.schedule.filter(|a| a.0 == run_id) {
+            None => Some((run_id, t0, t0)),
+            Some((_, first, earliest)) => {
+                let floor = first.checked_sub(ANCHOR_DRIFT_MAX).unwrap_or(first);
+                Some((run_id, first, earliest.min(t0).max(floor)))
+            }
+        };
     }
 }
 
@@ -187,8 +226,8 @@ mod tests {
     }
 
     #[test]
-    fn realtime_without_the_start_counts_from_the_last_answer() {
-        let base = Now::read();
+    fn realtime_without_the_start_counts_from_the_answered_schedule() {
+        let base = at(Now::read(), 10_000);
         let mut w = StateWindow::new(0.002, Mode::Realtime);
         assert_eq!(
             w.newest(7, None, base),
@@ -199,6 +238,36 @@ mod tests {
         // 20 ms later: 10 ticks of 2 ms, one more, the 2 ms-ticks of the 5 ms slack, 2
         assert_eq!(w.newest(7, None, at(base, 20)), Some(1000 + 10 + 1 + 2 + 2));
         assert!(w.admits(7, 1 << 40, None, at(base, 20)).is_err());
+    }
+
+    #[test]
+    fn realtime_without_the_start_a_late_answer_does_not_shut_out_the_on_time_states() {
+        // tick 1000 answered on time; tick 1001 came 40 ms late (a stall), and then tick 1030
+        // on time: anchored on the late answer, 1030 was refused, and so was every tick after
+        let base = at(Now::read(), 10_000);
+        let mut w = StateWindow::new(0.002, Mode::Realtime);
+        w.answered(7, 1000, base.instant);
+        w.answered(7, 1001, at(base, 2 + 40).instant);
+        assert_eq!(w.admits(7, 1030, None, at(base, 60)), Ok(()));
+        assert!(w.admits(7, 1040, None, at(base, 60)).is_err());
+    }
+
+    #[test]
+    fn realtime_without_the_start_forged_edges_move_the_schedule_at_most_the_drift_bound() {
+        // the first answer came 200 ms late; on-time states pull the schedule 200 ms earlier,
+        // forged states at the window's edge pull it no further than ANCHOR_DRIFT_MAX in all
+        let base = at(Now::read(), 10_000);
+        let mut w = StateWindow::new(0.001, Mode::Realtime);
+        w.answered(7, 1000, base.instant);
+        for k in 1..=2000u64 {
+            let now = at(base, k);
+            let edge = w.newest(7, None, now).expect("anchored");
+            w.answered(7, edge, now.instant);
+        }
+        let now = at(base, 2000);
+        let drift = ticks_in(ANCHOR_DRIFT_MAX, Duration::from_millis(1));
+        let newest = w.newest(7, None, now).expect("anchored");
+        assert_eq!(newest, 1000 + 2000 + drift + 1 + 5 + 2);
     }
 
     #[test]

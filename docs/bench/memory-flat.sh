@@ -23,12 +23,14 @@ sed -e "s/^duration = .*/duration = $duration.0/" -e 's/^controller = .*/control
 coord=$!
 trap 'kill $coord 2>/dev/null || true' EXIT
 rss() { awk '/^VmRSS/ {print $2}' "/proc/$1/status" 2>/dev/null || echo 0; }
+# the resident set's parts: anonymous (heap, stacks) and file-backed (the binary's pages)
+parts() { awk '/^RssAnon|^RssFile/ {printf "%s%s", sep, $2; sep="\t"}' "/proc/$1/status" 2>/dev/null || printf '0\t0'; }
 name() { cat "/proc/$1/comm" 2>/dev/null || echo gone; }
-: > "$out/rss.tsv"   # minute, pid, name, RSS (KiB)
+: > "$out/rss.tsv"   # minute, pid, name, RSS, RssAnon, RssFile (KiB)
 for m in $(seq 1 "$minutes"); do
   sleep "$period"
   for p in $coord $(pgrep -P "$coord" || true); do
-    printf '%s\t%s\t%s\t%s\n' "$m" "$p" "$(name "$p")" "$(rss "$p")" >> "$out/rss.tsv"
+    printf '%s\t%s\t%s\t%s\t%s\n' "$m" "$p" "$(name "$p")" "$(rss "$p")" "$(parts "$p")" >> "$out/rss.tsv"
   done
 done
 wait "$coord" || echo "coordinator exit $? (see $out/coordinator.err)" >&2
@@ -37,7 +39,7 @@ import sys, collections
 rows = [l.split("\t") for l in open(sys.argv[1]) if l.strip()]
 minutes = int(sys.argv[2]); mid = (minutes + 1) // 2
 by = collections.defaultdict(dict)
-for m, pid, name, kib in rows:
+for m, pid, name, kib, *_ in rows:
     by[(name, pid)][int(m)] = int(kib) / 1024
 print("| process | minute 1 (MiB) | minute %d (MiB) | minute %d (MiB) | growth | largest growth | within 5 %% |" % (mid, minutes))
 print("|---|---|---|---|---|---|---|")
