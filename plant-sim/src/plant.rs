@@ -218,31 +218,13 @@ impl Plant {
         self.ticks
     }
 
-    /// Configuration x.
-    /// The actuator command of a safe stop at the current state: zero velocity for a
-    /// velocity plant; the brake's generalized force −K_b v mapped to the actuators
-    /// (u = B(x)⁻¹ τ) and clamped to their limits for a torque plant. Always finite.
+    /// The actuator command of a safe stop at the current state
+    /// ([`crate::watchdog::safe_stop_input`] of this plant's model, x and v).
     pub fn safe_stop_input(&self, stop: &crate::watchdog::SafeStop) -> Vec<f64> {
-        let n = self.model.dof();
-        match &self.model {
-            PlantModel::Velocity(_) => vec![0.0; n],
-            PlantModel::El(m) => {
-                let mut tau = vec![0.0; n];
-                stop.generalized(self.v.as_slice(), &mut tau);
-                let mut u = vec![0.0; n];
-                m.actuator_input(self.x.as_slice(), &tau, &mut u);
-                for (u, lim) in u.iter_mut().zip(m.tau_limit()) {
-                    *u = if u.is_finite() {
-                        u.clamp(-lim, *lim)
-                    } else {
-                        0.0
-                    };
-                }
-                u
-            }
-        }
+        crate::watchdog::safe_stop_input(&self.model, stop, self.x.as_slice(), self.v.as_slice())
     }
 
+    /// Configuration x.
     pub fn x(&self) -> &DVector<f64> {
         &self.x
     }

@@ -6,6 +6,15 @@
 //! velocity for velocity-driven ones — and leaves it only when a command with a newer
 //! sequence number than any applied before arrives. Stale or reordered commands never get
 //! here: the plant's inbox keeps only commands newer than the one it holds.
+//!
+//! [`SafeStop::for_robot`] chooses a robot's safe stop from its config (the plant node and
+//! `coordinator soak-report` share it), and [`safe_stop_input`] is the actuator command of a
+//! safe stop at a state (x, v) — what [`crate::Plant::safe_stop_input`] applies, and what a
+//! recording's states are checked against.
+
+use protocol::RobotConfig;
+
+use crate::PlantModel;
 
 /// What a tick changed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,6 +106,20 @@ pub enum SafeStop {
 }
 
 impl SafeStop {
+    /// The safe stop of robot `cfg` on `model`: zero velocity for a velocity plant; for a
+    /// torque plant the brake with `cfg.brake`'s gains, or [`SafeStop::default_gains`] of the
+    /// model's input limit and `cfg.v_bar`.
+    pub fn for_robot(cfg: &RobotConfig, model: &PlantModel) -> SafeStop {
+        match model {
+            PlantModel::Velocity(_) => SafeStop::ZeroVelocity,
+            PlantModel::El(_) => SafeStop::Brake(
+                cfg.brake
+                    .clone()
+                    .unwrap_or_else(|| SafeStop::default_gains(model.input_limit(), &cfg.v_bar)),
+            ),
+        }
+    }
+
     /// The default brake gains: K_b,i = τ_max,i / v̄_i, so the brake reaches the actuator
     /// limit exactly at the velocity bound of the funnel design.
     pub fn default_gains(tau_max: &[f64], v_bar: &[f64]) -> Vec<f64> {
@@ -120,6 +143,30 @@ impl SafeStop {
                 }
             }
             SafeStop::ZeroVelocity => out.iter_mut().for_each(|o| *o = 0.0),
+        }
+    }
+}
+
+/// The actuator command of safe stop `stop` at state (`x`, `v`) of `model`: zero velocity
+/// for a velocity plant; the brake's generalized force −K_b v mapped to the actuators
+/// (u = B(x)⁻¹ τ) and clamped to their limits for a torque plant. Always finite.
+pub fn safe_stop_input(model: &PlantModel, stop: &SafeStop, x: &[f64], v: &[f64]) -> Vec<f64> {
+    let n = model.dof();
+    match model {
+        PlantModel::Velocity(_) => vec![0.0; n],
+        PlantModel::El(m) => {
+            let mut tau = vec![0.0; n];
+            stop.generalized(v, &mut tau);
+            let mut u = vec![0.0; n];
+            m.actuator_input(x, &tau, &mut u);
+            for (u, lim) in u.iter_mut().zip(m.tau_limit()) {
+                *u = if u.is_finite() {
+                    u.clamp(-lim, *lim)
+                } else {
+                    0.0
+                };
+            }
+            u
         }
     }
 }

@@ -45,14 +45,7 @@ pub struct RobotRun {
 impl RobotRun {
     pub fn new(index: usize, cfg: RobotConfig, plant: Plant, in_plant: Option<InPlant>) -> Self {
         let n = cfg.dof();
-        let safe = match plant.model() {
-            plant_sim::PlantModel::Velocity(_) => SafeStop::ZeroVelocity,
-            plant_sim::PlantModel::El(_) => {
-                SafeStop::Brake(cfg.brake.clone().unwrap_or_else(|| {
-                    SafeStop::default_gains(plant.model().input_limit(), &cfg.v_bar)
-                }))
-            }
-        };
+        let safe = SafeStop::for_robot(&cfg, plant.model());
         Self {
             index,
             watchdog: Watchdog::new(cfg.run.watchdog_ticks),
