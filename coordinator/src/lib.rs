@@ -30,6 +30,8 @@
 //! * [`preflight`]: before a realtime run, whether this machine keeps the period (tick
 //!   wake-ups, Zenoh round trips) and which period would.
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
+//! * [`soak`]: `coordinator soak-report`: a soak folder's figures (faults' safe-stop latency
+//!   and resumption, every recorded state's consistency, memory per process, drops).
 //! * [`scenario`]: the paper's runs as ready-made configurations.
 //! * [`start_funnel`]: the premise |e(0)| < ρ(0) at t = 0, per robot, axis and stage
 //!   (`check` and `run` refuse a start outside its funnel unless `--allow-outside-funnel`).
@@ -89,6 +91,7 @@ pub mod seq_window;
 pub mod series;
 pub mod session;
 pub mod sim;
+pub mod soak;
 pub mod start_funnel;
 pub mod summary;
 pub mod tui;

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use coordinator::run_summary::RunSummary;
 use node_runtime::ZenohCodec;
-use protocol::StateMsg;
+use protocol::{StateBatchMsg, StateMsg};
 use zenoh::Wait;
 
 /// Generous: process start on a loaded 2-core machine can take seconds.
@@ -216,10 +216,11 @@ pub fn zenoh_args(listen: u16, peers: &[u16]) -> Vec<String> {
     a
 }
 
-/// A test-side Zenoh session that records every state of a fleet, by robot and tick.
+/// A test-side Zenoh session that records every state of a fleet, by robot and tick (per
+/// robot keys, and batch mode's state batches split).
 pub struct StateRecorder {
     _session: zenoh::Session,
-    _sub: zenoh::pubsub::Subscriber<()>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     pub states: Arc<Mutex<BTreeMap<String, BTreeMap<u64, StateMsg>>>>,
 }
 
@@ -234,23 +235,36 @@ impl StateRecorder {
             .wait()
             .expect("open zenoh");
         let states: Arc<Mutex<BTreeMap<String, BTreeMap<u64, StateMsg>>>> = Arc::default();
+        let keep = |st: &Arc<Mutex<BTreeMap<String, BTreeMap<u64, StateMsg>>>>, m: StateMsg| {
+            st.lock()
+                .unwrap()
+                .entry(m.robot.clone())
+                .or_default()
+                .insert(m.seq, m);
+        };
         let st = states.clone();
         let sub = session
             .declare_subscriber(format!("ppc/{fleet}/robot/*/state"))
             .callback(move |s| {
                 if let Ok(m) = StateMsg::decode(s.encoding(), &s.payload().to_bytes()) {
-                    st.lock()
-                        .unwrap()
-                        .entry(m.robot.clone())
-                        .or_default()
-                        .insert(m.seq, m);
+                    keep(&st, m);
                 }
             })
             .wait()
             .expect("subscribe");
+        let st = states.clone();
+        let batches = session
+            .declare_subscriber(format!("ppc/{fleet}/batch/*/state"))
+            .callback(move |s| {
+                if let Ok(b) = StateBatchMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                    b.states.into_iter().for_each(|m| keep(&st, m));
+                }
+            })
+            .wait()
+            .expect("subscribe batches");
         StateRecorder {
             _session: session,
-            _sub: sub,
+            _subs: vec![sub, batches],
             states,
         }
     }

@@ -20,5 +20,6 @@ mod reliability;
 mod replay;
 mod scale;
 mod security;
+mod soak;
 mod start;
 mod topology;

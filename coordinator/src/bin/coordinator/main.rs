@@ -9,6 +9,7 @@ mod plan_cmd;
 mod replay_cmd;
 mod run;
 mod run_values;
+mod soak_cmd;
 
 use clap::{Parser, Subcommand};
 use node_runtime::node::Shutdown;
@@ -75,6 +76,9 @@ enum Cmd {
     /// Record a fleet this coordinator does not run (a replay, or another coordinator's
     /// run) into DIR/run.mcap and DIR/summary.json.
     Record(replay_cmd::RecordArgs),
+    /// A soak run's figures from its folder (faults' safe-stop latency and resumption,
+    /// every recorded state's consistency, memory, drops); exit 1 when the check fails.
+    SoakReport(soak_cmd::SoakReportArgs),
 }
 
 #[tokio::main]
@@ -95,6 +99,7 @@ async fn main() -> std::process::ExitCode {
         Cmd::Plan(a) => plan_cmd::plan_cmd(a),
         Cmd::Replay(a) => replay_cmd::replay_cmd(a, shutdown).await,
         Cmd::Record(a) => replay_cmd::record_cmd(a, shutdown).await,
+        Cmd::SoakReport(a) => soak_cmd::soak_report_cmd(a),
     };
     match code {
         Ok(c) => std::process::ExitCode::from(c as u8),

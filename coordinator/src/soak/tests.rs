@@ -1,0 +1,288 @@
+//! The soak report's rules on small constructed inputs: fault lines, which robots a fault
+//! concerns, gap classification, the stop check, the reorder buffer, memory lives.
+
+use std::path::Path;
+
+use plant_sim::watchdog::SafeStop;
+use protocol::{Mode, StateMsg};
+
+use super::clock::Clock;
+use super::consistency::{merge_windows, RobotCheck, StopInput};
+use super::faults::{parse_faults, Fault, FaultKind, Topology};
+use super::memory::{memory_rows, parse_rss};
+use super::stops::Stop;
+use crate::fleet::Fleet;
+
+const T0: u64 = 1_000_000_000_000;
+const DT: f64 = 0.005;
+
+/// An arm on host b controlled from host c, an omni all on a, the coordinator on a.
+fn fleet() -> Fleet {
+    let text = r#"
+[run]
+name = "soak-unit"
+duration = 10.0
+dt = 0.005
+
+[references.circle]
+type = "circle"
+center = [1.2, 0.0]
+radius = 0.3
+omega = 0.5
+
+[[robots]]
+id = "arm"
+kind = "scara2"
+reference = "circle"
+funnel_x = { p = 0.2, q = 0.02, mu = 0.1 }
+funnel_v = { p = 2.0, q = 0.02, mu = 0.1 }
+v_bar = 6.0
+tau_bar = 10.0
+brake = [3.0, 2.0]
+bounds = { m_lower = 1.5, m_i = 1.6, v_m = 5.0, d_bar = 2.0, a_r = 6.0 }
+plant_host = "b"
+controller_host = "c"
+
+[[robots]]
+id = "omni"
+kind = "omni"
+reference = "circle"
+funnel_x = { p = 0.1, q = 0.01, mu = 0.1 }
+v_bar = [0.07, 0.07, 0.1]
+bounds = { d_bar = 0.005 }
+
+[deploy]
+hosts = { a = "10.0.0.1", b = "10.0.0.2", c = "10.0.0.3" }
+coordinator_host = "a"
+default_host = "a"
+"#;
+    Fleet::load_str("soak-unit.toml", text).expect("the test manifest")
+}
+
+fn topo() -> Topology {
+    Topology::of_fleet(&fleet(), Path::new("soak-unit.toml")).expect("topology")
+}
+
+fn fault(kind: FaultKind, host: &str, start_s: f64, end_s: f64) -> Fault {
+    Fault {
+        kind,
+        host: host.into(),
+        start_unix_ns: T0 + (start_s * 1e9) as u64,
+        end_unix_ns: T0 + (end_s * 1e9) as u64,
+        line: 1,
+    }
+}
+
+fn clock() -> Clock {
+    Clock {
+        mode: Mode::Realtime,
+        t0_unix_ns: T0,
+        dt: DT,
+        ticks: 1000,
+    }
+}
+
+fn state(seq: u64, x: [f64; 2], v: [f64; 2], u: [f64; 2]) -> StateMsg {
+    StateMsg {
+        robot: "arm".into(),
+        run_id: 1,
+        seq,
+        t: seq as f64 * DT,
+        x: x.to_vec(),
+        v: v.to_vec(),
+        d: vec![0.0, 0.0],
+        u_applied: u.to_vec(),
+        deadline_misses: 0,
+        clamps: 0,
+        rtt_ns: 0,
+        late_rtt_ns: 0,
+        tick_late_ns: 0,
+    }
+}
+
+fn arm_check(stops: Vec<Stop>, windows: Vec<(u64, u64)>) -> RobotCheck {
+    let f = fleet();
+    let cfg = f.robot("arm").expect("arm");
+    let model = plant_sim::build::model_for(cfg).expect("model");
+    let stop = SafeStop::for_robot(cfg, &model);
+    assert_eq!(
+        stop,
+        SafeStop::Brake(vec![3.0, 2.0]),
+        "the manifest's gains"
+    );
+    let mut c = clock();
+    c.ticks = 0;
+    RobotCheck::new(
+        "arm",
+        c,
+        StopInput { model, stop },
+        stops,
+        merge_windows(windows, 500_000_000),
+    )
+}
+
+#[test]
+fn a_bad_fault_line_is_refused_naming_file_and_line() {
+    let t = topo();
+    let p = Path::new("out/faults.jsonl");
+    let good = r#"{"kind": "link-cut", "host": "b", "start_unix_ns": 5, "end_unix_ns": 9}"#;
+    let ok = parse_faults(p, &format!("{good}\n\n{good}\n"), &t).expect("two faults");
+    assert_eq!((ok.len(), ok[0].line, ok[1].line), (2, 1, 3));
+    for (bad, want) in [
+        (
+            r#"{"kind": "reboot", "host": "b", "start_unix_ns": 5, "end_unix_ns": 9}"#,
+            "not a fault",
+        ),
+        (
+            r#"{"kind": "link-cut", "host": "z", "start_unix_ns": 5, "end_unix_ns": 9}"#,
+            "unknown host \"z\"",
+        ),
+        (
+            r#"{"kind": "link-cut", "host": "b", "start_unix_ns": 9, "end_unix_ns": 5}"#,
+            "before start",
+        ),
+        ("{not json", "not a fault"),
+    ] {
+        let e = parse_faults(p, &format!("{good}\n{bad}\n"), &t)
+            .expect_err(bad)
+            .to_string();
+        assert!(e.starts_with("out/faults.jsonl:2: "), "{e}");
+        assert!(e.contains(want), "{e}");
+    }
+}
+
+#[test]
+fn faults_concern_the_robots_whose_loop_or_states_cross_them() {
+    let t = topo();
+    let expect = |k, h| t.stops_expected(&fault(k, h, 0.0, 1.0));
+    assert_eq!(expect(FaultKind::ControllerKill, "c"), ["arm"]);
+    assert_eq!(expect(FaultKind::ControllerKill, "a"), ["omni"]);
+    assert_eq!(expect(FaultKind::LinkCut, "b"), ["arm"]);
+    assert_eq!(expect(FaultKind::LinkCut, "c"), ["arm"]);
+    assert!(expect(FaultKind::CoordinatorRestart, "a").is_empty());
+    // the arm's states cross b's link (not c's); the omni's cross none
+    let gap = |k, h, r| t.explains_gap(&fault(k, h, 0.0, 1.0), r);
+    assert!(gap(FaultKind::LinkCut, "b", "arm"));
+    assert!(!gap(FaultKind::LinkCut, "c", "arm"));
+    assert!(!gap(FaultKind::LinkCut, "b", "omni"));
+    assert!(!gap(FaultKind::ControllerKill, "c", "arm"));
+    assert!(gap(FaultKind::CoordinatorRestart, "a", "omni"));
+}
+
+#[test]
+fn a_gap_outside_the_faults_is_flagged_and_one_inside_a_cut_is_not() {
+    // a cut from 1.0 s to 2.0 s (ticks 200..400): slack 0.5 s covers ticks 100..=500
+    let cut = fault(FaultKind::LinkCut, "b", 1.0, 2.0);
+    let mut c = arm_check(vec![], vec![(cut.start_unix_ns, cut.end_unix_ns)]);
+    let s = |k| state(k, [0.1, 0.2], [0.0, 0.0], [0.0, 0.0]);
+    let seqs = (0..150).chain(420..700).chain(720..800);
+    for k in seqs {
+        c.push(s(k), 0);
+    }
+    let f = c.finish();
+    assert_eq!((f.gaps_in_faults, f.missing_in_faults), (1, 270));
+    assert_eq!(f.gaps_outside.len(), 1, "{:?}", f.gaps_outside);
+    assert_eq!(
+        (f.gaps_outside[0].from_seq, f.gaps_outside[0].len),
+        (700, 20)
+    );
+    assert_eq!(f.missing_outside, 20);
+    assert_eq!(f.violation_count, 0, "{:?}", f.violations);
+    // just past the slack: 501 is missing too, outside
+    let mut c = arm_check(vec![], vec![(cut.start_unix_ns, cut.end_unix_ns)]);
+    for k in (0..150).chain(502..510) {
+        c.push(s(k), 0);
+    }
+    assert_eq!(c.finish().gaps_outside.len(), 1);
+}
+
+#[test]
+fn a_command_applied_during_a_stop_is_flagged() {
+    let stop = Stop {
+        robot: "arm".into(),
+        start_tick: 10,
+        end_tick: Some(14),
+        start_wall_ns: 0,
+        end_wall_ns: None,
+    };
+    let mut c = arm_check(vec![stop], vec![]);
+    // ticks 10..14 are braked: u(k) = clamp(−K_b ⊙ v(k−1)) with K_b = (3, 2), |u| ≤ 10
+    let v = |k: u64| [1.0 + k as f64, -0.5];
+    let brake = |k: u64| {
+        let v = v(k);
+        [(-3.0 * v[0]).clamp(-10.0, 10.0), -2.0 * v[1]]
+    };
+    for k in 0..20u64 {
+        let u = match k {
+            // one command through (off by 1e-9) in the stop
+            13 => [brake(12)[0], brake(12)[1] + 1e-9],
+            11..=14 => brake(k - 1),
+            _ => [0.7, 0.7],
+        };
+        c.push(state(k, [0.3, 0.4], v(k), u), 0);
+    }
+    let f = c.finish();
+    assert_eq!(
+        f.stop_ticks_checked, 4,
+        "states 11..=14 follow a stopped tick"
+    );
+    assert_eq!(f.violation_count, 1, "{:?}", f.violations);
+    assert_eq!(f.violations[0].seq, 13);
+    assert!(f.violations[0]
+        .what
+        .contains("during the safe stop at tick 12"));
+}
+
+#[test]
+fn states_out_of_order_are_reordered_and_a_differing_duplicate_is_flagged() {
+    let mut c = arm_check(vec![], vec![]);
+    let s = |k, x| state(k, [x, 0.0], [0.0, 0.0], [0.0, 0.0]);
+    for k in [0, 2, 1, 3, 3, 4] {
+        c.push(s(k, 0.1), 0);
+    }
+    c.push(s(4, 0.2), 0);
+    let mut bad_t = s(5, 0.1);
+    bad_t.t += 1e-6;
+    c.push(bad_t, 0);
+    let mut nan = s(6, 0.1);
+    nan.v[1] = f64::NAN;
+    c.push(nan, 0);
+    let f = c.finish();
+    assert_eq!((f.states, f.duplicates, f.seqs), (7, 2, Some((0, 6))));
+    assert!(f.gaps_outside.is_empty());
+    let whats: Vec<(u64, &str)> = f
+        .violations
+        .iter()
+        .map(|v| (v.seq, v.what.as_str()))
+        .collect();
+    assert_eq!(whats.len(), 3, "{whats:?}");
+    assert!(
+        whats[0].0 == 4 && whats[0].1.contains("differently: x"),
+        "{whats:?}"
+    );
+    assert!(
+        whats[1].0 == 5 && whats[1].1.contains("is not seq·dt"),
+        "{whats:?}"
+    );
+    assert!(
+        whats[2].0 == 6 && whats[2].1.contains("v is not finite"),
+        "{whats:?}"
+    );
+}
+
+#[test]
+fn memory_is_measured_per_process_life() {
+    let text = "0\tctl\t10\t900\n1\tctl\t10\t1000\n2\tctl\t10\t1040\n3\tctl\t11\t2000\n\
+                4\tctl\t11\t2200\n1\trouter\t5\t100\n10\trouter\t5\t104\n30\trouter\t5\t103\n";
+    let rows = memory_rows(&parse_rss(Path::new("rss.tsv"), text).expect("rss"));
+    assert_eq!(rows.len(), 3);
+    let (a, b, r) = (&rows[0], &rows[1], &rows[2]);
+    assert!(a.restarted && a.pid == 10 && a.base == (1, 1000) && a.flat);
+    assert!((a.growth - 0.04).abs() < 1e-12);
+    assert!(b.pid == 11 && b.base == (3, 2000) && !b.flat);
+    assert!((b.worst_growth - 0.1).abs() < 1e-12);
+    assert!(!r.restarted && r.at_10 == Some((10, 104)) && r.at_30 == Some((30, 103)));
+    assert!((r.worst_growth - 0.04).abs() < 1e-12 && r.flat);
+    let e = parse_rss(Path::new("rss.tsv"), "1\tctl\tx\t5\n").expect_err("bad pid");
+    assert!(e.to_string().starts_with("rss.tsv:1: pid \"x\""), "{e}");
+}
