@@ -155,9 +155,12 @@ pub fn soak_report(dir: &Path, o: &SoakOptions) -> Result<SoakReport, SoakError>
         return Err(SoakError::file(&p, "missing: the coordinator's recording"));
     }
     let p = first_pass(&run1, &run2)?;
-    let (mode, t0_unix_ns, ticks) = p
-        .start
-        .ok_or_else(|| SoakError::file(&run2[0], "no Start run marker recorded"))?;
+    let (mode, t0_unix_ns, ticks) = p.start.ok_or_else(|| {
+        SoakError::file(
+            &run2[0],
+            "no Start run marker recorded here nor in run-1 (an attached coordinator records none)",
+        )
+    })?;
     let clock = Clock {
         mode,
         t0_unix_ns,

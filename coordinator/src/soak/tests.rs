@@ -286,3 +286,54 @@ fn memory_is_measured_per_process_life() {
     let e = parse_rss(Path::new("rss.tsv"), "1\tctl\tx\t5\n").expect_err("bad pid");
     assert!(e.to_string().starts_with("rss.tsv:1: pid \"x\""), "{e}");
 }
+
+#[test]
+fn faults_are_matched_with_the_stops_they_caused() {
+    let t = topo();
+    let c = clock();
+    let kill = fault(FaultKind::ControllerKill, "c", 1.0, 1.5);
+    let mut cut = fault(FaultKind::LinkCut, "b", 3.0, 5.0);
+    cut.line = 2;
+    let stop = |robot: &str, start_s: f64, end_s: f64| Stop {
+        robot: robot.into(),
+        start_tick: c
+            .tick_of_wall(T0 + (start_s * 1e9) as u64)
+            .expect("realtime"),
+        end_tick: Some(c.tick_of_t(end_s)),
+        start_wall_ns: T0 + (start_s * 1e9) as u64,
+        end_wall_ns: Some(T0 + (end_s * 1e9) as u64),
+    };
+    let stops: std::collections::BTreeMap<String, Vec<Stop>> = [
+        // the arm stops 0.1 s after the kill and resumes 0.3 s after the restart; the cut
+        // that should stop it does not; the omni stops in the cut's window, unexpected,
+        // and once more at 9 s, explained by nothing
+        ("arm".to_string(), vec![stop("arm", 1.1, 1.8)]),
+        (
+            "omni".to_string(),
+            vec![stop("omni", 4.0, 4.5), stop("omni", 9.0, 9.5)],
+        ),
+    ]
+    .into_iter()
+    .collect();
+    let faults = [kill, cut];
+    let tick = |i: usize, _: &str| c.tick_of_wall(faults[i].start_unix_ns);
+    let o = super::stops::outcomes(&faults, &t, &stops, &tick);
+    let arm = &o[0].stops[0];
+    assert_eq!(
+        (arm.fault_tick, arm.stop_tick, arm.latency_ticks),
+        (Some(200), Some(220), Some(20))
+    );
+    assert!((arm.resumed_after_end_s.expect("resumed") - 0.3).abs() < 1e-9);
+    assert!((arm.resumed_after_start_s.expect("resumed") - 0.8).abs() < 1e-9);
+    assert_eq!(
+        (o[1].not_stopped.as_slice(), o[1].unexpected.as_slice()),
+        (&["arm".to_string()][..], &["omni".to_string()][..])
+    );
+    let k = super::stops::by_kind(&o);
+    assert_eq!((k[0].count, k[0].worst_latency_ticks), (1, Some(20)));
+    assert_eq!(k[1].not_stopped, ["arm (line 2)"]);
+    assert_eq!(k[2].count, 0);
+    let u = super::stops::unexplained(&faults, &t, &stops);
+    let u: Vec<(&str, u64)> = u.iter().map(|s| (s.robot.as_str(), s.start_tick)).collect();
+    assert_eq!(u, [("omni", 800), ("omni", 1800)]);
+}

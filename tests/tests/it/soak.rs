@@ -180,7 +180,8 @@ fn soak_report_finds_a_controller_kill_and_refuses_corrupted_recordings() {
     );
     let kill_ns = node_runtime::node::unix_now_ns();
     ctl.kill9();
-    // the stop is on once 20 silent ticks passed: the plant's states show the misses
+    // the stop is on after 20 silent ticks: let it last 20 more (the plant's states count
+    // the misses)
     let waited = Instant::now();
     while rec
         .states
@@ -188,7 +189,7 @@ fn soak_report_finds_a_controller_kill_and_refuses_corrupted_recordings() {
         .unwrap()
         .get("arm-0")
         .and_then(|s| s.values().next_back())
-        .is_none_or(|s| s.deadline_misses < WATCHDOG_TICKS + 5)
+        .is_none_or(|s| s.deadline_misses < 2 * WATCHDOG_TICKS)
     {
         assert!(
             waited.elapsed() < START_TIMEOUT,
@@ -292,7 +293,10 @@ fn soak_report_finds_a_controller_kill_and_refuses_corrupted_recordings() {
             Some(ticks + 1),
             "every state recorded: {r}"
         );
-        assert!(r["stop_ticks_checked"].as_u64() > Some(10), "{r}");
+        assert!(
+            r["stop_ticks_checked"].as_u64() >= Some(WATCHDOG_TICKS),
+            "the 20 stopped ticks before the restart: {r}"
+        );
         assert_eq!(r["violation_count"], 0, "{r}");
     }
     let controllers: Vec<&serde_json::Value> = report["memory"]
