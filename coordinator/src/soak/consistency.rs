@@ -4,7 +4,9 @@
 //! seqs is inside a window that explains it or counted outside the faults, and no command
 //! is applied during a safe stop — a state k whose tick k−1 lies in a stop [t_start, t_end)
 //! carries exactly the safe-stop input at state k−1
-//! ([`plant_sim::watchdog::safe_stop_input`], through the actuator's clamp).
+//! ([`plant_sim::watchdog::safe_stop_input`], through the actuator's clamp). A stop whose
+//! close was not recorded lasts to the end of the run, or to the next gap of the robot's
+//! recorded states (where the close may have been lost).
 
 use std::collections::BTreeMap;
 
@@ -81,6 +83,9 @@ pub struct RobotFigures {
     pub seqs: Option<(u64, u64)>,
     /// Pairs (k−1, k) with k−1 in a safe stop, checked.
     pub stop_ticks_checked: u64,
+    /// Stops with no close recorded that a gap of the recording cut short: the close may
+    /// have been lost in the gap (a coordinator restart), so they are checked up to it.
+    pub unclosed_cut_at_gap: u64,
     /// Gaps inside fault windows (and the seqs they miss).
     pub gaps_in_faults: u64,
     /// Seqs missing inside fault windows.
@@ -252,6 +257,7 @@ impl RobotCheck {
             None => (0, self.clock.t0_unix_ns),
         };
         if h.s.seq > from {
+            self.cut_unclosed_stops(from);
             let nominal = self
                 .clock
                 .wall_of_tick(from)
@@ -265,6 +271,19 @@ impl RobotCheck {
             }
         }
         self.prev = Some(h);
+    }
+
+    /// Unclosed stops begun before missing seq `from` end there (see
+    /// [`RobotFigures::unclosed_cut_at_gap`]).
+    fn cut_unclosed_stops(&mut self, from: u64) {
+        for s in self
+            .stops
+            .iter_mut()
+            .filter(|s| s.end_tick.is_none() && s.start_tick < from)
+        {
+            s.end_tick = Some(from);
+            self.figures.unclosed_cut_at_gap += 1;
+        }
     }
 
     /// Seqs `from..from+len` missing, their wall span `span` (nominal due times in

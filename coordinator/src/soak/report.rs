@@ -227,13 +227,13 @@ impl SoakReport {
     fn consistency_md(&self, s: &mut String) {
         let _ = writeln!(
             s,
-            "## Consistency of every recorded state\n\nGaps are explained by a cut of the robot's plant host or by the coordinator's restart (kill to the new coordinator's first recorded state), each window widened by {} s on both sides.\n\n| robot | states | seqs | duplicates | gaps in faults (missing) | gaps outside (missing) | stop ticks checked | violations |\n|---|---|---|---|---|---|---|---|",
+            "## Consistency of every recorded state\n\nGaps are explained by a cut of the robot's plant host or by the coordinator's restart (kill to the new coordinator's first recorded state), each window widened by {} s on both sides.\n\n| robot | states | seqs | duplicates | gaps in faults (missing) | gaps outside (missing) | stop ticks checked | unclosed stops cut at a gap | violations |\n|---|---|---|---|---|---|---|---|---|",
             self.slack_s
         );
         for r in &self.robots {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} ({}) | {} ({}) | {} | {} |",
+                "| {} | {} | {} | {} | {} ({}) | {} ({}) | {} | {} | {} |",
                 r.robot,
                 r.states,
                 opt(r.seqs.map(|(a, b)| format!("{a}..={b}"))),
@@ -243,6 +243,7 @@ impl SoakReport {
                 r.gaps_outside.len(),
                 r.missing_outside,
                 r.stop_ticks_checked,
+                r.unclosed_cut_at_gap,
                 r.violation_count
             );
         }

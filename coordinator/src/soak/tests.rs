@@ -337,3 +337,35 @@ fn faults_are_matched_with_the_stops_they_caused() {
     let u: Vec<(&str, u64)> = u.iter().map(|s| (s.robot.as_str(), s.start_tick)).collect();
     assert_eq!(u, [("omni", 800), ("omni", 1800)]);
 }
+
+#[test]
+fn an_unclosed_stop_is_checked_up_to_the_next_gap_only() {
+    let stop = Stop {
+        robot: "arm".into(),
+        start_tick: 10,
+        end_tick: None,
+        start_wall_ns: 0,
+        end_wall_ns: None,
+    };
+    let cut = fault(FaultKind::CoordinatorRestart, "a", 0.0, 1.0);
+    let mut c = arm_check(vec![stop], vec![(cut.start_unix_ns, cut.end_unix_ns)]);
+    let v = [0.5, 0.25];
+    let brake = [-1.5, -0.5];
+    for k in (0..15).chain(40..50) {
+        // braked from 11 to 14; commands again after the gap (its close was lost there)
+        let u = if (11..15).contains(&k) {
+            brake
+        } else {
+            [0.7, 0.7]
+        };
+        c.push(state(k, [0.3, 0.4], v, u), 0);
+    }
+    let f = c.finish();
+    assert_eq!(
+        (f.stop_ticks_checked, f.violation_count),
+        (4, 0),
+        "{:?}",
+        f.violations
+    );
+    assert_eq!((f.unclosed_cut_at_gap, f.gaps_in_faults), (1, 1));
+}

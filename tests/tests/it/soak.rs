@@ -226,8 +226,12 @@ fn soak_report_finds_a_controller_kill_and_refuses_corrupted_recordings() {
     );
     dir.write("rss.tsv", &rss);
 
+    let took = Instant::now();
     let (code, text, report) = soak_report(dir.path());
-    eprintln!("{text}");
+    eprintln!(
+        "{text}soak-report took {:.2} s",
+        took.elapsed().as_secs_f64()
+    );
     assert_eq!(code, 0, "soak-report: {text}");
     let report = report.expect("the JSON report");
     assert_eq!(report["passed"], true, "{text}");
