@@ -142,8 +142,7 @@ fn drops(dir: &Path) -> Result<Vec<DropRow>, SoakError> {
 /// The report of soak folder `dir` (the contract: docs/soak.md).
 pub fn soak_report(dir: &Path, o: &SoakOptions) -> Result<SoakReport, SoakError> {
     let manifest = dir.join("fleet.toml");
-    let fleet =
-        Fleet::load_file(&manifest).map_err(|e| SoakError::file(&manifest, e.to_string()))?;
+    let fleet = Fleet::load_file(&manifest)?;
     let topo = Topology::of_fleet(&fleet, &manifest)?;
     let fpath = dir.join("faults.jsonl");
     let faults = parse_faults(&fpath, &read_text(&fpath)?, &topo)?;

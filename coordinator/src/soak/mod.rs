@@ -52,6 +52,9 @@ pub enum SoakError {
         /// What is wrong.
         why: String,
     },
+    /// The manifest did not load (the error names the file and every problem).
+    #[error(transparent)]
+    Manifest(#[from] protocol::manifest::ManifestError),
     /// A file is wrong as a whole (or missing what the report needs).
     #[error("{}: {why}", path.display())]
     File {
