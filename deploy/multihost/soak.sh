@@ -6,8 +6,11 @@
 # (netns-lib.sh, as netns-fleet.sh runs it) for M minutes (default 30) under a fault schedule,
 # then `coordinator soak-report OUT_DIR`. Needs root (CAP_NET_ADMIN). The schedule (seconds
 # from the start; environment overrides):
-#   CONTROLLER_EVERY=180  SIGKILL a controller process and start it again (the hosts'
-#                         controllers in turn)
+#   CONTROLLER_EVERY=180 CONTROLLER_DOWN=1
+#                         SIGKILL a controller process and start it again CONTROLLER_DOWN s
+#                         later (a supervisor's restart delay; the hosts' controllers in
+#                         turn). A restart within the watchdog's ticks (about 0.1 s here)
+#                         bridges the gap with the held command and no safe stop at all.
 #   CUT_EVERY=300 CUT_FIRST=330 CUT_SECS=2
 #                         take a host's link to the coordinator's host down for CUT_SECS
 #                         (the non-hub hosts in turn, the first host of the plan first)
@@ -40,7 +43,7 @@ while [ $# -gt 0 ]; do
     *) echo "soak.sh: unknown option $1" >&2; exit 2 ;;
   esac
 done
-controller_every=${CONTROLLER_EVERY:-180}
+controller_every=${CONTROLLER_EVERY:-180}; controller_down=${CONTROLLER_DOWN:-1}
 cut_every=${CUT_EVERY:-300}; cut_first=${CUT_FIRST:-330}; cut_secs=${CUT_SECS:-2}
 coordinator_at=${COORDINATOR_AT:-1005}
 garbage_rate=${GARBAGE_RATE:-200}
@@ -76,11 +79,12 @@ fault() { # KIND HOST START_NS END_NS
   printf '{"kind": "%s", "host": "%s", "start_unix_ns": %s, "end_unix_ns": %s}\n' \
     "$1" "$2" "$3" "$4" >> "$out/faults.jsonl"
 }
-restart() { # NAME: SIGKILL, reap, start again; sets killed_ns and started_ns
+restart() { # NAME [DOWN_S]: SIGKILL, reap, start again DOWN_S later; sets killed_ns, started_ns
   local pid=${proc_pid[$1]}
   killed_ns=$(now_ns)
   kill -9 "$pid" 2>/dev/null || true
   wait "$pid" 2>/dev/null || true
+  sleep "${2:-0}"
   started_ns=$(now_ns)
   netns_start "$1"
 }
@@ -104,7 +108,7 @@ while kill -0 "${proc_pid[$coordinator_name]}" 2>/dev/null; do
   [ $el -lt $((duration - 20)) ] || continue   # no fault in the run's last 20 s
   if [ ${#controllers[@]} -gt 0 ] && [ $el -ge "$next_ctl" ]; then
     name=${controllers[$((n_ctl % ${#controllers[@]}))]}
-    restart "$name"
+    restart "$name" "$controller_down"
     fault controller-kill "${name%-controller*}" "$killed_ns" "$started_ns"
     n_ctl=$((n_ctl + 1)); next_ctl=$((next_ctl + controller_every))
   fi

@@ -109,14 +109,17 @@ async fn start_tap(
     keys: &FleetKeys,
     node_id: &str,
 ) -> anyhow::Result<(Outbox, JoinHandle<()>)> {
-    let tap_pub = session
-        .declare_publisher(keys.tap(node_id))
-        .encoding(protocol::TapMsg::encoding())
-        .congestion_control(CongestionControl::Block)
-        .priority(zenoh::qos::Priority::Data)
-        .await
-        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.tap(node_id)))?;
-    Outbox::start(tap_pub, node_id.to_string()).context("starting the tap thread")
+    let declare = |cc: CongestionControl| {
+        session
+            .declare_publisher(keys.tap(node_id))
+            .encoding(protocol::TapMsg::encoding())
+            .congestion_control(cc)
+            .priority(zenoh::qos::Priority::Data)
+    };
+    let err = |e: zenoh::Error| anyhow::anyhow!("declaring {}: {e}", keys.tap(node_id));
+    let reliable = declare(CongestionControl::Block).await.map_err(err)?;
+    let lossy = declare(CongestionControl::Drop).await.map_err(err)?;
+    Outbox::start(reliable, lossy, node_id.to_string()).context("starting the tap thread")
 }
 
 /// The publisher of the end-of-run count of what this node published, for the
@@ -259,6 +262,7 @@ impl Node {
                     }
                     let (configs, streamed) = (&self.configs, &self.streamed);
                     let sh = &self.shared;
+                    sh.out.tap.set_lossy(mode == protocol::Mode::Realtime);
                     let run =
                         CurrentRun::start(sh, configs, streamed, run_id, mode, t0_unix_ns, ticks)?;
                     current = Some(run);

@@ -10,15 +10,20 @@
 //!   effort, on their own keys for outside subscribers); their telemetry is put on its own
 //!   key, reliably, from this thread, since the recorder subscribes to telemetry keys.
 //!
-//! The tap's publisher is reliable (`CongestionControl::Block`) and below the loop's
-//! priority: a slow recorder delays this thread, never the tick thread, and nothing is
-//! dropped on the wire. The tick thread and the command callbacks hand items over a bounded
+//! The tap's publisher is below the loop's priority. In lockstep it is reliable
+//! (`CongestionControl::Block`): a slow recorder delays this thread, never the tick thread,
+//! and nothing is dropped on the wire. In realtime it drops under congestion
+//! ([`Outbox::set_lossy`]), as the loop's own messages do: a blocking tap made the host's
+//! router wait on a link that was down — the tap goes to the coordinator's host — and hold up
+//! everything else this node sent through it, so a cut of a host's uplink safe-stopped the
+//! robots whose loop never leaves that host (found by the soak, docs/soak.md). The recording
+//! then misses what a congested link dropped, as for the loop's messages. The tick thread and the command callbacks hand items over a bounded
 //! queue and never block; a full queue drops and counts, and the counts are logged at the end.
 //! In lockstep, where no deadline binds, the tick thread waits for the tap instead
 //! ([`Outbox::keep_up`]): a run whose laws all run in this process has nothing else pacing
 //! it, and would outrun the tap and drop the recording's last seconds.
 
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -129,6 +134,8 @@ impl Counts {
 pub struct Outbox {
     paced: Paced<Item>,
     counts: Arc<Counts>,
+    /// Whether taps go out on the dropping publisher (the run is realtime).
+    lossy: Arc<AtomicBool>,
     /// Items queued since the last [`Outbox::keep_up`] flush.
     since_flush: Arc<AtomicUsize>,
 }
@@ -136,19 +143,23 @@ pub struct Outbox {
 impl Outbox {
     /// Starts the tap thread publishing node `node`'s taps on `tap`; it ends when every
     /// outbox is dropped (after sending what it holds).
+    /// `tap` is the reliable publisher, `lossy` the same key's dropping one.
     pub fn start(
         tap: Publisher<'static>,
+        lossy: Publisher<'static>,
         node: String,
     ) -> std::io::Result<(Outbox, JoinHandle<()>)> {
         let counts = Arc::new(Counts::default());
         let period = Duration::from_millis(TAP_PERIOD_MS);
-        let tap = Tap::new(tap, node, counts.clone());
+        let is_lossy = Arc::new(AtomicBool::new(false));
+        let tap = Tap::new([tap, lossy], is_lossy.clone(), node, counts.clone());
         let (paced, h) = Paced::start("tap", period, CAPACITY, tap)?;
         let since_flush = Arc::default();
         Ok((
             Outbox {
                 paced,
                 counts,
+                lossy: is_lossy,
                 since_flush,
             },
             h,
@@ -185,6 +196,11 @@ impl Outbox {
         self.paced.close(timeout)
     }
 
+    /// Taps drop under congestion from now on (a realtime run), or are reliable (lockstep).
+    pub fn set_lossy(&self, lossy: bool) {
+        self.lossy.store(lossy, Ordering::Relaxed);
+    }
+
     /// The counts, shared: they stay readable after the outbox is gone.
     pub fn counts(&self) -> Arc<Counts> {
         self.counts.clone()
@@ -193,7 +209,9 @@ impl Outbox {
 
 /// The tap being gathered.
 struct Tap {
-    publisher: Publisher<'static>,
+    /// The reliable publisher and the dropping one, on the same key.
+    publishers: [Publisher<'static>; 2],
+    lossy: Arc<AtomicBool>,
     node: String,
     items: Vec<Item>,
     bytes: usize,
@@ -214,9 +232,15 @@ impl Drain for Tap {
 }
 
 impl Tap {
-    fn new(publisher: Publisher<'static>, node: String, counts: Arc<Counts>) -> Tap {
+    fn new(
+        publishers: [Publisher<'static>; 2],
+        lossy: Arc<AtomicBool>,
+        node: String,
+        counts: Arc<Counts>,
+    ) -> Tap {
         Tap {
-            publisher,
+            publishers,
+            lossy,
             node,
             items: Vec::new(),
             bytes: 0,
@@ -267,7 +291,8 @@ impl Tap {
                 })
                 .collect(),
         };
-        match self.publisher.put(msg.encode()).wait() {
+        let publisher = &self.publishers[usize::from(self.lossy.load(Ordering::Relaxed))];
+        match publisher.put(msg.encode()).wait() {
             Ok(()) => {
                 for i in &items {
                     self.counts.published[i.kind as usize].fetch_add(1, Ordering::Relaxed);
@@ -280,7 +305,7 @@ impl Tap {
                 self.counts
                     .failed
                     .fetch_add(items.len() as u64, Ordering::Relaxed);
-                tracing::warn!(key = %self.publisher.key_expr(), "publishing the tap: {e}");
+                tracing::warn!(key = %publisher.key_expr(), "publishing the tap: {e}");
             }
         }
     }
