@@ -64,9 +64,11 @@ pub struct MemoryRow {
     pub pid: u32,
     /// Whether the name had more than one life (restarted mid-run).
     pub restarted: bool,
-    /// The life's first and last minute sampled.
+    /// The life's first and last minute sampled (from its baseline, for a life begun
+    /// mid-run).
     pub minutes: (u64, u64),
-    /// The baseline: (minute, KiB) at minute 1, or the life's first sample after it.
+    /// The baseline: (minute, KiB) at minute 1, or the life's first sample after it; for a
+    /// life begun mid-run, its second sample (the first may catch the process starting).
     pub base: (u64, u64),
     /// (minute, KiB) at minutes 10 and 30 (the last sample at or before each, within the
     /// life; `None` before the life began or when it is the baseline itself).
@@ -93,9 +95,13 @@ pub fn memory_rows(samples: &BTreeMap<String, Vec<Sample>>) -> Vec<MemoryRow> {
             }
         }
         let restarted = lives.len() > 1;
+        let first = ss.iter().map(|s| s.minute).min().unwrap_or(0);
         for (pid, mut life) in lives {
             life.sort_by_key(|s| s.minute);
-            rows.push(row(name, pid, restarted, &life));
+            // a life begun mid-run: its first sample may catch the process starting (the
+            // soak restarts a controller 1 s after the kill), so its baseline is the next
+            let late = life.first().is_some_and(|s| s.minute > first) && life.len() > 1;
+            rows.push(row(name, pid, restarted, &life[usize::from(late)..]));
         }
     }
     rows

@@ -272,14 +272,16 @@ fn states_out_of_order_are_reordered_and_a_differing_duplicate_is_flagged() {
 
 #[test]
 fn memory_is_measured_per_process_life() {
-    let text = "0\tctl\t10\t900\n1\tctl\t10\t1000\n2\tctl\t10\t1040\n3\tctl\t11\t2000\n\
-                4\tctl\t11\t2200\n1\trouter\t5\t100\n10\trouter\t5\t104\n30\trouter\t5\t103\n";
+    // ctl restarted at minute 3: its first sample caught it starting (50 KiB)
+    let text = "0\tctl\t10\t900\n1\tctl\t10\t1000\n2\tctl\t10\t1040\n3\tctl\t11\t50\n\
+                4\tctl\t11\t2000\n5\tctl\t11\t2200\n\
+                1\trouter\t5\t100\n10\trouter\t5\t104\n30\trouter\t5\t103\n";
     let rows = memory_rows(&parse_rss(Path::new("rss.tsv"), text).expect("rss"));
     assert_eq!(rows.len(), 3);
     let (a, b, r) = (&rows[0], &rows[1], &rows[2]);
     assert!(a.restarted && a.pid == 10 && a.base == (1, 1000) && a.flat);
     assert!((a.growth - 0.04).abs() < 1e-12);
-    assert!(b.pid == 11 && b.base == (3, 2000) && !b.flat);
+    assert!(b.pid == 11 && b.base == (4, 2000) && !b.flat, "{b:?}");
     assert!((b.worst_growth - 0.1).abs() < 1e-12);
     assert!(!r.restarted && r.at_10 == Some((10, 104)) && r.at_30 == Some((30, 103)));
     assert!((r.worst_growth - 0.04).abs() < 1e-12 && r.flat);

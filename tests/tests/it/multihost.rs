@@ -291,6 +291,59 @@ fn cutting_a_host_link_safe_stops_the_robots_behind_it_and_they_resume() {
     }
 }
 
+/// Safe stops of `robot` in the recording, (start, end); one that opened and was never
+/// closed ends at infinity.
+fn safe_stops(o: &Outcome, robot: &str) -> Vec<(f64, f64)> {
+    let events: Vec<EventMsg> = o
+        .rec
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/events"))
+        .filter_map(|m| serde_json::from_slice::<EventMsg>(&m.data).ok())
+        .filter(|e| e.robot.as_deref() == Some(robot) && e.kind == protocol::SAFE_STOP_EVENT)
+        .collect();
+    let mut stops: Vec<(f64, f64)> = events
+        .iter()
+        .filter_map(|e| e.t_end.map(|end| (e.t_start, end)))
+        .collect();
+    for open in events.iter().filter(|e| e.t_end.is_none()) {
+        if !stops.iter().any(|(a, _)| *a == open.t_start) {
+            stops.push((open.t_start, f64::INFINITY));
+        }
+    }
+    stops
+}
+
+/// The uplink of the arms' host (its link to the coordinator's host) down for 2 s at 4 s of a
+/// 200 Hz realtime run: the arms' plant and controller share that host and its router, so
+/// their loop never crosses the cut and none of them stops for the cut's length; the omni
+/// robots' loop (plant on `mobile`, controllers on `control`) does not cross it either. Before
+/// the plant's tap dropped under congestion in realtime, the router held the arms' plant's
+/// traffic behind its tap to the cut link, and every arm safe-stopped for the whole cut.
+#[test]
+fn cutting_a_hosts_uplink_does_not_stop_the_loops_that_stay_on_that_host() {
+    let Some((_d, o)) = run(
+        "mh-uplink",
+        &manifest("mhup", "realtime", 0.005, 10.0),
+        &["--cut", "arms", "4", "2", "--verdict", "report"],
+        0,
+    ) else {
+        return;
+    };
+    assert_tracked(&o, 2000, false, 100, &["scara-1", "scara-2", "scara-3"]);
+    for robot in ["scara-1", "scara-2", "scara-3", "omni-1", "omni-2"] {
+        let stops = safe_stops(&o, robot);
+        if !stops.is_empty() {
+            eprintln!("{robot}: short safe stops of its own (load): {stops:?}");
+        }
+        assert!(
+            stops.iter().all(|(a, b)| b - a < 1.0),
+            "{robot} stopped as long as the cut, though its loop never crossed the cut link: \
+             {stops:?}"
+        );
+    }
+}
+
 /// The shipped in-plant multi-host example at 1 kHz through mutual TLS and the routers'
 /// access control: no controller process anywhere (each plant-sim runs its robots' laws,
 /// with the plant-controller role), and the recording holds every state, command and
