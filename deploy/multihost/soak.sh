@@ -66,12 +66,18 @@ netns_launch "$manifest" "--verdict report"
 mapfile -t controllers < <(printf '%s\n' "${!proc_cmd[@]}" | grep -- '-controller' | sort)
 mapfile -t cut_hosts < <(for h in "${hosts[@]}"; do [ "${h%% *}" = "$hub" ] || echo "${h%% *}"; done)
 
-# the garbage publisher: a client of the coordinator host's router
+# the garbage publisher: a client of the coordinator host's router; under --tls/--acl it
+# holds the monitor's certificate, so the router's access control refuses its puts on the
+# loop keys (the decoders' part is then the hostile test's, docs/reliability-security.md)
 garbage=$hub-garbage
+if [ $tls = 1 ]; then
+  garbage_session="-c $out/security/monitor.json5 -e quic/localhost:7447"
+else
+  garbage_session="-m client -e tcp/127.0.0.1:7447 --no-multicast-scouting"
+fi
 proc_ns[$garbage]=$(ns "$hub")
 proc_cmd[$garbage]="flood send --fleet $fleet --robot ${robots%%,*} --garbage-robots $robots \
---phases garbage --phase-secs $((duration + 120)) --rate $garbage_rate \
--m client -e tcp/127.0.0.1:7447 --no-multicast-scouting"
+--phases garbage --phase-secs $((duration + 120)) --rate $garbage_rate $garbage_session"
 netns_start "$garbage"
 
 now_ns() { date +%s%N; }
