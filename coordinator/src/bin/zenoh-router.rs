@@ -1,7 +1,8 @@
 //! `zenoh-router`: a Zenoh router for the fleet — a session in router mode with the common
 //! Zenoh flags (`-c CONFIG`, `-l`, `-e`, `--cfg`), running until SIGINT/SIGTERM. Where
 //! `zenohd` is installed it does the same job; this one needs nothing beyond the workspace
-//! (the shipped `deploy/security/router.json5` works with either).
+//! (the shipped `deploy/security/router.json5` works with either). It gives its allocator's
+//! free pages back every few seconds ([`node_runtime::memory::start_trimming`]).
 
 use clap::Parser;
 use node_runtime::node::Shutdown;
@@ -17,6 +18,7 @@ struct Args {
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
     node_runtime::node::init_tracing("info,zenoh=warn");
+    node_runtime::memory::start_trimming();
     let mut args = Args::parse();
     args.zenoh.mode.get_or_insert(SessionMode::Router);
     let shutdown = Shutdown::new();
