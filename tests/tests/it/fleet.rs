@@ -265,9 +265,14 @@ fn split_fleet(name: &str, batch: bool) {
     if batch {
         // no per-robot keys on the wire; the recorder keeps the batches as sent (one MCAP
         // message per batch) and the reader splits them back into the per-robot messages
-        assert!(
-            rec.last_seq("omni-1").is_none(),
+        assert_eq!(
+            rec.states_on_robot_keys(),
+            0,
             "batch mode sent per-robot states"
+        );
+        assert!(
+            rec.last_seq("omni-1").is_some(),
+            "the state batches were seen (the recorder splits them)"
         );
         let bytes = std::fs::read(out.join("run.mcap")).unwrap();
         let mut raw_topics = std::collections::BTreeSet::new();

@@ -222,6 +222,8 @@ pub struct StateRecorder {
     _session: zenoh::Session,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     pub states: Arc<Mutex<BTreeMap<String, BTreeMap<u64, StateMsg>>>>,
+    /// States that came on per-robot keys (none in batch mode).
+    on_robot_keys: Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl StateRecorder {
@@ -243,10 +245,13 @@ impl StateRecorder {
                 .insert(m.seq, m);
         };
         let st = states.clone();
+        let on_robot_keys: Arc<std::sync::atomic::AtomicU64> = Arc::default();
+        let n = on_robot_keys.clone();
         let sub = session
             .declare_subscriber(format!("ppc/{fleet}/robot/*/state"))
             .callback(move |s| {
                 if let Ok(m) = StateMsg::decode(s.encoding(), &s.payload().to_bytes()) {
+                    n.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     keep(&st, m);
                 }
             })
@@ -266,7 +271,14 @@ impl StateRecorder {
             _session: session,
             _subs: vec![sub, batches],
             states,
+            on_robot_keys,
         }
+    }
+
+    /// How many states came on per-robot keys (batch mode sends none).
+    pub fn states_on_robot_keys(&self) -> u64 {
+        self.on_robot_keys
+            .load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// The highest tick seen for `robot`.
