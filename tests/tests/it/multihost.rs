@@ -271,24 +271,10 @@ fn cutting_a_host_link_safe_stops_the_robots_behind_it_and_they_resume() {
             "{robot}: no safe stop over the cut (closed after it): {stops:?}"
         );
     }
-    for arm in ["scara-1", "scara-2", "scara-3"] {
-        // the cut stops the robots behind it for its 2 s (over 1 s, as checked above); an
-        // arm may have short stops of its own on a loaded machine (20 late commands in a
-        // row), but none of the cut's length
-        let stops: Vec<(f64, f64)> = events
-            .iter()
-            .filter(|e| e.robot.as_deref() == Some(arm) && e.kind == protocol::SAFE_STOP_EVENT)
-            .map(|e| (e.t_start, e.t_end.unwrap_or(f64::INFINITY)))
-            .collect();
-        if !stops.is_empty() {
-            eprintln!("{arm}: short safe stops of its own (load): {stops:?}");
-        }
-        assert!(
-            stops.iter().all(|(a, b)| b - a < 1.0),
-            "{arm} stopped as long as the cut, though its loop never crossed the cut link: \
-             {stops:?}"
-        );
-    }
+    // the cut stops the robots behind it for its 2 s (over 1 s, as checked above); an arm
+    // may have short stops of its own on a loaded machine (20 late commands in a row), but
+    // none of the cut's length
+    assert_no_stop_as_long_as_the_cut(&o, &["scara-1", "scara-2", "scara-3"]);
 }
 
 /// Safe stops of `robot` in the recording, (start, end); one that opened and was never
@@ -331,8 +317,14 @@ fn cutting_a_hosts_uplink_does_not_stop_the_loops_that_stay_on_that_host() {
         return;
     };
     assert_tracked(&o, 2000, false, 100, &["scara-1", "scara-2", "scara-3"]);
-    for robot in ["scara-1", "scara-2", "scara-3", "omni-1", "omni-2"] {
-        let stops = safe_stops(&o, robot);
+    assert_no_stop_as_long_as_the_cut(&o, &["scara-1", "scara-2", "scara-3", "omni-1", "omni-2"]);
+}
+
+/// None of `robots`, whose loop does not cross the cut link, safe-stopped for as long as
+/// the cut (1 s or more); short stops of their own (a loaded machine) are printed.
+fn assert_no_stop_as_long_as_the_cut(o: &Outcome, robots: &[&str]) {
+    for robot in robots {
+        let stops = safe_stops(o, robot);
         if !stops.is_empty() {
             eprintln!("{robot}: short safe stops of its own (load): {stops:?}");
         }
