@@ -98,7 +98,7 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
     let mut events = Vec::new();
     for t in trackers.values_mut() {
         t.close_monitors();
-        events.extend(t.monitor.closed.iter().cloned());
+        events.extend(t.monitor.closed_events());
     }
     let series = trackers.values().filter_map(|t| t.series()).collect();
     let robots = trackers.values_mut().map(|t| t.finish()).collect();

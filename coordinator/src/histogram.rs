@@ -1,20 +1,40 @@
-//! A fixed-resolution latency histogram: constant memory however long the run, mergeable
-//! across robots, percentiles within 0.8 % (128 sub-buckets per power of two, HDR-style).
+//! A fixed-resolution latency histogram: constant memory however long the run (its buckets
+//! are allocated whole when it is made, up to [`RANGE_NS`]), mergeable across robots,
+//! percentiles within 0.8 % (128 sub-buckets per power of two, HDR-style).
 
 use crate::summary::Percentiles;
 
 /// Sub-buckets per power of two.
 const SUB: u64 = 128;
 
+/// Durations are resolved up to 2⁴⁰ ns (about 18 minutes); a longer one counts in the last
+/// bucket (its percentiles read as 2⁴⁰ ns), and the maximum stays exact.
+pub const RANGE_NS: u64 = 1 << 40;
+
+/// Buckets for durations below [`RANGE_NS`].
+const BUCKETS: usize = bucket(RANGE_NS - 1) + 1;
+
 /// Durations in ns, counted in log-linear buckets.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LatencyHistogram {
     counts: Vec<u32>,
     count: u64,
     max: u64,
 }
 
-fn bucket(v: u64) -> usize {
+impl Default for LatencyHistogram {
+    /// An empty histogram with all its buckets (17 KiB, zeroed pages: resident only once
+    /// counted in), so that recording never allocates.
+    fn default() -> Self {
+        Self {
+            counts: vec![0; BUCKETS],
+            count: 0,
+            max: 0,
+        }
+    }
+}
+
+const fn bucket(v: u64) -> usize {
     if v < SUB {
         return v as usize;
     }
@@ -37,10 +57,7 @@ fn value(i: usize) -> u64 {
 impl LatencyHistogram {
     /// Counts one duration (ns).
     pub fn record(&mut self, ns: u64) {
-        let b = bucket(ns);
-        if b >= self.counts.len() {
-            self.counts.resize(b + 1, 0);
-        }
+        let b = bucket(ns.min(RANGE_NS - 1));
         self.counts[b] = self.counts[b].saturating_add(1);
         self.count += 1;
         self.max = self.max.max(ns);
@@ -48,9 +65,6 @@ impl LatencyHistogram {
 
     /// Adds every count of `other`.
     pub fn merge(&mut self, other: &LatencyHistogram) {
-        if other.counts.len() > self.counts.len() {
-            self.counts.resize(other.counts.len(), 0);
-        }
         for (a, b) in self.counts.iter_mut().zip(&other.counts) {
             *a = a.saturating_add(*b);
         }
@@ -113,6 +127,23 @@ mod tests {
             prop_assert_eq!(got.max_us, exact.max_us);
             prop_assert_eq!(got.count, v.len());
         }
+    }
+
+    /// A duration beyond the range counts in the last bucket and allocates nothing; the
+    /// maximum stays exact.
+    #[test]
+    fn a_duration_beyond_the_range_is_counted_in_the_last_bucket() {
+        let mut h = LatencyHistogram::default();
+        let buckets = h.counts.as_ptr();
+        h.record(1_000);
+        h.record(u64::MAX);
+        assert_eq!(h.counts.len(), BUCKETS);
+        assert_eq!(h.counts.as_ptr(), buckets, "recording reallocated the buckets");
+        assert_eq!(h.counts[BUCKETS - 1], 1);
+        let p = h.percentiles().expect("two counted");
+        assert_eq!(p.max_us, u64::MAX as f64 / 1e3);
+        let top = value(BUCKETS - 1) as f64 / 1e3;
+        assert!(p.p999_us <= top && p.p999_us > 0.99 * RANGE_NS as f64 / 1e3, "{p:?}");
     }
 
     #[test]

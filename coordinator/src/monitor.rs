@@ -29,6 +29,22 @@ pub mod kinds {
     pub const SAMPLED_V: &str = "sampled-limit-v";
 }
 
+/// A closed interval as kept in memory: what its event says, without the event's strings
+/// (kind, robot and message are built when the event is listed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// The event kind ([`kinds`]).
+    pub kind: &'static str,
+    /// The axis, if any.
+    pub axis: Option<usize>,
+    /// Run time the condition started (s).
+    pub t_start: f64,
+    /// Run time it ended (s).
+    pub t_end: f64,
+    /// The worst value seen.
+    pub worst: f64,
+}
+
 #[derive(Debug, Clone)]
 struct Open {
     t_start: f64,
@@ -42,9 +58,10 @@ pub struct EdgeMonitor {
     open: BTreeMap<(&'static str, Option<usize>), Open>,
     /// Intervals opened so far, by kind.
     pub counts: BTreeMap<String, u64>,
-    /// The closed intervals (complete events), the first [`MAX_CLOSED_KEPT`] of them; all
-    /// of them are published and recorded, and counted in `counts`.
-    pub closed: Vec<EventMsg>,
+    /// The closed intervals, the first [`MAX_CLOSED_KEPT`] of them (their events:
+    /// [`EdgeMonitor::closed_events`]); all of them are published and recorded, and counted
+    /// in `counts`. Allocated whole at the start, and no strings: its memory does not grow.
+    closed: Vec<Interval>,
     /// Closed intervals beyond [`MAX_CLOSED_KEPT`], not kept in memory.
     pub closed_not_kept: u64,
 }
@@ -87,8 +104,21 @@ impl EdgeMonitor {
     pub fn new(robot: &str) -> Self {
         Self {
             robot: robot.to_string(),
+            closed: Vec::with_capacity(MAX_CLOSED_KEPT),
             ..Self::default()
         }
+    }
+
+    /// The kept closed intervals, in the order they closed.
+    pub fn closed(&self) -> &[Interval] {
+        &self.closed
+    }
+
+    /// The kept closed intervals as the events that were published for them.
+    pub fn closed_events(&self) -> impl Iterator<Item = EventMsg> + '_ {
+        self.closed
+            .iter()
+            .map(|i| self.event(i.kind, i.axis, i.t_start, Some(i.t_end), i.worst))
     }
 
     /// Updates condition (`kind`, `axis`) at run time `t`; `value` is its magnitude (e.g.
@@ -122,9 +152,8 @@ impl EdgeMonitor {
             }
             (false, Some(_)) => {
                 let o = self.open.remove(&key)?;
-                let ev = self.event(kind, axis, o.t_start, Some(t), o.worst);
-                self.keep(&ev);
-                Some(ev)
+                self.keep(kind, axis, &o, t);
+                Some(self.event(kind, axis, o.t_start, Some(t), o.worst))
             }
             (false, None) => None,
         }
@@ -133,20 +162,24 @@ impl EdgeMonitor {
     /// Closes every open interval at `t` (end of run).
     pub fn close_all(&mut self, t: f64) -> Vec<EventMsg> {
         let open = std::mem::take(&mut self.open);
-        let evs: Vec<EventMsg> = open
-            .into_iter()
-            .map(|((k, a), o)| self.event(k, a, o.t_start, Some(t), o.worst))
-            .collect();
-        for e in &evs {
-            self.keep(e);
-        }
-        evs
+        open.into_iter()
+            .map(|((k, a), o)| {
+                self.keep(k, a, &o, t);
+                self.event(k, a, o.t_start, Some(t), o.worst)
+            })
+            .collect()
     }
 
     /// Keeps a closed interval, or counts it once [`MAX_CLOSED_KEPT`] are kept.
-    fn keep(&mut self, ev: &EventMsg) {
+    fn keep(&mut self, kind: &'static str, axis: Option<usize>, o: &Open, t_end: f64) {
         if self.closed.len() < MAX_CLOSED_KEPT {
-            self.closed.push(ev.clone());
+            self.closed.push(Interval {
+                kind,
+                axis,
+                t_start: o.t_start,
+                t_end,
+                worst: o.worst,
+            });
         } else {
             self.closed_not_kept += 1;
         }
@@ -201,16 +234,18 @@ mod tests {
         }
         assert_eq!(evs.len(), 4, "two opens and two closes");
         assert_eq!(m.counts[kinds::FUNNEL_X], 2);
-        assert_eq!(m.closed.len(), 2);
-        let first = &m.closed[0];
-        assert!(
-            (first.t_start - 0.20).abs() < 1e-12 && (first.t_end.unwrap() - 0.40).abs() < 1e-12
-        );
-        assert!((first.value.unwrap() - (1.2 + 0.39)).abs() < 1e-12);
+        assert_eq!(m.closed().len(), 2);
+        let first = &m.closed()[0];
+        assert!((first.t_start - 0.20).abs() < 1e-12 && (first.t_end - 0.40).abs() < 1e-12);
+        assert!((first.worst - (1.2 + 0.39)).abs() < 1e-12);
+        // the listed events are the closing events that were published, string for string
+        let closes: Vec<&EventMsg> = evs.iter().filter(|e| e.t_end.is_some()).collect();
+        let listed: Vec<EventMsg> = m.closed_events().collect();
+        assert_eq!(listed.iter().collect::<Vec<_>>(), closes);
         evs.clear();
         evs.extend(m.update(kinds::STALE, None, true, 1.0, 2.0));
         assert_eq!(m.close_all(3.0).len(), 1);
-        assert_eq!(m.closed.last().unwrap().t_end, Some(3.0));
+        assert_eq!(m.closed().last().map(|i| i.t_end), Some(3.0));
     }
 
     /// A flapping condition: every interval is emitted and counted, but only the first
@@ -233,10 +268,10 @@ mod tests {
         assert_eq!(m.close_all(n as f64 + 1.0).len(), 1);
         assert_eq!(emitted as u64, 2 * n);
         assert_eq!(m.counts[kinds::DEADLINE], n + 1);
-        assert_eq!(m.closed.len(), MAX_CLOSED_KEPT);
+        assert_eq!(m.closed().len(), MAX_CLOSED_KEPT);
         assert_eq!(m.closed_not_kept, n + 1 - MAX_CLOSED_KEPT as u64);
         assert_eq!(
-            m.closed[MAX_CLOSED_KEPT - 1].t_start,
+            m.closed()[MAX_CLOSED_KEPT - 1].t_start,
             (MAX_CLOSED_KEPT - 1) as f64
         );
     }

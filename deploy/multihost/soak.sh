@@ -22,8 +22,8 @@
 #   FIRST_FAULT=60        no fault before this (the funnels' transient)
 #
 # Writes OUT_DIR/fleet.toml (the manifest with the run's duration), faults.jsonl (one line
-# per fault: kind, host, start_unix_ns, end_unix_ns), rss.tsv (sample, name, pid, KiB),
-# run-1/ and run-2/ (the coordinators' recordings), logs/<host>-<program>.log, and
+# per fault: kind, host, start_unix_ns, end_unix_ns), rss.tsv (sample, name, pid, and
+# VmRSS, RssAnon, RssFile in KiB), run-1/ and run-2/ (the coordinators' recordings), logs/<host>-<program>.log, and
 # report.md / report.json. Exit status: soak-report's (0: the consistency check passed).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -94,10 +94,11 @@ restart() { # NAME [DOWN_S]: SIGKILL, reap, start again DOWN_S later; sets kille
   started_ns=$(now_ns)
   netns_start "$1"
 }
-sample_rss() { # SAMPLE: every process's VmRSS
+sample_rss() { # SAMPLE: every process's VmRSS, RssAnon and RssFile
   local name kib
   for name in $(printf '%s\n' "${!proc_pid[@]}" | sort); do
-    kib=$(awk '/^VmRSS/ {print $2}' "/proc/${proc_pid[$name]}/status" 2>/dev/null || true)
+    kib=$(awk '/^VmRSS|^RssAnon|^RssFile/ {printf "%s%s", sep, $2; sep="\t"}' \
+      "/proc/${proc_pid[$name]}/status" 2>/dev/null || true)
     [ -n "$kib" ] && printf '%s\t%s\t%s\t%s\n' "$1" "$name" "${proc_pid[$name]}" "$kib" >> "$out/rss.tsv"
   done
   return 0

@@ -65,7 +65,7 @@ fn finished_of(watch: &mut Watch<'_>, attached: bool, wall_time_s: f64) -> Finis
     let events: Vec<EventMsg> = watch
         .trackers
         .values()
-        .flat_map(|t| t.monitor.closed.iter().cloned())
+        .flat_map(|t| t.monitor.closed_events())
         .collect();
     let events_not_listed = watch
         .trackers

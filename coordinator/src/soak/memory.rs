@@ -1,6 +1,10 @@
-//! `rss.tsv` (`minute<TAB>name<TAB>pid<TAB>rss_kib`, sampled every minute): the resident
-//! memory of each process over the run, one row per process life (a restarted process keeps
-//! its name with a new pid, and each life is measured from its own first minute).
+//! `rss.tsv` (`minute<TAB>name<TAB>pid<TAB>rss_kib[<TAB>anon_kib<TAB>file_kib]`, sampled
+//! every minute): the resident memory of each process over the run, one row per process life
+//! (a restarted process keeps its name with a new pid, and each life is measured from its own
+//! first minute). The resident set (`VmRSS`) is the sum of its anonymous part (`RssAnon`:
+//! heap, stacks, what the process allocated) and its file-backed part (`RssFile`: pages of
+//! the executable and libraries, mapped from disk, shared and evictable, which grow as code
+//! runs for the first time); both are judged.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -21,6 +25,8 @@ pub struct Sample {
     pub pid: u32,
     /// Resident memory (KiB).
     pub rss_kib: u64,
+    /// Its anonymous and file-backed parts (KiB), when sampled.
+    pub parts: Option<(u64, u64)>,
 }
 
 /// Parses `rss.tsv` into samples by process name. Errors name the file and line.
@@ -32,16 +38,24 @@ pub fn parse_rss(path: &Path, text: &str) -> Result<BTreeMap<String, Vec<Sample>
         }
         let bad = |why: String| SoakError::line(path, i + 1, why);
         let f: Vec<&str> = line.split('\t').collect();
-        let [minute, name, pid, rss] = f.as_slice() else {
-            return Err(bad(format!(
-                "{} fields, want minute, name, pid, rss_kib",
-                f.len()
-            )));
+        let (minute, name, pid, rss, parts) = match f.as_slice() {
+            [m, n, p, r] => (m, n, p, r, None),
+            [m, n, p, r, a, fb] => (m, n, p, r, Some((a, fb))),
+            _ => {
+                return Err(bad(format!(
+                    "{} fields, want minute, name, pid, rss_kib[, anon_kib, file_kib]",
+                    f.len()
+                )))
+            }
         };
         let num = |field: &str, v: &str| {
             v.trim()
                 .parse::<u64>()
                 .map_err(|e| bad(format!("{field} {v:?}: {e}")))
+        };
+        let parts = match parts {
+            Some((a, fb)) => Some((num("anon_kib", a)?, num("file_kib", fb)?)),
+            None => None,
         };
         let pid = num("pid", pid)?;
         out.entry(name.trim().to_string())
@@ -50,6 +64,7 @@ pub fn parse_rss(path: &Path, text: &str) -> Result<BTreeMap<String, Vec<Sample>
                 minute: num("minute", minute)?,
                 pid: u32::try_from(pid).map_err(|e| bad(format!("pid {pid}: {e}")))?,
                 rss_kib: num("rss_kib", rss)?,
+                parts,
             });
     }
     Ok(out)
@@ -81,6 +96,48 @@ pub struct MemoryRow {
     pub worst_growth: f64,
     /// worst_growth ≤ 5 %.
     pub flat: bool,
+    /// The anonymous part (`RssAnon`), over the same samples, when sampled.
+    pub anon: Option<Growth>,
+    /// The file-backed part (`RssFile`): (base, last) KiB, when sampled.
+    pub file: Option<(u64, u64)>,
+}
+
+/// How one measure of a life's memory grew from its baseline sample.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Growth {
+    /// At the baseline (KiB).
+    pub base_kib: u64,
+    /// At the last sample (KiB).
+    pub last_kib: u64,
+    /// (last − base) / base.
+    pub growth: f64,
+    /// max over the life of (value − base) / base.
+    pub worst_growth: f64,
+    /// worst_growth ≤ 5 %.
+    pub flat: bool,
+}
+
+impl Growth {
+    /// The growth of `values` (the baseline first).
+    fn of(values: &[u64]) -> Self {
+        let base = values.first().copied().unwrap_or(0);
+        let last = values.last().copied().unwrap_or(base);
+        let rel = |kib: u64| {
+            if base == 0 {
+                0.0
+            } else {
+                (kib as f64 - base as f64) / base as f64
+            }
+        };
+        let worst = values.iter().map(|v| rel(*v)).fold(0.0, f64::max);
+        Growth {
+            base_kib: base,
+            last_kib: last,
+            growth: rel(last),
+            worst_growth: worst,
+            flat: worst <= FLAT,
+        }
+    }
 }
 
 /// The rows of every process life, by name then first minute.
@@ -117,6 +174,7 @@ fn row(name: &str, pid: u32, restarted: bool, life: &[Sample]) -> MemoryRow {
             minute: 0,
             pid,
             rss_kib: 0,
+            parts: None,
         });
     let at = |m: u64| {
         life.iter()
@@ -124,16 +182,10 @@ fn row(name: &str, pid: u32, restarted: bool, life: &[Sample]) -> MemoryRow {
             .find(|s| s.minute <= m && s.minute > base.minute)
             .map(|s| (s.minute, s.rss_kib))
     };
-    let rel = |kib: u64| {
-        if base.rss_kib == 0 {
-            0.0
-        } else {
-            (kib as f64 - base.rss_kib as f64) / base.rss_kib as f64
-        }
-    };
     let after: Vec<&Sample> = life.iter().filter(|s| s.minute >= base.minute).collect();
-    let last = after.last().map_or(base.rss_kib, |s| s.rss_kib);
-    let worst = after.iter().map(|s| rel(s.rss_kib)).fold(0.0, f64::max);
+    let rss = Growth::of(&after.iter().map(|s| s.rss_kib).collect::<Vec<_>>());
+    let parts: Option<Vec<(u64, u64)>> = after.iter().map(|s| s.parts).collect();
+    let parts = parts.filter(|p| !p.is_empty());
     MemoryRow {
         name: name.to_string(),
         pid,
@@ -145,8 +197,14 @@ fn row(name: &str, pid: u32, restarted: bool, life: &[Sample]) -> MemoryRow {
         base: (base.minute, base.rss_kib),
         at_10: at(10),
         at_30: at(30),
-        growth: rel(last),
-        worst_growth: worst,
-        flat: worst <= FLAT,
+        growth: rss.growth,
+        worst_growth: rss.worst_growth,
+        flat: rss.flat,
+        anon: parts
+            .as_ref()
+            .map(|p| Growth::of(&p.iter().map(|(a, _)| *a).collect::<Vec<_>>())),
+        file: parts
+            .as_ref()
+            .and_then(|p| Some((p.first()?.1, p.last()?.1))),
     }
 }

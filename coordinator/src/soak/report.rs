@@ -266,15 +266,28 @@ impl SoakReport {
     }
 
     fn memory_md(&self, s: &mut String) {
-        let _ = writeln!(s, "## Memory (RSS, KiB)\n\n| process | pid | restarted | minutes | base (minute) | minute 10 | minute 30 | growth | worst growth | within 5 % |\n|---|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "## Memory (KiB)\n\nThe resident set (RSS) and its anonymous part (RssAnon: heap and stacks); the rest is file-backed (RssFile: the binary's and libraries' pages).\n\n| process | pid | restarted | minutes | RSS base (minute) | minute 10 | minute 30 | growth | worst growth | within 5 % | RssAnon base → last | worst growth | within 5 % | RssFile base → last |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
         let at = |v: Option<(u64, u64)>| opt(v.map(|(m, k)| format!("{k} ({m})")));
+        let yes = |b: bool| if b { "yes" } else { "no" };
         for m in &self.memory {
+            let anon = m.anon.as_ref().map_or_else(
+                || "– | – | –".to_string(),
+                |a| {
+                    format!(
+                        "{} → {} | {:+.1} % | {}",
+                        a.base_kib,
+                        a.last_kib,
+                        a.worst_growth * 100.0,
+                        yes(a.flat)
+                    )
+                },
+            );
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {}..={} | {} ({}) | {} | {} | {:+.1} % | {:+.1} % | {} |",
+                "| {} | {} | {} | {}..={} | {} ({}) | {} | {} | {:+.1} % | {:+.1} % | {} | {anon} | {} |",
                 m.name,
                 m.pid,
-                if m.restarted { "yes" } else { "no" },
+                yes(m.restarted),
                 m.minutes.0,
                 m.minutes.1,
                 m.base.1,
@@ -283,7 +296,8 @@ impl SoakReport {
                 at(m.at_30),
                 m.growth * 100.0,
                 m.worst_growth * 100.0,
-                if m.flat { "yes" } else { "no" }
+                yes(m.flat),
+                opt(m.file.map(|(b, l)| format!("{b} → {l}"))),
             );
         }
         s.push('\n');

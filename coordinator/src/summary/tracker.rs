@@ -178,9 +178,9 @@ impl RobotTracker {
             .collect();
         s.events = self
             .monitor
-            .closed
+            .closed()
             .iter()
-            .map(|e| (e.t_start, e.t_end.unwrap_or(e.t_start), e.kind.clone()))
+            .map(|i| (i.t_start, i.t_end, i.kind.to_string()))
             .collect();
         Some(s)
     }
