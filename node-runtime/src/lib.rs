@@ -21,13 +21,11 @@
 //! * [`affinity`]: `--cpus`, every thread of a node on the CPUs listed.
 //! * [`rt_priority`]: SCHED_FIFO for a node's threads (`--rt-priority`).
 //! * [`orphan`]: spawned nodes exit once their coordinator has been gone for a grace period.
-//! * [`memory`]: giving the allocator's freed memory back (`malloc_trim`), off the loop.
 //! * [`ports`]: free local ports for listeners, picked outside the kernel's ephemeral range.
 
 pub mod affinity;
 pub mod codec;
 pub mod declare;
-pub mod memory;
 pub mod node;
 pub mod orphan;
 pub mod paced;

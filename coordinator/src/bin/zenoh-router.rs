@@ -1,12 +1,19 @@
 //! `zenoh-router`: a Zenoh router for the fleet — a session in router mode with the common
 //! Zenoh flags (`-c CONFIG`, `-l`, `-e`, `--cfg`), running until SIGINT/SIGTERM. Where
 //! `zenohd` is installed it does the same job; this one needs nothing beyond the workspace
-//! (the shipped `deploy/security/router.json5` works with either). It gives its allocator's
-//! free pages back every few seconds ([`node_runtime::memory::start_trimming`]).
+//! (the shipped `deploy/security/router.json5` works with either). Its allocator is jemalloc,
+//! as the coordinator's is.
 
 use clap::Parser;
 use node_runtime::node::Shutdown;
 use node_runtime::zenoh_args::{CommonArgs, SessionMode};
+
+/// The process's allocator is jemalloc, for C code too (`unprefixed_malloc`): under the
+/// bursts that follow a link cut, glibc's arenas kept the pages a burst had used and the
+/// resident set crept up for good, `malloc_trim` notwithstanding; jemalloc gives them back
+/// within seconds (docs/soak.md, "Memory").
+#[global_allocator]
+static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
 
 #[derive(Debug, Parser)]
 #[command(name = "zenoh-router", about = "A Zenoh router for the PPC fleet")]
@@ -18,7 +25,6 @@ struct Args {
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
     node_runtime::node::init_tracing("info,zenoh=warn");
-    node_runtime::memory::start_trimming();
     let mut args = Args::parse();
     args.zenoh.mode.get_or_insert(SessionMode::Router);
     let shutdown = Shutdown::new();

@@ -69,11 +69,8 @@ pub struct RunSession {
     lines: LineSink,
 }
 
-/// Runs a fleet as `opts` say, until it finishes or `shutdown` triggers. The process's
-/// freed memory is given back every few seconds from then on
-/// ([`node_runtime::memory::start_trimming`]): a long run's resident set stays flat.
+/// Runs a fleet as `opts` say, until it finishes or `shutdown` triggers.
 pub async fn run(opts: RunOptions, shutdown: Shutdown) -> Result<RunExit, RunError> {
-    node_runtime::memory::start_trimming();
     match RunSession::prepare(opts, shutdown)? {
         Ok(session) => session.run().await,
         Err(exit) => Ok(exit),

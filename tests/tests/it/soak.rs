@@ -22,18 +22,23 @@ fn manifest(name: &str, duration: f64) -> String {
         + "\n[deploy]\nhosts = { local = \"127.0.0.1\" }\ncoordinator_host = \"local\"\ndefault_host = \"local\"\n"
 }
 
-/// `minute<TAB>name<TAB>pid<TAB>rss_kib` of each process, from /proc/<pid>/status.
+/// `minute<TAB>name<TAB>pid<TAB>VmRSS<TAB>RssAnon<TAB>RssFile` (KiB) of each process, from
+/// /proc/<pid>/status, as `deploy/multihost/soak.sh` samples it.
 fn rss_lines(minute: u64, procs: &[(&str, u32)]) -> String {
     let mut s = String::new();
     for (name, pid) in procs {
         let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-        let kib = status
-            .lines()
-            .find_map(|l| l.strip_prefix("VmRSS:"))
-            .and_then(|v| v.split_whitespace().next())
-            .and_then(|v| v.parse::<u64>().ok());
-        if let Some(kib) = kib {
-            s += &format!("{minute}\t{name}\t{pid}\t{kib}\n");
+        let kib = |field: &str| {
+            status
+                .lines()
+                .find_map(|l| l.strip_prefix(field))
+                .and_then(|v| v.split_whitespace().next())
+                .and_then(|v| v.parse::<u64>().ok())
+        };
+        if let (Some(rss), Some(anon), Some(file)) =
+            (kib("VmRSS:"), kib("RssAnon:"), kib("RssFile:"))
+        {
+            s += &format!("{minute}\t{name}\t{pid}\t{rss}\t{anon}\t{file}\n");
         }
     }
     s
@@ -313,6 +318,14 @@ fn soak_report_finds_a_controller_kill_and_refuses_corrupted_recordings() {
         controllers.len() == 2 && controllers.iter().all(|m| m["restarted"] == true),
         "{controllers:?}"
     );
+    // the resident set's parts are read: anonymous plus file-backed is the resident set
+    for m in report["memory"].as_array().expect("memory") {
+        let (anon, file) = (m["anon"]["base_kib"].as_u64(), m["file"][0].as_u64());
+        assert!(
+            anon.zip(file).is_some_and(|(a, f)| a > 0 && f > 0 && a + f <= m["base"][1].as_u64().unwrap_or(0)),
+            "RssAnon + RssFile (+ RssShmem) is VmRSS: {m}"
+        );
+    }
 
     // one braked state's u_applied changed
     let stop = stops.iter().find(|s| s["robot"] == "arm-0").expect("arm-0");

@@ -14,6 +14,13 @@ mod soak_cmd;
 use clap::{Parser, Subcommand};
 use node_runtime::node::Shutdown;
 
+/// The process's allocator is jemalloc, for C code too (`unprefixed_malloc`): under the
+/// bursts that follow a link cut, glibc's arenas kept the pages a burst had used and the
+/// resident set crept up for good, `malloc_trim` notwithstanding; jemalloc gives them back
+/// within seconds (docs/soak.md, "Memory").
+#[global_allocator]
+static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
+
 /// Process exit codes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ExitCode {
