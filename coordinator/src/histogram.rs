@@ -138,12 +138,19 @@ mod tests {
         h.record(1_000);
         h.record(u64::MAX);
         assert_eq!(h.counts.len(), BUCKETS);
-        assert_eq!(h.counts.as_ptr(), buckets, "recording reallocated the buckets");
+        assert_eq!(
+            h.counts.as_ptr(),
+            buckets,
+            "recording reallocated the buckets"
+        );
         assert_eq!(h.counts[BUCKETS - 1], 1);
         let p = h.percentiles().expect("two counted");
         assert_eq!(p.max_us, u64::MAX as f64 / 1e3);
         let top = value(BUCKETS - 1) as f64 / 1e3;
-        assert!(p.p999_us <= top && p.p999_us > 0.99 * RANGE_NS as f64 / 1e3, "{p:?}");
+        assert!(
+            p.p999_us <= top && p.p999_us > 0.99 * RANGE_NS as f64 / 1e3,
+            "{p:?}"
+        );
     }
 
     #[test]

@@ -285,7 +285,10 @@ fn memory_is_measured_per_process_life() {
     assert!((b.worst_growth - 0.1).abs() < 1e-12);
     assert!(!r.restarted && r.at_10 == Some((10, 104)) && r.at_30 == Some((30, 103)));
     assert!((r.worst_growth - 0.04).abs() < 1e-12 && r.flat);
-    assert!(a.anon.is_none() && a.file.is_none(), "no parts sampled: {a:?}");
+    assert!(
+        a.anon.is_none() && a.file.is_none(),
+        "no parts sampled: {a:?}"
+    );
     let e = parse_rss(Path::new("rss.tsv"), "1\tctl\tx\t5\n").expect_err("bad pid");
     assert!(e.to_string().starts_with("rss.tsv:1: pid \"x\""), "{e}");
 }
@@ -301,11 +304,17 @@ fn the_anonymous_part_of_the_memory_is_judged_on_its_own() {
     let (c, r) = (&rows[0], &rows[1]);
     assert!(!c.flat && (c.worst_growth - 0.06).abs() < 1e-12, "{c:?}");
     let a = c.anon.as_ref().expect("anon sampled");
-    assert!(a.flat && (a.worst_growth - 0.02).abs() < 1e-12 && a.last_kib == 505, "{a:?}");
+    assert!(
+        a.flat && (a.worst_growth - 0.02).abs() < 1e-12 && a.last_kib == 505,
+        "{a:?}"
+    );
     assert_eq!(c.file, Some((500, 525)));
     assert!(r.flat, "RSS +3 %: {r:?}");
     let a = r.anon.as_ref().expect("anon sampled");
-    assert!(!a.flat && (a.growth - 0.15).abs() < 1e-12, "anon +15 %: {a:?}");
+    assert!(
+        !a.flat && (a.growth - 0.15).abs() < 1e-12,
+        "anon +15 %: {a:?}"
+    );
     let e = parse_rss(Path::new("rss.tsv"), "1\tctl\t3\t5\t4\n").expect_err("5 fields");
     assert!(e.to_string().contains("5 fields"), "{e}");
     let e = parse_rss(Path::new("rss.tsv"), "1\tctl\t3\t5\t4\tz\n").expect_err("file");

@@ -322,7 +322,9 @@ fn soak_report_finds_a_controller_kill_and_refuses_corrupted_recordings() {
     for m in report["memory"].as_array().expect("memory") {
         let (anon, file) = (m["anon"]["base_kib"].as_u64(), m["file"][0].as_u64());
         assert!(
-            anon.zip(file).is_some_and(|(a, f)| a > 0 && f > 0 && a + f <= m["base"][1].as_u64().unwrap_or(0)),
+            anon.zip(file).is_some_and(|(a, f)| a > 0
+                && f > 0
+                && a + f <= m["base"][1].as_u64().unwrap_or(0)),
             "RssAnon + RssFile (+ RssShmem) is VmRSS: {m}"
         );
     }
