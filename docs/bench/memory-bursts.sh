@@ -31,9 +31,10 @@ coord=$(for p in $(pgrep -f "coordinator run $out/fleet.toml"); do
 t=0
 while kill -0 "$wrapper" 2>/dev/null; do
   sleep 10; t=$((t + 10))
-  if [ $((t % 120)) -eq 0 ]; then kill -STOP "$coord"; sleep 2; kill -CONT "$coord"; fi
   parts=$(awk '/^VmRSS|^RssAnon|^RssFile/ {printf "\t%s", $2}' "/proc/$coord/status" 2>/dev/null) || break
   echo "$t$parts" >> "$out/rss.tsv"
+  # sampled before the burst: the next sample, 10 s on, is the first after it
+  if [ $((t % 120)) -eq 0 ]; then kill -STOP "$coord"; sleep 2; kill -CONT "$coord"; fi
 done
 python3 - "$out/rss.tsv" <<'PY'
 import sys
