@@ -14,7 +14,7 @@ use protocol::{
     TelemetryBatchMsg, TelemetryMsg, WireMessage,
 };
 use zenoh::pubsub::Subscriber;
-use zenoh::qos::{CongestionControl, Priority};
+use zenoh::qos::Priority;
 use zenoh::Wait;
 
 use crate::robot::RobotCtl;
@@ -57,7 +57,8 @@ pub async fn batch_subscriber(
     let tel_pub = session
         .declare_publisher(tel_key.clone())
         .encoding(TelemetryBatchMsg::encoding())
-        .congestion_control(CongestionControl::Drop)
+        // as the loop's: a lockstep run records every telemetry batch, realtime never waits
+        .congestion_control(node_runtime::node::loop_congestion(mode))
         .priority(Priority::Data)
         .await
         .map_err(|e| anyhow::anyhow!("declaring {tel_key}: {e}"))?;

@@ -48,7 +48,8 @@ impl RobotCtl {
         let tel_pub = session
             .declare_publisher(keys.telemetry(&cfg.id))
             .encoding(TelemetryMsg::encoding())
-            .congestion_control(CongestionControl::Drop)
+            // as the loop's: a lockstep run records every telemetry, realtime never waits
+            .congestion_control(node_runtime::node::loop_congestion(cfg.run.mode))
             .priority(Priority::Data)
             .await
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.telemetry(&cfg.id)))?;
