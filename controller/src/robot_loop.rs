@@ -63,6 +63,9 @@ pub struct Answer {
     pub tel: Option<TelemetryMsg>,
     /// A streamed reference went stale or resumed on this tick.
     pub event: Option<EventMsg>,
+    /// The cached answer to a repeated state (a lockstep re-send): the same command again,
+    /// which its node puts as a re-send (`CountedPublisher::put_resent`), recorded once.
+    pub repeat: bool,
 }
 
 /// One robot's law, reference and last answer.
@@ -149,6 +152,7 @@ impl RobotLoop {
                     cmd: cmd.clone(),
                     tel: None,
                     event: None,
+                    repeat: true,
                 });
             }
             if *run == s.run_id && s.seq < *seq {
@@ -189,7 +193,12 @@ impl RobotLoop {
                 compute_ns,
             });
         self.last = Some((s.run_id, s.seq, cmd.clone()));
-        Some(Answer { cmd, tel, event })
+        Some(Answer {
+            cmd,
+            tel,
+            event,
+            repeat: false,
+        })
     }
 
     /// Fills x_ref, v_ref for time t; returns whether a streamed reference is stale, and

@@ -8,24 +8,38 @@ use protocol::PutCounts;
 use zenoh::pubsub::Publisher;
 use zenoh::Wait;
 
-/// A publisher that counts the puts Zenoh accepted.
+/// A publisher that counts the puts Zenoh accepted, and which of them were re-sends.
 #[derive(Debug)]
 pub struct CountedPublisher {
     publisher: Publisher<'static>,
     puts: Arc<AtomicU64>,
+    resent: Arc<AtomicU64>,
 }
 
 impl CountedPublisher {
     /// Counts `publisher`'s puts in `counts` under its key.
     pub fn new(publisher: Publisher<'static>, counts: &PutCounts) -> Self {
-        let puts = counts.counter(publisher.key_expr().as_str());
-        Self { publisher, puts }
+        let key = publisher.key_expr().as_str();
+        let (puts, resent) = (counts.counter(key), counts.resent_counter(key));
+        Self {
+            publisher,
+            puts,
+            resent,
+        }
     }
 
     /// Puts `bytes`, counting it when Zenoh accepted it.
     pub fn put(&self, bytes: Vec<u8>) -> zenoh::Result<()> {
         self.publisher.put(bytes).wait()?;
         self.puts.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// Puts `bytes`, a message already put (a lockstep re-send, a cached answer to one):
+    /// counted as a put and as a re-send, so the recording is expected to hold it once.
+    pub fn put_resent(&self, bytes: Vec<u8>) -> zenoh::Result<()> {
+        self.put(bytes)?;
+        self.resent.fetch_add(1, Ordering::Relaxed);
         Ok(())
     }
 

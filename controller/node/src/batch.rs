@@ -41,6 +41,9 @@ struct Answers {
     tels: Vec<TelemetryMsg>,
     /// (trace index, robot, run id, seq) of each state answered.
     answered: Vec<(usize, String, u64, u64)>,
+    /// Whether every answer is a cached one (a lockstep re-send's batch, answered again):
+    /// the command batch is then put as a re-send.
+    all_repeats: bool,
 }
 
 /// Declares the node's telemetry batch publisher and the state batch subscriber.
@@ -94,7 +97,7 @@ impl BatchLoop {
         if a.cmds.is_empty() {
             return;
         }
-        if !self.publish_cmds(&node, a.cmds, &a.answered) {
+        if !self.publish_cmds(&node, a.cmds, &a.answered, a.all_repeats) {
             return;
         }
         if !a.tels.is_empty() {
@@ -113,7 +116,10 @@ impl BatchLoop {
     /// a state its law does not accept or its window does not admit is refused).
     #[inline]
     fn answer(&self, rx_ns: Option<u64>, states: Vec<StateMsg>, rx: &Received<'_>) -> Answers {
-        let mut out = Answers::default();
+        let mut out = Answers {
+            all_repeats: true,
+            ..Answers::default()
+        };
         for s in states {
             let Some(ctl) = self.hosted.get(&s.robot) else {
                 continue; // another controller's robot
@@ -135,19 +141,22 @@ impl BatchLoop {
                     .push((g.index, s.robot.clone(), s.run_id, s.seq));
                 out.cmds.push(a.cmd);
                 out.tels.extend(a.tel);
+                out.all_repeats &= a.repeat;
             }
         }
         out
     }
 
     /// Publishes `cmds` to plant node `plant` as one batch (declaring its publisher on its
-    /// first batch); `false` if that declaration failed.
+    /// first batch), as a re-send when every command is a `repeat`; `false` if that
+    /// declaration failed.
     #[inline]
     fn publish_cmds(
         &self,
         plant: &str,
         cmds: Vec<CmdMsg>,
         answered: &[(usize, String, u64, u64)],
+        repeat: bool,
     ) -> bool {
         let mut pubs = self.cmd_pubs.lock().unwrap_or_else(|e| e.into_inner());
         if !pubs.contains_key(plant) {
@@ -172,7 +181,12 @@ impl BatchLoop {
                 node: self.node_id.clone(),
                 cmds,
             };
-            if let Err(e) = p.put(msg.encode()) {
+            let put = if repeat {
+                p.put_resent(msg.encode())
+            } else {
+                p.put(msg.encode())
+            };
+            if let Err(e) = put {
                 tracing::warn!("publishing a command batch: {e}");
             }
             for (i, _, _, seq) in answered {

@@ -104,7 +104,12 @@ impl RobotCtl {
     /// Per-robot mode: answer on this robot's own keys.
     fn on_state(&mut self, s: &StateMsg) {
         let Some(a) = self.answer(s) else { return };
-        if let Err(e) = self.cmd_pub.put(a.cmd.encode()) {
+        let put = if a.repeat {
+            self.cmd_pub.put_resent(a.cmd.encode())
+        } else {
+            self.cmd_pub.put(a.cmd.encode())
+        };
+        if let Err(e) = put {
             tracing::warn!(robot = %self.ctl.config().id, "publishing command: {e}");
         }
         trace::mark(self.index, s.seq, Stage::CmdPut);

@@ -89,6 +89,9 @@ pub struct ChannelCounts {
     /// for a key no node counts, or a run without counts).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub published: Option<u64>,
+    /// Of the nodes' puts on this key, the re-sends, not recorded again (`None`: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resent: Option<u64>,
 }
 
 /// What the recorder did.
@@ -116,26 +119,39 @@ impl RecordStats {
         t
     }
 
-    /// A per-channel table (with the nodes' published counts where they reported).
+    /// A per-channel table (with the nodes' published counts, each message once, and their
+    /// re-sends where they reported).
     pub fn table(&self) -> String {
-        let row = |k: &str, p: Option<u64>, c: &ChannelCounts| {
-            let p = p.map_or_else(|| "-".to_string(), |n| n.to_string());
+        let dash = |n: Option<u64>| n.map_or_else(|| "-".to_string(), |n| n.to_string());
+        let row = |k: &str, p: Option<u64>, r: Option<u64>, c: &ChannelCounts| {
             format!(
-                "{k:<44} {p:>9} {:>9} {:>9} {:>8} {:>8}\n",
-                c.received, c.written, c.dropped, c.rejected
+                "{k:<44} {:>9} {:>7} {:>9} {:>9} {:>8} {:>8}\n",
+                dash(p),
+                dash(r),
+                c.received,
+                c.written,
+                c.dropped,
+                c.rejected
             )
         };
         let mut s = format!(
-            "{:<44} {:>9} {:>9} {:>9} {:>8} {:>8}\n",
-            "channel", "published", "received", "written", "dropped", "rejected"
+            "{:<44} {:>9} {:>7} {:>9} {:>9} {:>8} {:>8}\n",
+            "channel", "published", "resent", "received", "written", "dropped", "rejected"
         );
         for (k, c) in &self.channels {
-            s += &row(k, c.published, c);
+            s += &row(k, c.published, c.resent, c);
         }
         // the published total counts the nodes' keys only (the coordinator's own are not)
         let published = self.channels.values().filter_map(|c| c.published).sum();
-        let published = self.completeness.as_ref().map(|_| published);
-        s += &row("total", published, &self.total());
+        let resent = self.channels.values().filter_map(|c| c.resent).sum();
+        let reported = self.completeness.as_ref().map(|_| ());
+        let total = self.total();
+        s += &row(
+            "total",
+            reported.map(|_| published),
+            reported.map(|_| resent),
+            &total,
+        );
         s
     }
 }
@@ -380,6 +396,7 @@ impl Recorder {
                     written: totals.written.get(k).copied().unwrap_or(0),
                     rejected: totals.rejected.get(k).copied().unwrap_or(0),
                     published: None,
+                    resent: None,
                 },
             );
         }

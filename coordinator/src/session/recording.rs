@@ -196,11 +196,24 @@ pub fn covers(fleet: &Fleet, got: &[PublishedMsg], run_id: u64) -> bool {
 pub fn report_completeness(c: &Completeness) {
     if c.complete() {
         eprintln!(
-            "recording: all {} messages the nodes published were recorded ({} node reports)",
+            "recording: all {} messages the nodes published were recorded once ({} node reports{})",
             c.published,
-            c.nodes.len()
+            c.nodes.len(),
+            match c.resent {
+                0 => String::new(),
+                n => format!("; {n} lockstep re-sends on the wire, not recorded again"),
+            }
         );
         return;
+    }
+    for m in &c.surplus {
+        eprintln!(
+            "WARNING recording: {} messages written on {} beyond the {} its nodes published once: \
+             a tick recorded twice, or a message no node published",
+            m.written - m.published,
+            m.key,
+            m.published
+        );
     }
     for m in &c.missing {
         eprintln!(

@@ -1,8 +1,11 @@
 //! The command subscribers of the robots with a separate controller: per robot, or in batch
 //! mode one for the command batches of every controller. A command that decodes and is
-//! valid (the right robot, finite, answering a state this plant published) goes to its
-//! robot's [`Inbox`] slot, a copy of its message to the tap; the others are counted in the
-//! node's rejects (a command for a tick not yet published as out of window).
+//! valid (the right robot, finite, of the run this plant is running, answering a state this
+//! plant published) goes to its robot's [`Inbox`] slot; the others are counted in the node's
+//! rejects (a command of another run or for a tick not yet published as out of window).
+//! Only a command the slot took ([`Verdict::Taken`]) is copied to the tap: the recording
+//! holds each tick's command once (not a controller's repeated answer to a lockstep
+//! re-send) and never a refused one (a forged command is neither applied nor recorded).
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -11,10 +14,10 @@ use std::time::Instant;
 use node_runtime::subscribe::subscribe_decoded;
 use node_runtime::trace::{self, Stage};
 use node_runtime::ZenohCodec;
-use protocol::{CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig};
+use protocol::{CmdBatchMsg, CmdMsg, FleetKeys, RejectCounter, RobotConfig, WireMessage};
 use zenoh::pubsub::Subscriber;
 
-use crate::inbox::{accept, Inbox, PublishedUpTo, Verdict};
+use crate::inbox::{accept, Inbox, Verdict};
 use crate::outbox::{Item, Kind, Outbox, TapKey};
 
 /// A separate controller's commands for robot `i`, into its inbox slot.
@@ -43,15 +46,16 @@ pub async fn cmd_subscriber(
             }
             let seq = cmd.seq;
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+            let run_id = slots[i].run_id;
             let verdict = accept(&mut slots[i], cmd, now);
             drop(slots);
-            match verdict {
-                Verdict::Unpublished { newest } => {
-                    return rx.refuse_seq(seq, &PublishedUpTo(newest));
-                }
-                Verdict::Taken => inbox.cv.notify_all(),
-                Verdict::Dropped => {}
+            if let Some(window) = verdict.refusal(run_id) {
+                return rx.refuse_seq(seq, &window);
             }
+            if verdict != Verdict::Taken {
+                return; // a repeated or reordered command: real, never applied, recorded once
+            }
+            inbox.cv.notify_all();
             tap.send(Item {
                 to: to.clone(),
                 kind: Kind::Cmd,
@@ -90,7 +94,8 @@ pub async fn batch_cmd_subscriber(
             if batch.node == own {
                 return; // this node's in-plant laws' commands: tapped where they were made
             }
-            let (mut taken, mut real) = (false, false);
+            let (sent, node) = (batch.cmds.len(), batch.node);
+            let mut taken = Vec::with_capacity(sent);
             let mut slots = inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
             for cmd in batch.cmds {
                 match index.get(&cmd.robot) {
@@ -98,25 +103,30 @@ pub async fn batch_cmd_subscriber(
                         if let Some(t) = rx_ns {
                             trace::mark_ns(i, cmd.seq, Stage::CmdRx, t);
                         }
-                        let seq = cmd.seq;
-                        match accept(&mut slots[i], cmd, now) {
-                            Verdict::Unpublished { newest } => {
-                                rx.refuse_seq(seq, &PublishedUpTo(newest))
-                            }
-                            v => (taken, real) = (taken || v == Verdict::Taken, true),
+                        let (seq, run_id) = (cmd.seq, slots[i].run_id);
+                        let verdict = accept(&mut slots[i], cmd, now);
+                        if let Some(window) = verdict.refusal(run_id) {
+                            rx.refuse_seq(seq, &window);
+                        } else if verdict == Verdict::Taken {
+                            taken.push(i);
                         }
                     }
                     _ => rx.refuse("unknown robot or non-finite command in a batch"),
                 }
             }
+            if taken.is_empty() {
+                return; // refused, repeated or reordered only: nothing applied, nothing new
+            }
+            inbox.cv.notify_all();
+            if taken.len() == sent {
+                drop(slots);
+                return copy_to_tap(&tap, rx.sample, rx.bytes);
+            }
+            // a batch mixing new commands with others: the recording takes the new ones only
+            let cmds = taken.iter().filter_map(|&i| slots[i].cmd.clone()).collect();
             drop(slots);
-            if taken {
-                inbox.cv.notify_all();
-            }
-            // a batch of commands for unpublished ticks only is refused whole, not recorded
-            if real {
-                copy_to_tap(&tap, rx.sample, rx.bytes);
-            }
+            let bytes = CmdBatchMsg { node, cmds }.encode();
+            copy_to_tap(&tap, rx.sample, &bytes);
         }
     })
     .await

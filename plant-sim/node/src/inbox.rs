@@ -42,11 +42,17 @@ pub struct Slot {
 /// What [`accept`] did with a command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
-    /// Taken: the newest command of the run so far.
+    /// Taken: the newest command of the run so far. The only verdict whose command is copied
+    /// to the tap, so the recording holds each tick's command once and only real ones.
     Taken,
-    /// Not newer than the command held, or of another run: dropped (a stale or reordered
-    /// command is never applied), but real.
-    Dropped,
+    /// Of this run but not newer than the command held: a controller's answer to a lockstep
+    /// re-send of a state it had answered, or a reordered command. Never applied (a stale
+    /// command is never applied), not recorded again; not refused either: it may be real.
+    Stale,
+    /// Of another run than the one this plant is running (an earlier run's late command, or
+    /// one sent before this plant started the run): refused and counted. A forger that learns
+    /// a run's id from its Start can send before the plant has started it.
+    OtherRun,
     /// Answers a state not yet published (`cmd.seq` above the newest sent, or none sent):
     /// refused and counted, so a forged far-future number cannot block the real commands.
     Unpublished {
@@ -55,17 +61,31 @@ pub enum Verdict {
     },
 }
 
-/// Takes `cmd` into slot `s` if it answers a state this plant has published to the robot
-/// and is newer than the one held, of this run (never apply a stale or reordered command);
-/// stamps its arrival and round trip. A command answering an older state than the last one
-/// published is late: its round trip goes to `late_rtt_ns`.
+impl Verdict {
+    /// How a refused verdict's window reads in the log (`None`: not refused).
+    pub fn refusal(self, run_id: u64) -> Option<Window> {
+        match self {
+            Verdict::Taken | Verdict::Stale => None,
+            Verdict::OtherRun => Some(Window::Run(run_id)),
+            Verdict::Unpublished { newest } => Some(Window::PublishedUpTo(newest)),
+        }
+    }
+}
+
+/// Takes `cmd` into slot `s` if it is of the slot's run, answers a state this plant has
+/// published to the robot and is newer than the one held (never apply a stale or reordered
+/// command); stamps its arrival and round trip. A command answering an older state than the
+/// last one published is late: its round trip goes to `late_rtt_ns`.
 pub fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> Verdict {
+    if cmd.run_id != s.run_id {
+        return Verdict::OtherRun;
+    }
     let latest = s.sent.map(|(seq, _)| seq);
-    if cmd.run_id == s.run_id && latest.is_none_or(|newest| cmd.seq > newest) {
+    if latest.is_none_or(|newest| cmd.seq > newest) {
         return Verdict::Unpublished { newest: latest };
     }
-    if cmd.run_id != s.run_id || s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
-        return Verdict::Dropped;
+    if s.cmd.as_ref().is_some_and(|old| old.seq >= cmd.seq) {
+        return Verdict::Stale;
     }
     if let Some((seq, at)) = s.history[(cmd.seq % HISTORY) as usize] {
         if seq == cmd.seq {
@@ -82,14 +102,22 @@ pub fn accept(s: &mut Slot, cmd: CmdMsg, now: Instant) -> Verdict {
     Verdict::Taken
 }
 
-/// How a refused [`Verdict::Unpublished`] command's window reads in the log.
-pub struct PublishedUpTo(pub Option<u64>);
+/// What a slot accepted when it refused a command, as the log reads it.
+pub enum Window {
+    /// Commands of run `.0` only.
+    Run(u64),
+    /// Commands for ticks up to the newest state published (`None`: none yet).
+    PublishedUpTo(Option<u64>),
+}
 
-impl std::fmt::Display for PublishedUpTo {
+impl std::fmt::Display for Window {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.0 {
-            Some(n) => write!(f, "commands for ticks <= {n} (the newest state published)"),
-            None => write!(f, "no command yet (no state published)"),
+        match self {
+            Window::Run(id) => write!(f, "commands of run {id} (the run this plant is running)"),
+            Window::PublishedUpTo(Some(n)) => {
+                write!(f, "commands for ticks <= {n} (the newest state published)")
+            }
+            Window::PublishedUpTo(None) => write!(f, "no command yet (no state published)"),
         }
     }
 }
@@ -135,16 +163,16 @@ mod tests {
         // the real command of the tick the plant waits for is taken after the forged ones
         assert_eq!(accept(&mut s, cmd(7, 41), now), Verdict::Taken);
         assert!(s.rtt_ns.is_some(), "its round trip is measured");
-        assert_eq!(accept(&mut s, cmd(7, 41), now), Verdict::Dropped, "once");
+        assert_eq!(accept(&mut s, cmd(7, 41), now), Verdict::Stale, "once");
         assert_eq!(
             accept(&mut s, cmd(7, 40), now),
-            Verdict::Dropped,
+            Verdict::Stale,
             "never regresses"
         );
     }
 
     #[test]
-    fn before_any_state_every_command_of_the_run_is_refused_and_other_runs_dropped() {
+    fn before_any_state_every_command_is_refused_and_other_runs_too() {
         let now = Instant::now();
         let mut s = Slot {
             run_id: 7,
@@ -154,9 +182,15 @@ mod tests {
             accept(&mut s, cmd(7, 0), now),
             Verdict::Unpublished { newest: None }
         );
+        // a plant that has not started the run yet (its slot still of run 0, or the last
+        // one) refuses a command of the new run: a forger that read the Start is early
+        let mut idle = Slot::default();
+        assert_eq!(accept(&mut idle, cmd(7, 1 << 40), now), Verdict::OtherRun);
+        assert!(idle.cmd.is_none());
         let mut s = slot_sent_up_to(5);
-        assert_eq!(accept(&mut s, cmd(6, 3), now), Verdict::Dropped);
-        assert_eq!(accept(&mut s, cmd(8, 900), now), Verdict::Dropped);
+        assert_eq!(accept(&mut s, cmd(6, 3), now), Verdict::OtherRun);
+        assert_eq!(accept(&mut s, cmd(8, 900), now), Verdict::OtherRun);
+        assert!(Verdict::OtherRun.refusal(7).is_some(), "refused, counted");
         assert_eq!(accept(&mut s, cmd(7, 3), now), Verdict::Taken);
         assert!(
             s.late_rtt_ns.is_none(),

@@ -55,7 +55,9 @@ pub enum InPlantTap {
 }
 
 /// Publishes the states of the live `robots` at tick `seq` (stamping their send time) and
-/// answers the in-plant ones at once. The run's last states go through `reliable`
+/// answers the in-plant ones at once; `only`: a lockstep re-send of tick `seq` to these
+/// separate robots, put again and counted as re-sent but not copied to the tap (the
+/// recording holds each tick once). The run's last states go through `reliable`
 /// (`CongestionControl::Block`) when given: a realtime loop's publishers drop under
 /// congestion, but the coordinator waits for every robot's last tick.
 #[allow(clippy::too_many_arguments)]
@@ -71,6 +73,7 @@ pub(crate) fn publish(
     reliable: Option<&zenoh::Session>,
 ) {
     let live = |r: &RobotRun| !r.failed && only.is_none_or(|o| o.contains(&r.index));
+    let resend = only.is_some();
     stamp_sent(inbox, robots, &live, seq);
     let separate = robots.iter().filter(|r| live(r) && r.in_plant.is_none());
     match &out.loop_out {
@@ -80,14 +83,16 @@ pub(crate) fn publish(
                     continue;
                 };
                 trace::mark(r.index, seq, Stage::StateBuilt);
-                if let Err(e) = send(out, p, r.state(run_id, seq, report).encode(), reliable) {
+                let state = r.state(run_id, seq, report).encode();
+                if let Err(e) = send(out, p, state, reliable, resend) {
                     tracing::warn!(robot = %r.cfg.id, "publishing state: {e}");
                 }
                 trace::mark(r.index, seq, Stage::StatePut);
             }
         }
         LoopOut::Batch(publisher) => {
-            publish_batch(out, publisher, separate, run_id, seq, report, reliable)
+            let how = (reliable, resend);
+            publish_batch(out, publisher, separate, run_id, seq, report, how)
         }
     }
     if let Some(keys) = &out.in_plant {
@@ -111,15 +116,19 @@ fn stamp_sent(inbox: &Inbox, robots: &[RobotRun], live: &impl Fn(&RobotRun) -> b
 }
 
 /// Puts `bytes` on loop publisher `lp` (reliably through `reliable` when given), and a copy
-/// to the tap.
+/// to the tap; a `resend` is put and counted as re-sent, never copied again.
 #[inline]
 fn send(
     out: &Out,
     lp: &LoopPub,
     bytes: Vec<u8>,
     reliable: Option<&zenoh::Session>,
+    resend: bool,
 ) -> zenoh::Result<()> {
     let p = &lp.publisher;
+    if resend {
+        return p.put_resent(bytes);
+    }
     let copy = bytes.clone();
     match reliable {
         Some(s) => {
@@ -142,7 +151,8 @@ fn send(
     Ok(())
 }
 
-/// Batch mode: the states of the `separate` robots as one batch on `publisher`.
+/// Batch mode: the states of the `separate` robots as one batch on `publisher` (reliably,
+/// or as a re-send, as [`send`]).
 #[inline]
 fn publish_batch<'r>(
     out: &Out,
@@ -151,7 +161,7 @@ fn publish_batch<'r>(
     run_id: u64,
     seq: u64,
     report: &TickReport,
-    reliable: Option<&zenoh::Session>,
+    (reliable, resend): (Option<&zenoh::Session>, bool),
 ) {
     let built = trace::enabled().then(trace::mono_ns);
     let in_batch: Vec<&RobotRun> = separate.collect();
@@ -166,7 +176,7 @@ fn publish_batch<'r>(
         node: out.node.clone(),
         states,
     };
-    if let Err(e) = send(out, publisher, batch.encode(), reliable) {
+    if let Err(e) = send(out, publisher, batch.encode(), reliable, resend) {
         tracing::warn!(node = %out.node, "publishing the state batch: {e}");
     }
     if let Some(built) = built {

@@ -280,7 +280,7 @@ class Published:
     the messages it handed to Zenoh per key."""
 
     TYPE: ClassVar[str] = "Published"
-    VERSION: ClassVar[int] = 1
+    VERSION: ClassVar[int] = 2
     node: str
     """The node (``plant-<pid>``, ``controller-<pid>``)."""
     run_id: int
@@ -289,8 +289,12 @@ class Published:
     """The robots whose messages this node publishes."""
     keys: dict[str, int] = field(default_factory=dict)
     """Messages handed to Zenoh, per key expression (written in key order)."""
+    resent: dict[str, int] = field(default_factory=dict)
+    """Of those puts, how many repeated a message already put, per key expression (written
+    in key order): a lockstep re-send of a state, a controller's cached answer to one."""
     LAYOUT: ClassVar[tuple] = (
         ("node", "str"), ("run_id", "u64"), ("robots", "strs"), ("keys", "map_u64"),
+        ("resent", "map_u64"),
     )
 
 

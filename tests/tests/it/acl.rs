@@ -497,9 +497,10 @@ fn assert_fleet_completed_untouched(name: &str, out: &Path, seen: &Seen, forged:
         .filter(|m| m.topic == format!("ppc/{name}/robot/arm-1/state"))
         .filter_map(|m| serde_json::from_slice::<StateMsg>(&m.data).ok())
         .collect();
-    // a lockstep plant re-sends a state whose command is late, so a tick may be recorded twice
+    // each tick once, a lockstep re-send not again (issue 30)
     let ticks: std::collections::BTreeSet<u64> = b_states.iter().map(|s| s.seq).collect();
     assert_eq!(ticks.len(), 401, "every tick of arm-1 recorded");
+    assert_eq!(b_states.len(), 401, "and each once");
     assert_eq!(ticks.last(), Some(&400), "and no other tick");
     assert!(
         b_states

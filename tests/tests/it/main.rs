@@ -18,6 +18,7 @@ mod node_logs;
 mod recording;
 mod reliability;
 mod replay;
+mod resend;
 mod scale;
 mod security;
 mod soak;
