@@ -1,14 +1,16 @@
 //! Recomputing a run's summary from its recording alone — the same trackers and monitors the
 //! live coordinator runs, fed from the file — so files from other machines and older runs can
-//! be analysed, and plotted.
+//! be analysed, and plotted. Ticks the file holds more than once are counted once by the
+//! trackers and reported in [`Analysis::duplicates`].
 
 use std::collections::BTreeMap;
 
 use protocol::keys;
 use protocol::{CmdMsg, EventMsg, RobotConfig, StateMsg, TelemetryMsg};
 
+use crate::record::duplicates::duplicates_in;
 use crate::record::schema::Kind;
-use crate::record::{RecordedMessage, Recording};
+use crate::record::{Duplicate, RecordedMessage, Recording};
 use crate::series::RobotSeries;
 use crate::summary::{RobotStats, RobotTracker};
 
@@ -59,6 +61,9 @@ pub struct Analysis {
     pub truncated: Option<String>,
     /// Messages that did not decode.
     pub undecodable: u64,
+    /// Ticks of the fleet's per-robot channels the file holds more than once (each fed to
+    /// the trackers as recorded; they count a tick once).
+    pub duplicates: Vec<Duplicate>,
 }
 
 /// Analyses `rec`.
@@ -101,6 +106,7 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
         events.extend(t.monitor.closed_events());
     }
     let series = trackers.values().filter_map(|t| t.series()).collect();
+    let duplicates = duplicates_in(&fleet, &rec.messages);
     let robots = trackers.values_mut().map(|t| t.finish()).collect();
     Ok(Analysis {
         fleet,
@@ -111,6 +117,7 @@ pub fn analyze(rec: &Recording) -> Result<Analysis, AnalyzeError> {
         events,
         truncated: rec.truncated.clone(),
         undecodable,
+        duplicates,
     })
 }
 
@@ -179,3 +186,6 @@ fn feed(
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

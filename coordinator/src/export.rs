@@ -9,7 +9,10 @@
 //!   per message, as recorded (the recorder's bytes; a batch element as the reader split
 //!   it), in file order — every robot of the `ppc.robots` metadata and of the channels;
 //! * `events.jsonl`, `run.jsonl`, `refs/<name>.jsonl`: the fleet's other JSON channels;
-//! * `metadata.json`: the metadata records, `{record name: {key: value}}`, values as written.
+//! * `metadata.json`: the metadata records, `{record name: {key: value}}`, values as written;
+//! * `duplicates.json`: the ticks the robots' channels hold more than once, a JSON array of
+//!   [`Duplicate`] objects `{robot, kind, seq, copies}` sorted by robot, kind and seq (`[]`
+//!   when each tick is recorded once); the `.jsonl` files keep every copy, as recorded.
 //!
 //! Channels that are not JSON (the 3D view's protobuf `…/viz/…`) or not keys of the fleet,
 //! and messages that are not one JSON object, are skipped and counted.
@@ -21,7 +24,8 @@ use std::path::{Path, PathBuf};
 use protocol::keys::{self, Key, RobotLeaf};
 
 use crate::analyze::meta;
-use crate::record::{read_recording, RecordError, RecordedMessage, Recording};
+use crate::record::duplicates::duplicates_in;
+use crate::record::{read_recording, Duplicate, RecordError, RecordedMessage, Recording};
 use crate::replay::timeline::run_files;
 
 /// Why a run could not be exported.
@@ -78,6 +82,8 @@ pub struct ExportReport {
     pub skipped: u64,
     /// Set when a file ended early: which, and why reading stopped.
     pub truncated: Option<String>,
+    /// Ticks the robots' channels hold more than once (`duplicates.json`).
+    pub duplicates: Vec<Duplicate>,
 }
 
 impl ExportReport {
@@ -202,6 +208,7 @@ pub fn export(path: &Path, out: &Path) -> Result<ExportReport, ExportError> {
         out: out.to_path_buf(),
         batches: rec.batches,
         truncated: rec.truncated.clone(),
+        duplicates: duplicates_in(&fleet, &rec.messages),
         ..ExportReport::default()
     };
     let mut lines: BTreeMap<Dest, Vec<u8>> = BTreeMap::new();
@@ -231,6 +238,7 @@ pub fn export(path: &Path, out: &Path) -> Result<ExportReport, ExportError> {
         count(&mut report, &dest);
     }
     write_all(out, &rec, &lines)?;
+    write_json(&out.join("duplicates.json"), &report.duplicates)?;
     Ok(report)
 }
 
@@ -275,13 +283,17 @@ fn write_all(
         let mut w = std::fs::File::create(&f).map_err(io(&f))?;
         w.write_all(bytes).map_err(io(&f))?;
     }
-    let f = out.join("metadata.json");
-    let text = serde_json::to_vec_pretty(&rec.metadata).map_err(|e| ExportError::Write {
-        path: f.clone(),
-        source: e.into(),
-    })?;
-    std::fs::write(&f, text).map_err(io(&f))?;
-    Ok(())
+    write_json(&out.join("metadata.json"), &rec.metadata)
+}
+
+/// Writes `value` as pretty JSON into the file `f`.
+fn write_json<T: serde::Serialize>(f: &Path, value: &T) -> Result<(), ExportError> {
+    let err = |source| ExportError::Write {
+        path: f.to_path_buf(),
+        source,
+    };
+    let text = serde_json::to_vec_pretty(value).map_err(|e| err(e.into()))?;
+    std::fs::write(f, text).map_err(err)
 }
 
 #[cfg(test)]

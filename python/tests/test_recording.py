@@ -1,20 +1,30 @@
 """read_run against what the Rust reader reads (`coordinator export`) of runs recorded by the
 real fleet: a per-robot run, a batched run, a split run and a truncated copy; and the
-per-robot figures against `coordinator analyze --json`."""
+per-robot figures against `coordinator analyze --json`. Ticks recorded twice are reported
+(`Run.duplicates`, a DuplicateTicksWarning) in hand-made files, which need no binaries."""
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
+import warnings
 from pathlib import Path
 
 import pandas as pd
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import Writer
 
 import fleet_runs
 from ppc_fleet.analysis import figures
-from ppc_fleet.recording import CHANNELS, RecordingError, TruncatedRecordingWarning, read_run
+from ppc_fleet.recording import (
+    CHANNELS,
+    DuplicateTicksWarning,
+    RecordingError,
+    TruncatedRecordingWarning,
+    read_run,
+)
 
 TICKS = 1001  # 1 s at dt = 1 ms, ticks 0..=1000
 
@@ -62,7 +72,8 @@ def assert_frame_holds(df: pd.DataFrame, lines: list[dict], where: str) -> None:
 
 def assert_equals_export(run, out: Path) -> None:
     """`run` holds what `coordinator export` wrote into `out`: every robot's channels, the
-    events and the metadata records."""
+    events, the metadata records and, when the export wrote `duplicates.json`, the ticks
+    recorded more than once."""
     exported = sorted(p.name for p in out.iterdir() if p.is_dir() and p.name != "refs")
     assert sorted(run.robots) == exported
     for rid in exported:
@@ -71,7 +82,9 @@ def assert_equals_export(run, out: Path) -> None:
             assert_frame_holds(getattr(run.robots[rid], ch), lines, f"{rid} {ch}")
     assert_frame_holds(run.events, fleet_runs.jsonl(out / "events.jsonl"), "events")
     assert run.run_markers == fleet_runs.jsonl(out / "run.jsonl")
-    meta = __import__("json").loads((out / "metadata.json").read_text())
+    if (out / "duplicates.json").exists():
+        assert_duplicates(run, json.loads((out / "duplicates.json").read_text()))
+    meta = json.loads((out / "metadata.json").read_text())
     assert run.metadata == meta
     assert run.fleet == meta["ppc.fleet"]["name"]
     assert run.run_id == int(meta["ppc.fleet"]["run_id"])
@@ -79,6 +92,21 @@ def assert_equals_export(run, out: Path) -> None:
     assert set(run.configs) == set(meta["ppc.robots"]) == {"arm-0", "omni-0"}
     assert run.configs["arm-0"]["tau_bar"] == [10.0, 10.0]
     assert [f["robot"] for f in run.feasibility] == ["arm-0", "omni-0"]
+
+
+DUPLICATE_FIELDS = ["robot", "kind", "seq", "copies"]
+
+
+def assert_duplicates(run, want: list[dict]) -> None:
+    """`run.duplicates` holds the (robot, kind, seq, copies) objects `want`, row for row in
+    (robot, kind, seq) order, and nothing else."""
+    df = run.duplicates
+    assert list(df.columns) == DUPLICATE_FIELDS
+    assert all(isinstance(d, dict) and sorted(d) == sorted(DUPLICATE_FIELDS) for d in want), want
+    want = sorted(want, key=lambda d: (d["robot"], d["kind"], d["seq"]))
+    got = df.to_dict("records")
+    assert got == want, f"duplicates: {got} != {want}"
+    assert all(type(d["seq"]) is int and type(d["copies"]) is int for d in got)
 
 
 def channel_counts(file: Path) -> dict[str, int]:
@@ -207,3 +235,146 @@ def test_a_missing_or_non_mcap_file_is_an_error_naming_it(tmp_path):
     shutil.copy(bad, tmp_path / "run.mcap")
     with pytest.raises(RecordingError, match="run.mcap"):
         read_run(tmp_path)
+
+
+# ---- ticks recorded more than once, in hand-made files (no binaries) ----
+
+SCHEMAS = {
+    "state": "ppc.State/v2",
+    "cmd": "ppc.Cmd/v1",
+    "telemetry": "ppc.Telemetry/v1",
+    "state_batch": "ppc.StateBatch/v2",
+    "cmd_batch": "ppc.CmdBatch/v1",
+    "telemetry_batch": "ppc.TelemetryBatch/v1",
+}
+RUN_ID = 7
+
+
+def state(robot: str, seq: int, x: float = 0.0) -> dict:
+    return {"robot": robot, "run_id": RUN_ID, "seq": seq, "t": seq * 0.001, "x": [x, 0.5],
+            "v": [0.0, 0.0], "d": [0.0, 0.0], "u_applied": [0.0, 0.0], "deadline_misses": 0,
+            "clamps": 0, "rtt_ns": 0, "late_rtt_ns": 0, "tick_late_ns": 0}
+
+
+def cmd(robot: str, seq: int, u: float = 0.0) -> dict:
+    return {"robot": robot, "run_id": RUN_ID, "seq": seq, "t": seq * 0.001, "u": [u, -u]}
+
+
+def write_mcap(path: Path, messages: list[tuple[str, str, dict]], robots=("arm-0",)) -> Path:
+    """An MCAP file as the recorder writes one (JSON channels, jsonschema schemas, the
+    `ppc.fleet` and `ppc.robots` metadata) of fleet `hand` holding `messages`, each
+    (topic, schema key of SCHEMAS, JSON object), in that order, logged at their t."""
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="test_recording")
+        w.add_metadata("ppc.fleet", {"name": "hand", "run_id": str(RUN_ID), "mode": "lockstep"})
+        w.add_metadata("ppc.robots", {r: json.dumps({"id": r}) for r in robots})
+        schemas: dict[str, int] = {}
+        channels: dict[str, int] = {}
+        for n, (topic, kind, obj) in enumerate(messages):
+            if kind not in schemas:
+                schemas[kind] = w.register_schema(SCHEMAS[kind], "jsonschema", b"{}")
+            if topic not in channels:
+                channels[topic] = w.register_channel(topic, "json", schemas[kind])
+            items = obj.get("states") or obj.get("cmds") or obj.get("items") or [obj]
+            w.add_message(channels[topic], log_time=round(items[0]["t"] * 1e9), data=json.dumps(obj).encode(),
+                          publish_time=1_700_000_000_000_000_000 + n, sequence=n)
+        w.finish()
+    return path
+
+
+def per_robot(robot: str, ticks: list[tuple[int, float]]) -> list[tuple[str, str, dict]]:
+    """The state and command of each (seq, x) tick on `robot`'s per-robot channels."""
+    out = []
+    for seq, x in ticks:
+        out.append((f"ppc/hand/robot/{robot}/state", "state", state(robot, seq, x)))
+        out.append((f"ppc/hand/robot/{robot}/cmd", "cmd", cmd(robot, seq, x)))
+    return out
+
+
+def test_a_state_recorded_twice_is_reported_and_warned(tmp_path):
+    """A per-robot file holding arm-0's state of tick 2 twice (the second copy differs, as
+    only a hand-made file would): the warning names the file and the tick, `duplicates` has
+    its row, the state frame keeps both copies and the joined frame the first."""
+    msgs = per_robot("arm-0", [(0, 0.0), (1, 0.1), (2, 0.2), (3, 0.3)])
+    msgs.insert(6, ("ppc/hand/robot/arm-0/state", "state", state("arm-0", 2, 9.9)))
+    file = write_mcap(tmp_path / "run.mcap", msgs)
+    with pytest.warns(DuplicateTicksWarning) as rec:
+        run = read_run(file)
+    assert len(rec) == 1
+    msg = str(rec[0].message)
+    assert msg == f"{file}: arm-0 state seq 2 recorded 2 times (1 tick recorded more than once)"
+    assert "run.mcap: arm-0 state seq 2 recorded 2 times" in msg
+    assert_duplicates(run, [{"robot": "arm-0", "kind": "state", "seq": 2, "copies": 2}])
+    arm = run["arm-0"]
+    assert arm.state["seq"].tolist() == [0, 1, 2, 2, 3], "the state frame keeps what the file holds"
+    assert arm.state["x_0"].tolist() == [0.0, 0.1, 0.2, 9.9, 0.3]
+    assert arm.cmd["seq"].tolist() == [0, 1, 2, 3]
+    j = arm.joined
+    assert j["seq"].tolist() == [0, 1, 2, 3] and j.index.is_unique, "the joined frame: each tick once"
+    assert j["x_0"].tolist() == [0.0, 0.1, 0.2, 0.3], "the first copy"
+    assert j["u_0"].tolist() == [0.0, 0.1, 0.2, 0.3]
+    with pytest.warns(DuplicateTicksWarning):  # read again: the same joined frame
+        pd.testing.assert_frame_equal(read_run(file)["arm-0"].joined, j, check_exact=True)
+
+
+def test_a_batch_repeating_a_tick_counts_per_robot_item(tmp_path):
+    """Batch channels whose batches repeat ticks: whole state batches twice (both robots'
+    ticks 1, 3 and 4), arm-0's tick 2 in two more batches (3 copies), arm-0's command of
+    tick 1 in two command batches, and a telemetry batch naming omni-0 twice. Counted per
+    robot item as split, sorted by (robot, kind, seq); the warning names the first five,
+    then how many more, and the count."""
+    robots = ("arm-0", "omni-0")
+    sb = "ppc/hand/batch/plant-1/state"
+    cb = "ppc/hand/batch/controller-2/cmd/controller-2"
+    tb = "ppc/hand/batch/controller-2/telemetry"
+
+    def states(seq: int, *rs: str) -> tuple[str, str, dict]:
+        return (sb, "state_batch", {"node": "plant-1", "states": [state(r, seq) for r in rs]})
+
+    def cmds(seq: int, *rs: str) -> tuple[str, str, dict]:
+        return (cb, "cmd_batch", {"node": "controller-2", "cmds": [cmd(r, seq) for r in rs]})
+
+    def tels(seq: int, *rs: str) -> tuple[str, str, dict]:
+        items = [{"robot": r, "run_id": RUN_ID, "seq": seq, "t": seq * 0.001, "e_x": [0.0]} for r in rs]
+        return (tb, "telemetry_batch", {"node": "controller-2", "items": items})
+
+    msgs = [
+        states(0, *robots), cmds(0, *robots), tels(0, "arm-0", "omni-0", "omni-0"),
+        states(1, *robots), states(1, *robots), cmds(1, *robots), cmds(1, "arm-0"),
+        states(2, *robots), states(2, "arm-0"), states(2, "arm-0"), cmds(2, *robots),
+        states(3, *robots), states(3, *robots), states(4, *robots), states(4, *robots),
+    ]
+    file = write_mcap(tmp_path / "batched.mcap", msgs, robots)
+    with pytest.warns(DuplicateTicksWarning) as rec:
+        run = read_run(file)
+    assert run.batches == len(msgs) and run.skipped == 0
+    want = [("arm-0", "cmd", 1, 2), ("arm-0", "state", 1, 2), ("arm-0", "state", 2, 3),
+            ("arm-0", "state", 3, 2), ("arm-0", "state", 4, 2), ("omni-0", "state", 1, 2),
+            ("omni-0", "state", 3, 2), ("omni-0", "state", 4, 2), ("omni-0", "telemetry", 0, 2)]
+    assert_duplicates(run, [dict(zip(DUPLICATE_FIELDS, w)) for w in want])
+    assert list(run.duplicates.itertuples(index=False, name=None)) == want, "sorted by (robot, kind, seq)"
+    assert [str(w.message) for w in rec] == [
+        f"{file}: arm-0 cmd seq 1 recorded 2 times; arm-0 state seq 1 recorded 2 times; "
+        "arm-0 state seq 2 recorded 3 times; arm-0 state seq 3 recorded 2 times; "
+        "arm-0 state seq 4 recorded 2 times; and 4 more (9 ticks recorded more than once)"
+    ]
+    assert run["arm-0"].state["seq"].tolist() == [0, 1, 1, 2, 2, 2, 3, 3, 4, 4]
+    assert run["omni-0"].state["seq"].tolist() == [0, 1, 1, 2, 3, 3, 4, 4]
+    assert run["arm-0"].cmd["seq"].tolist() == [0, 1, 1, 2]
+    assert run["omni-0"].telemetry["seq"].tolist() == [0, 0]
+    for rid in robots:
+        assert run[rid].joined["seq"].tolist() == [0, 1, 2, 3, 4]
+
+
+def test_a_file_recording_each_tick_once_has_no_duplicates_and_no_warning(tmp_path):
+    """Each tick once per robot and kind (the same seq on two robots, or on state and cmd, is
+    no duplicate): an empty `duplicates` frame with its columns, and no warning."""
+    msgs = per_robot("arm-0", [(0, 0.0), (1, 0.1)]) + per_robot("omni-0", [(0, 0.0), (1, 0.1)])
+    file = write_mcap(tmp_path / "run.mcap", msgs, ("arm-0", "omni-0"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        run = read_run(file)
+    assert run.duplicates.empty and list(run.duplicates.columns) == DUPLICATE_FIELDS
+    assert_duplicates(run, [])
+    assert run["arm-0"].state["seq"].tolist() == [0, 1]

@@ -1,10 +1,12 @@
 //! The export of small files written here: per-robot lines equal to their channels' messages,
-//! a batch split per robot, split files read as one run, other channels skipped.
+//! a batch split per robot, split files read as one run, other channels skipped; a state
+//! recorded twice kept twice and listed in `duplicates.json`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::*;
+use crate::record::duplicates::test_files::{self, Layout, TICKS};
 use crate::record::schema::Kind;
 
 /// A fresh folder under the system's temp dir.
@@ -163,4 +165,53 @@ fn a_missing_file_is_an_error_naming_it() {
     let e = export(&d.join("nope.mcap"), &d.join("out")).unwrap_err();
     assert!(e.to_string().contains("nope.mcap"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `duplicates.json` of the export folder `out`, read back.
+fn duplicates_json(out: &Path) -> Vec<Duplicate> {
+    let f = out.join("duplicates.json");
+    let text = std::fs::read(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+    serde_json::from_slice(&text).unwrap_or_else(|e| panic!("{}: {e}", f.display()))
+}
+
+#[test]
+fn a_state_recorded_twice_is_kept_twice_and_listed_in_duplicates_json() {
+    for layout in [Layout::PerRobot, Layout::Batched] {
+        let d = dir(&format!("dup-{layout:?}"));
+        let w = test_files::write(&d.join("run.mcap"), layout, Some((1, 3)));
+        let out = d.join("export");
+        let r = export(&d, &out).expect("export");
+        let robot = &w.robots[1].id;
+        let want = [Duplicate {
+            robot: robot.clone(),
+            kind: RobotLeaf::State,
+            seq: 3,
+            copies: 2,
+        }];
+        assert_eq!(r.duplicates, want, "{layout:?}");
+        assert_eq!(duplicates_json(&out), want, "{layout:?}");
+        let seqs: Vec<u64> = lines(&out.join(robot).join("state.jsonl"))
+            .iter()
+            .filter_map(|l| l["seq"].as_u64())
+            .collect();
+        let mut recorded: Vec<u64> = (0..TICKS).collect();
+        recorded.insert(4, 3);
+        assert_eq!(seqs, recorded, "{layout:?}: every copy, in file order");
+        assert_eq!(r.robots[robot].cmd, TICKS, "{layout:?}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+#[test]
+fn a_clean_export_writes_an_empty_duplicates_json() {
+    for layout in [Layout::PerRobot, Layout::Batched] {
+        let d = dir(&format!("clean-{layout:?}"));
+        test_files::write(&d.join("run.mcap"), layout, None);
+        let out = d.join("export");
+        let r = export(&d, &out).expect("export");
+        assert_eq!(r.duplicates, [], "{layout:?}");
+        let text = std::fs::read_to_string(out.join("duplicates.json")).expect("written");
+        assert_eq!(text, "[]", "{layout:?}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

@@ -7,14 +7,17 @@
 //! * [`writer`]: the recorder (bounded queue + writer thread, flush ≤ 1 s, split, counts).
 //! * [`clocked`]: the same writer on a caller's clock (hours written without waiting).
 //! * [`reader`]: lenient reading and `recover`.
+//! * [`duplicates`]: the ticks a file holds more than once, reported by its readers.
 //! * [`published`]: recorded = published, the nodes' end-of-run counts against the file's.
 
 pub mod clocked;
+pub mod duplicates;
 pub mod published;
 pub mod reader;
 pub mod schema;
 pub mod writer;
 
+pub use duplicates::Duplicate;
 pub use published::Completeness;
 pub use reader::{read_recording, recover, RecordedMessage, Recording};
 pub use writer::{

@@ -11,7 +11,13 @@ What it reads is what the Rust reader reads (``coordinator export`` writes the s
   ``…/events``, ``…/run``, ``…/ref/<name>``; the batch channels
   (``…/batch/<node>/state``, ``…/batch/<node>/cmd/<controller>``,
   ``…/batch/<controller>/telemetry``) split into the per-robot messages; the 3D view's
-  protobuf channels (``…/viz/…``) and anything else skipped (counted in ``Run.skipped``).
+  protobuf channels (``…/viz/…``) and anything else skipped (counted in ``Run.skipped``);
+* a tick recorded more than once (the recorder records each (robot, kind, seq) once; an
+  older or hand-made file may hold one twice, a lockstep re-send of a state recorded again):
+  the per-channel frames keep every message as the file holds it, the joined frame takes
+  each tick once (its first copy), and ``Run.duplicates`` lists the repeated ticks (a batch
+  element counted per robot, as split), with a ``DuplicateTicksWarning`` naming the file
+  and the first few (``coordinator export`` writes the same list, ``duplicates.json``).
 
 Columns: one per scalar field (``seq``, ``t``, ``deadline_misses``, …) and one per axis of a
 vector field, ``<field>_<axis>`` from 0 (``x_0``, ``x_1``, ``rho_x_1``, ``u_applied_2``); an
@@ -35,7 +41,15 @@ import pandas as pd
 
 from .mcapread import RawFile, RawMessage, RecordingError, read_file
 
-__all__ = ["Run", "RobotData", "RecordingError", "TruncatedRecordingWarning", "read_run", "run_files"]
+__all__ = [
+    "Run",
+    "RobotData",
+    "RecordingError",
+    "TruncatedRecordingWarning",
+    "DuplicateTicksWarning",
+    "read_run",
+    "run_files",
+]
 
 CHANNELS = ("state", "cmd", "telemetry")
 # batch schema → (per-robot leaf, the JSON field holding the elements); the Rust reader
@@ -47,18 +61,25 @@ BATCHES = {
 }
 _CHUNK = re.compile(r"[A-Za-z0-9_-]{1,64}")
 _TIMES = ("log_time", "publish_time")
+DUPLICATE_COLUMNS = ("robot", "kind", "seq", "copies")
+_WARN_FIRST = 5  # duplicates a DuplicateTicksWarning names (as the Rust summary line)
 
 
 class TruncatedRecordingWarning(UserWarning):
     """A file of the run ended early and was read up to its last complete record."""
 
 
+class DuplicateTicksWarning(UserWarning):
+    """The run holds a (robot, kind, seq) more than once (``Run.duplicates`` lists them)."""
+
+
 @dataclass
 class RobotData:
-    """One robot's recorded channels, each in file order with a RangeIndex, and ``joined``:
-    state, command and telemetry of this run joined on ``seq`` (each tick's first message
-    per channel), indexed by the state's run time ``t``; the command's u is ``u_<i>``
-    (the telemetry's copy of it is left out)."""
+    """One robot's recorded channels, each in file order with a RangeIndex (every message the
+    file holds, a tick it holds twice twice: see ``Run.duplicates``), and ``joined``: state,
+    command and telemetry of this run joined on ``seq`` (each tick once: its first message
+    per channel, in file order), indexed by the state's run time ``t``; the command's u is
+    ``u_<i>`` (the telemetry's copy of it is left out)."""
 
     robot: str
     state: pd.DataFrame
@@ -74,6 +95,9 @@ class Run:
     ``configs``: every robot's resolved ``RobotConfig`` (the ``ppc.robots`` metadata, JSON
     parsed: ``run.dt``, ``tau_bar`` τ̄, ``v_bar`` v̄, ``funnel_x`` ρ_x parameters, …);
     ``feasibility``: the report (``ppc.feasibility``); ``metadata``: every record as written.
+    ``duplicates``: the ticks the run holds more than once, one row per (``robot``, ``kind``
+    — ``state``, ``cmd`` or ``telemetry`` —, ``seq``) with its ``copies`` (≥ 2), sorted by
+    (robot, kind, seq); empty, with those columns, when every tick is recorded once.
     """
 
     path: Path
@@ -94,6 +118,7 @@ class Run:
     skipped: int = 0
     truncated: str | None = None
     robot_ids: list[str] = field(default_factory=list)
+    duplicates: pd.DataFrame = field(default_factory=lambda: duplicates_frame([]))
 
     def __getitem__(self, robot: str) -> RobotData:
         try:
@@ -138,7 +163,10 @@ def read_run(path: Path | str) -> Run:
     if fleet is None:
         raise RecordingError(f"{files[0]}: no fleet name (no ppc.fleet metadata, no ppc/<fleet>/… channel)")
     sorted_ = _sort(files[0], fleet, messages, meta)
-    return _assemble(files, raws, meta, fleet, sorted_)
+    run = _assemble(files, raws, meta, fleet, sorted_)
+    if not run.duplicates.empty:
+        warnings.warn(_duplicates_message(files[0], run.duplicates), DuplicateTicksWarning, stacklevel=2)
+    return run
 
 
 def _fleet(meta: dict[str, dict[str, str]], messages: list[RawMessage]) -> str | None:
@@ -251,6 +279,56 @@ def _place(s: _Sorted, prefix: str, m: RawMessage) -> bool:
     return True
 
 
+def _seq(obj: dict[str, Any]) -> int | None:
+    """The message's ``seq``: an integer of u64, else ``None`` (not a tick, as the Rust
+    reader)."""
+    seq = obj.get("seq")
+    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 1 << 64:
+        return None
+    return seq
+
+
+def duplicates_frame(rows: list[tuple[str, str, int, int]]) -> pd.DataFrame:
+    """The ``Run.duplicates`` frame of (robot, kind, seq, copies) ``rows``, sorted."""
+    rows = sorted(rows)
+    return pd.DataFrame(
+        {
+            "robot": pd.Series([r[0] for r in rows], dtype=object),
+            "kind": pd.Series([r[1] for r in rows], dtype=object),
+            "seq": pd.Series([r[2] for r in rows], dtype="uint64"),
+            "copies": pd.Series([r[3] for r in rows], dtype="int64"),
+        },
+        columns=list(DUPLICATE_COLUMNS),
+    )
+
+
+def _duplicates(s: _Sorted) -> pd.DataFrame:
+    """Every (robot, kind, seq) the sorted messages hold more than once, with its count (a
+    batch element counted as its robot's message, as split)."""
+    rows = []
+    for (rid, ch), entries in s.robot.items():
+        counts: dict[int, int] = {}
+        for obj, _ in entries:
+            seq = _seq(obj)
+            if seq is not None:
+                counts[seq] = counts.get(seq, 0) + 1
+        rows += [(rid, ch, seq, n) for seq, n in counts.items() if n > 1]
+    return duplicates_frame(rows)
+
+
+def _duplicates_message(path: Path, dups: pd.DataFrame) -> str:
+    """``<path>: <robot> <kind> seq <seq> recorded <n> times; …; and <m> more (<k> ticks
+    recorded more than once)``, naming the first few."""
+    parts = [
+        f"{r.robot} {r.kind} seq {r.seq} recorded {r.copies} times"
+        for r in dups.head(_WARN_FIRST).itertuples(index=False)
+    ]
+    k = len(dups)
+    if k > _WARN_FIRST:
+        parts.append(f"and {k - _WARN_FIRST} more")
+    return f"{path}: {'; '.join(parts)} ({k} tick{'s' if k != 1 else ''} recorded more than once)"
+
+
 def frame(rows: list[tuple[dict[str, Any], RawMessage]], where: str = "") -> pd.DataFrame:
     """The DataFrame of JSON messages ``rows`` in order: a column per scalar field, one per
     axis of a vector field (``<field>_<i>``; ``null`` → NaN), and the MCAP ``log_time``
@@ -348,4 +426,5 @@ def _assemble(
         skipped=s.skipped,
         truncated=trunc,
         robot_ids=list(robots),
+        duplicates=_duplicates(s),
     )

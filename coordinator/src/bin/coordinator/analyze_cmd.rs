@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use coordinator::analyze::Analysis;
+use coordinator::record::duplicates::summary_line;
 use coordinator::record::recover;
 use coordinator::summary::table;
 
@@ -39,14 +40,25 @@ fn load(path: &Path) -> anyhow::Result<Analysis> {
     Ok(coordinator::session::plots::load(path)?)
 }
 
+/// The warning line on stderr when `file` holds ticks more than once (counted once).
+fn warn_duplicates(file: &Path, a: &Analysis) {
+    if let Some(line) = summary_line(&a.duplicates) {
+        eprintln!("{}: {line}; each counted once", file.display());
+    }
+}
+
 pub fn analyze_cmd(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let a = load(&args.file)?;
     let b = match &args.compare {
         Some(p) => Some(load(p)?),
         None => None,
     };
+    warn_duplicates(&args.file, &a);
+    if let (Some(b), Some(p)) = (&b, &args.compare) {
+        warn_duplicates(p, b);
+    }
     if args.json {
-        let one = |a: &Analysis| serde_json::json!({"fleet": a.fleet, "run_id": a.run_id, "robots": a.robots, "events": a.events, "truncated": a.truncated, "undecodable": a.undecodable});
+        let one = |a: &Analysis| serde_json::json!({"fleet": a.fleet, "run_id": a.run_id, "robots": a.robots, "events": a.events, "truncated": a.truncated, "undecodable": a.undecodable, "duplicates": a.duplicates});
         let j = match &b {
             Some(b) => serde_json::json!({"a": one(&a), "b": one(b)}),
             None => one(&a),

@@ -1,6 +1,9 @@
-//! `coordinator export`: a recording written out plainly ([`coordinator::export`]).
+//! `coordinator export`: a recording written out plainly ([`coordinator::export`]); ticks
+//! recorded more than once are named on stderr (and in `duplicates.json`).
 
 use std::path::PathBuf;
+
+use coordinator::record::duplicates::summary_line;
 
 use crate::ExitCode;
 
@@ -28,6 +31,12 @@ pub fn export_cmd(args: ExportArgs) -> anyhow::Result<ExitCode> {
     if let Some(why) = &report.truncated {
         eprintln!(
             "{why}: read up to its last complete chunk; `coordinator recover` makes it whole"
+        );
+    }
+    if let Some(line) = summary_line(&report.duplicates) {
+        eprintln!(
+            "{}: {line}; every copy kept, listed in duplicates.json",
+            args.file.display()
         );
     }
     println!("{}", report.line());
