@@ -66,21 +66,80 @@ def test_tap_states_takes_the_robots_own_and_batched_states_in_order():
     assert [(s.robot, s.seq) for s in got] == [("a", 1), ("a", 2)]
 
 
-def test_paced_sleeps_to_the_rate_and_skips_over_a_stall():
-    began = time.monotonic()
-    ks = []
-    for k in paced(100.0, lambda: len(ks) >= 10):
-        ks.append(k)
-    assert ks == list(range(10))
-    assert 0.085 <= time.monotonic() - began < 0.5
-    ks = []
-    for k in paced(100.0, lambda: len(ks) >= 3):
-        ks.append(k)
-        if k == 0:
-            time.sleep(0.055)  # a stall of five periods: one sample, not a burst
-    assert ks[1] >= 5 and ks[2] == ks[1] + 1, ks
+class FakeClock:
+    """A monotonic clock that moves only when slept on or told to (``advance``): what
+    :func:`paced` does at each instant, independent of how the machine schedules it."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.sleeps: list[float] = []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, s: float) -> None:
+        assert s > 0, f"paced slept {s} s"
+        self.sleeps.append(s)
+        self.now += s
+
+    def advance(self, s: float) -> None:
+        self.now += s
+
+
+def paced_on(clock: FakeClock, rate: float, n: int, work=lambda k: None) -> list[tuple[int, float]]:
+    """The first ``n`` (k, instant) that ``paced`` yields on ``clock``, ``work(k)`` run at
+    each (it may advance the clock: the caller's time per sample, or a stall)."""
+    got: list[tuple[int, float]] = []
+    for k in paced(rate, lambda: len(got) >= n, clock=clock, sleep=clock.sleep):
+        got.append((k, clock()))
+        work(k)
+    return got
+
+
+def test_paced_yields_each_sample_at_its_instant_without_drift():
+    clock = FakeClock()
+    got = paced_on(clock, 100.0, 10)
+    assert [k for k, _ in got] == list(range(10))
+    assert [t for _, t in got] == pytest.approx([0.01 * k for k in range(10)])
+    assert clock.sleeps == pytest.approx([0.01] * 10), "a period's sleep after each sample"
+    # the caller's own time per sample comes off the sleep, so the instants do not drift
+    clock = FakeClock()
+    got = paced_on(clock, 100.0, 10, work=lambda k: clock.advance(0.004))
+    assert [k for k, _ in got] == list(range(10))
+    assert [t for _, t in got] == pytest.approx([0.01 * k for k in range(10)])
+    assert clock.sleeps == pytest.approx([0.006] * 10)
+
+
+def test_paced_skips_over_a_stall_and_catches_up_on_a_short_delay():
+    # a stall of 5.5 periods after sample 0: one sample (the one due, 5), not a burst of
+    # 1..5, then on at the rate from there
+    clock = FakeClock()
+    got = paced_on(clock, 100.0, 4, work=lambda k: clock.advance(0.055) if k == 0 else None)
+    assert [k for k, _ in got] == [0, 5, 6, 7]
+    assert [t for _, t in got] == pytest.approx([0.0, 0.055, 0.06, 0.07])
+    # late by less than a period: nothing is skipped, the late sample goes at once and the
+    # next at its own instant
+    clock = FakeClock()
+    got = paced_on(clock, 100.0, 4, work=lambda k: clock.advance(0.015) if k == 0 else None)
+    assert [k for k, _ in got] == [0, 1, 2, 3]
+    assert [t for _, t in got] == pytest.approx([0.0, 0.015, 0.02, 0.03])
     with pytest.raises(ValueError, match="rate 0"):
         next(paced(0, lambda: False))
+
+
+def test_paced_on_the_real_clock_is_never_early():
+    """On the real clock only what a loaded machine cannot break: sample k is yielded no
+    earlier than k periods after the start (a late wake may skip samples, so the ks need
+    only increase), and ten of them take at least nine periods."""
+    began = time.monotonic()
+    got: list[tuple[int, float]] = []
+    for k in paced(100.0, lambda: len(got) >= 10):
+        got.append((k, time.monotonic() - began))
+    ks = [k for k, _ in got]
+    assert ks[0] == 0 and all(a < b for a, b in zip(ks, ks[1:])), ks
+    # 1 ms of slack for the clock's and sleep's granularity
+    assert all(t >= 0.01 * k - 0.001 for k, t in got), got
+    assert time.monotonic() - began >= 0.085
 
 
 def test_stream_reference_puts_refsamples_with_their_encoding():

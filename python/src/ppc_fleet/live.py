@@ -167,21 +167,32 @@ def tap_states(fleet: str, robot: str, tap: m.Tap) -> list[m.State]:
     return out
 
 
-def paced(rate: float, stop: Callable[[], bool]) -> Iterator[int]:
-    """Yields 0, 1, 2, … at ``rate`` Hz on the monotonic clock until ``stop()``; a sample
-    that is late by more than a period is skipped over rather than sent in a burst."""
+def paced(
+    rate: float,
+    stop: Callable[[], bool],
+    *,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> Iterator[int]:
+    """Yields 0, 1, 2, … at ``rate`` Hz until ``stop()``: sample ``k`` is due ``k / rate`` s
+    after the first, and a sample that is late by more than a period is skipped over (the
+    next one yielded is the one due now) rather than sent in a burst.
+
+    ``clock`` (seconds, monotonic; default :func:`time.monotonic`) and ``sleep`` (default
+    :func:`time.sleep`) are what it reads and waits with; tests pass a fake pair to check the
+    pacing without depending on how the machine schedules them."""
     if not rate > 0:
         raise ValueError(f"rate {rate!r}: must be > 0 Hz")
     period = 1.0 / rate
-    t0 = time.monotonic()
+    t0 = clock()
     k = 0
     while not stop():
         yield k
         k += 1
         due = t0 + k * period
-        now = time.monotonic()
+        now = clock()
         if now > due + period:
             k = int((now - t0) / period)
             due = t0 + k * period
         if due > now:
-            time.sleep(due - now)
+            sleep(due - now)

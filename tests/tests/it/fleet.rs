@@ -147,7 +147,11 @@ fn lockstep_fleet_over_zenoh_equals_in_process_simulation() {
 #[test]
 fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
     let dir = TempDir::new("restart");
-    let manifest = mixed_manifest("restart1", 1, 1, 8.0, "lockstep");
+    // 30 s of lockstep ticks: the loop runs them as fast as it can without the coordinator,
+    // so the run must outlast the second coordinator's start on a loaded machine (it has to
+    // attach before the end, and the run equals the simulation only if run to the end)
+    let ticks = 30_000;
+    let manifest = mixed_manifest("restart1", 1, 1, ticks as f64 / 1000.0, "lockstep");
     let path = dir.write("fleet.toml", &manifest);
     let (pc, pp, pk) = (free_port(), free_port(), free_port());
     let rec = StateRecorder::connect("restart1", &[pp]);
@@ -179,7 +183,10 @@ fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
     );
     c1.kill9();
     let killed_at = rec.last_seq("arm-0").unwrap();
-    assert!(killed_at < 7000, "killed mid-run (at tick {killed_at})");
+    assert!(
+        killed_at < ticks - 1000,
+        "killed mid-run (at tick {killed_at})"
+    );
     let mut c2 = Proc::start(
         dir.path(),
         "coordinator-2",
@@ -191,8 +198,8 @@ fn killing_and_restarting_the_coordinator_does_not_disturb_tracking() {
     assert!(c2.stderr().contains("attached to run"), "{}", c2.stderr());
     let summary = run_summary(&dir.path().join("out2"));
     assert!(summary.attached);
-    assert_summary_in_funnels_from(&summary, 8000, 1);
-    assert!(rec.wait_seq("omni-0", 8000, Duration::from_secs(10)));
+    assert_summary_in_funnels_from(&summary, ticks, 1);
+    assert!(rec.wait_seq("omni-0", ticks, Duration::from_secs(10)));
     assert_equals_simulation(&manifest, &rec);
 }
 
@@ -484,7 +491,10 @@ fn streamed_reference_is_held_and_reported_when_silent() {
     use zenoh::Wait;
 
     let dir = TempDir::new("streamed");
-    let manifest = "[run]\nname = \"stream1\"\nduration = 4.0\ndt = 0.002\nmode = \"realtime\"\n\n\
+    // 60 s (realtime): long enough that the wait for the first telemetry, the second of
+    // streaming and the 0.3 s of silence fit however loaded the machine; the test waits on
+    // what it checks and stops the run then
+    let manifest = "[run]\nname = \"stream1\"\nduration = 60.0\ndt = 0.002\nmode = \"realtime\"\n\n\
         [references.teleop]\ntype = \"streamed\"\ndim = 3\ntimeout = 0.3\n\n\
         [[robots]]\nid = \"omni-0\"\nkind = \"omni\"\nreference = \"teleop\"\nx0 = [0.0, 0.0, 0.0]\n\
         funnel_x = { p = 0.2, q = 0.05, mu = 0.1 }\nv_bar = [0.07, 0.07, 0.1]\nbounds = { d_bar = 0.0, v_r_bar = [0.02, 0.02, 0.0] }\n";
@@ -575,6 +585,34 @@ fn streamed_reference_is_held_and_reported_when_silent() {
         last = x;
         std::thread::sleep(Duration::from_millis(20));
     }
+    // silent now: wait for the stale event and for telemetry of the hold of the last sample
+    // (a stale spell while streaming, if the machine stalled this thread, holds an earlier
+    // sample: each of the ramp's differs), then end the run
+    let start = std::time::Instant::now();
+    loop {
+        let stale_reported = {
+            let evs = events.lock().unwrap();
+            evs.iter()
+                .position(|e| e.kind == "reference-resumed")
+                .is_some_and(|i| evs[i..].iter().any(|e| e.kind == "reference-stale"))
+        };
+        let held = tel
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|t| t.ref_stale && t.x_ref == last);
+        if stale_reported && held {
+            break;
+        }
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "no stale event ({stale_reported}) or no hold of the last sample {last:?} \
+             ({held}) after the samples stopped: {}",
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    stop_run("stream1", &[pc]);
     assert!(coord.wait_ok(START_TIMEOUT).success(), "{}", coord.stderr());
     let evs = events.lock().unwrap();
     let kinds: Vec<&str> = evs.iter().map(|e| e.kind.as_str()).collect();

@@ -208,14 +208,24 @@ fn ppc_reads_status_events_and_messages_and_stops_the_run() {
         assert!(robots.contains(r), "event of {r}: {e:?}");
     }
 
-    // rates: every robot's states, per robot
-    let hz = ppc_env(name, &ep, &["hz", "robot/*/state", "--windows", "1"], limit);
-    let report = text(&hz.stdout);
-    assert!(
-        report.contains("average rate"),
-        "{report}{}",
+    // rates: every robot's states, per robot, judged on the last of four 2 s windows (the
+    // first may open before ppc's new session reaches the plant, which on a loaded machine
+    // can take seconds; by the last, 6 s on, it has)
+    let hz = ppc_env(
+        name,
+        &ep,
+        &["hz", "robot/*/state", "--window", "2", "--windows", "4"],
+        limit,
+    );
+    let all = text(&hz.stdout);
+    assert_eq!(
+        all.matches("average rate").count(),
+        4,
+        "four windows' reports: {all}{}",
         text(&hz.stderr)
     );
+    let report = &all[all.rfind(&format!("ppc/{name}/robot/*/state:")).unwrap()..];
+    assert!(report.contains("average rate"), "{report}");
     for r in &robots {
         let line = report
             .lines()

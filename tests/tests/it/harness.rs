@@ -418,3 +418,37 @@ pub fn wait_for_file(file: &Path, bytes: u64, coord: &Proc) {
         std::thread::sleep(Duration::from_millis(100));
     }
 }
+
+/// A Zenoh session from `open`, retried every 200 ms while it fails (a router that is still
+/// starting, as it may be for seconds on a loaded machine), panicking with `what` and the
+/// last error after [`START_TIMEOUT`].
+pub fn open_retrying(
+    what: &str,
+    mut open: impl FnMut() -> zenoh::Result<zenoh::Session>,
+) -> zenoh::Session {
+    let start = Instant::now();
+    loop {
+        match open() {
+            Ok(s) => return s,
+            Err(e) if start.elapsed() > START_TIMEOUT => panic!("{what}: {e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(200)),
+        }
+    }
+}
+
+/// Ends fleet `fleet`'s run now (the fleet client's stop, as `ppc stop`, through a session
+/// connected to `peers`) and returns the coordinator's acknowledgement, which must have
+/// accepted it (a run in progress). For tests that wait on a condition in a run made long
+/// enough that it cannot end before the condition on a loaded machine.
+pub fn stop_run(fleet: &str, peers: &[u16]) -> serde_json::Value {
+    let args = node_runtime::zenoh_args::CommonArgs {
+        connect: peers.iter().map(|p| endpoint(*p)).collect(),
+        no_multicast_scouting: true,
+        ..Default::default()
+    };
+    let client = coordinator::client::Client::open(&args, fleet).expect("a client session");
+    let ack = coordinator::client::stop::stop(&client, START_TIMEOUT)
+        .unwrap_or_else(|e| panic!("stopping the run of {fleet}: {e}"));
+    assert_eq!(ack["accepted"], true, "the stop: {ack}");
+    ack
+}

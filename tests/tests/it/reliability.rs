@@ -170,7 +170,12 @@ fn scara_kinetic_energy(s: &protocol::StateMsg) -> f64 {
 /// funnels again. In realtime the wall time from the kill to the event is printed.
 fn kill_and_restart_the_controller(name: &str, mode: &str) {
     let dir = TempDir::new(name);
-    let duration = 8.0;
+    // in realtime the run's clock goes on whatever the machine's load: 30 s, so that the
+    // kill, the stop's checks and the restarted controller's start (configs fetched, first
+    // command) cannot outlast it; the run is stopped once it has resumed. In lockstep a
+    // silent controller holds the run's clock, so 8 s, run to the end, suffice
+    let realtime = mode == "realtime";
+    let duration = if realtime { 30.0 } else { 8.0 };
     let ticks = (duration / 0.001) as u64;
     let text = manifest(name, mode, duration);
     let path = dir.write("fleet.toml", &text);
@@ -327,6 +332,16 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
         assert!(t_end > ev.t_start);
         resumed_at = resumed_at.max((t_end / 0.001).round() as u64);
     }
+    if realtime {
+        // a second of the resumed run seen, then the fleet client's stop ends it early
+        for robot in ["arm-0", "omni-0"] {
+            assert!(
+                rec.wait_seq(robot, resumed_at + 1000, START_TIMEOUT),
+                "{robot}: the run went on after the resumption at tick {resumed_at}"
+            );
+        }
+        stop_run(name, &[pc]);
+    }
     let status = coord.wait_ok(START_TIMEOUT);
     // a safe stop broke the run's promise: the coordinator says so in its exit status
     assert_eq!(
@@ -344,7 +359,16 @@ fn kill_and_restart_the_controller(name: &str, mode: &str) {
     }
     for r in &summary.robots {
         let id = r.robot.as_str();
-        assert_eq!(r.last_seq, Some(ticks), "{id} reached the end");
+        if realtime {
+            // stopped after a second past the resumption, before the end
+            let last = r.last_seq.expect("states seen");
+            assert!(
+                last >= resumed_at + 1000 && last < ticks,
+                "{id}: last tick {last}, resumed at {resumed_at}, stopped before {ticks}"
+            );
+        } else {
+            assert_eq!(r.last_seq, Some(ticks), "{id} reached the end");
+        }
         let stops = r.events.get(SAFE_STOP_EVENT).copied().unwrap_or(0);
         let seen = tap
             .stops

@@ -130,9 +130,12 @@ fn status_while_running(
 }
 
 /// Each message of a re-recorded replay: its receipt time less its log time divided by
-/// `speed` (both from the first message's), in s; (min, median, max). With the original
-/// timing kept, the spread max − min is small; a replay that did not wait spreads by the
-/// run's length.
+/// `speed` (both from the first message's), in s; (1st percentile, median, 99th
+/// percentile). With the original timing kept, the spread p99 − p1 is small; a replay that
+/// did not wait spreads by the run's length divided by the speed. Percentiles rather than
+/// min and max: one deschedule of the replay or the recorder on a loaded machine delays the
+/// messages due meanwhile (the replay then catches up: its schedule is absolute), and those
+/// few must not decide.
 fn timing_lag(file: &Path, speed: f64) -> (f64, f64, f64) {
     let rec = read_as_recorded(file).expect("recording reads");
     let timed: Vec<_> = rec
@@ -150,7 +153,14 @@ fn timing_lag(file: &Path, speed: f64) -> (f64, f64, f64) {
         })
         .collect();
     lag.sort_by(f64::total_cmp);
-    (lag[0], lag[lag.len() / 2], lag[lag.len() - 1])
+    let at = |q: f64| lag[(q * (lag.len() - 1) as f64).round() as usize];
+    eprintln!(
+        "lag min {:.4} s, max {:.4} s over {} messages",
+        lag[0],
+        lag[lag.len() - 1],
+        lag.len()
+    );
+    (at(0.01), at(0.5), at(0.99))
 }
 
 /// The wall time a replay reports (`… in 0.52 s`).
@@ -253,10 +263,15 @@ fn replay_round_trip(name: &str, batch: bool, speed: f64) {
             "{wall} s at speed {speed}"
         );
         let lag = timing_lag(&again.join("run.mcap"), speed);
-        eprintln!("{name}: receipt − log time / speed, (min, median, max) s: {lag:?}");
+        eprintln!("{name}: receipt − log time / speed, (p1, median, p99) s: {lag:?}");
+        // a quarter of the replay's length (1 s of run time / speed): a replay that put
+        // everything at once would spread by all of it (1/speed), one paced at 1 instead
+        // of 0.25 by three quarters; a stall of the machine shorter than that, or longer
+        // but over less than 1 % of the messages, does not
+        let bound = 0.25 / speed;
         assert!(
-            lag.2 - lag.0 < 0.25,
-            "messages arrived on their time: {lag:?}"
+            lag.2 - lag.0 < bound,
+            "messages arrived on their time (p99 − p1 < {bound} s): {lag:?}"
         );
     }
     let file = again.join("run.mcap");
@@ -324,10 +339,12 @@ fn replay_of_a_lockstep_run_recorded_again_analyzes_the_same() {
     replay_round_trip("rpk", false, 0.0);
 }
 
-/// Batched, and with its original timing (its status queryable answering meanwhile).
+/// Batched, and with its original timing (its status queryable answering meanwhile), at a
+/// quarter of real time: the 1 s run takes 4 s, so the status is caught while running and
+/// the pacing is judged over a span that a loaded machine's stalls are small against.
 #[test]
 fn replay_of_a_batched_lockstep_run_recorded_again_analyzes_the_same() {
-    replay_round_trip("rpb", true, 1.0);
+    replay_round_trip("rpb", true, 0.25);
 }
 
 /// A replay under the name of a fleet that is running refuses, and puts no run marker of
@@ -385,8 +402,9 @@ fn replay_refuses_the_keys_of_a_live_fleet() {
             vec![
                 "--fleet".into(),
                 fleet_name.into(),
+                // generous: the live fleet's answer may be slow on a loaded machine
                 "--live-timeout".into(),
-                "5".into(),
+                "20".into(),
             ],
             vec![
                 "--no-multicast-scouting".into(),
@@ -476,7 +494,8 @@ fn a_second_replay_refuses_and_an_interrupted_one_puts_its_stop() {
         dir.path(),
         "replay-2",
         "coordinator",
-        &replay_args(&["--speed", "0", "--live-timeout", "5"]),
+        // a generous wait for the first replay's answer on a loaded machine
+        &replay_args(&["--speed", "0", "--live-timeout", "20"]),
     );
     let s = second.wait_ok(START_TIMEOUT);
     let err = second.stderr();

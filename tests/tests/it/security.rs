@@ -106,15 +106,19 @@ fn tls_and_acl_let_the_controller_command_and_keep_others_out() {
             certs.join("ca.pem").display()
         ),
     );
-    std::thread::sleep(Duration::from_secs(1));
+
+    // a monitor: may watch, and tries to command the arm all run long (its session retried
+    // until the router listens, which on a loaded machine can take seconds)
+    let monitor_cfg = config_for("monitor", &certs, &dir);
+    let monitor = open_retrying("a monitor certificate connects", || {
+        session_from(&monitor_cfg, &router_ep)
+    });
+    // only now that a certified session got in is the router known to be up, so a refusal
+    // is the handshake's and not a router that is not listening yet
     assert!(
         session_from(&no_cert, &router_ep).is_err(),
         "a session without a certificate connected"
     );
-
-    // a monitor: may watch, and tries to command the arm all run long
-    let monitor = session_from(&config_for("monitor", &certs, &dir), &router_ep)
-        .expect("a monitor certificate connects");
     let seen = Arc::new(AtomicU64::new(0));
     let run_id = Arc::new(AtomicU64::new(0));
     let (s2, r2) = (seen.clone(), run_id.clone());
@@ -329,8 +333,23 @@ fn a_monitor_may_not_stop_the_run_and_an_operator_may() {
         "the run went on after the monitor's stop: {}",
         coord.stderr()
     );
-    let (ok, s) = ppc("monitor", &["status", "--json"]);
-    assert!(ok && s.contains("\"phase\":\"running\""), "{s}");
+    // the same monitor still reads the status, and it is running: retried while unanswered
+    // (a loaded machine can delay an answer past one query's timeout), but any answer must
+    // say running (a stopped run never goes back to running)
+    let start = std::time::Instant::now();
+    loop {
+        let (ok, s) = ppc("monitor", &["status", "--json", "--timeout", "3"]);
+        if ok {
+            assert!(s.contains("\"phase\":\"running\""), "{s}");
+            break;
+        }
+        assert!(
+            start.elapsed() < START_TIMEOUT,
+            "the monitor's status went unanswered: {}",
+            coord.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(300));
+    }
 
     let (ok, ack) = ppc("operator", &["stop", "--timeout", "20"]);
     assert!(
@@ -389,14 +408,10 @@ fn an_operator_may_stream_a_reference_and_a_monitor_may_not() {
         ],
     );
     let open = |role: &str| {
-        let start = std::time::Instant::now();
-        loop {
-            match session_from(&config_for(role, &certs, &dir), &router_ep) {
-                Ok(s) => return s,
-                Err(e) if start.elapsed() > START_TIMEOUT => panic!("{role} session: {e}"),
-                Err(_) => std::thread::sleep(Duration::from_millis(200)),
-            }
-        }
+        let config = config_for(role, &certs, &dir);
+        open_retrying(&format!("{role} session"), || {
+            session_from(&config, &router_ep)
+        })
     };
     let controller = open("controller");
     let got: Arc<Mutex<Vec<RefSampleMsg>>> = Arc::default();

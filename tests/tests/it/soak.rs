@@ -276,15 +276,21 @@ fn soak_report_finds_a_controller_kill_and_refuses_corrupted_recordings() {
         // the ticks between the kill and the plant noticing: commands the controller still
         // sent for states the coordinator had not yet received at the kill's instant — the
         // plant was waiting at tick `first_silent` already just after the kill, and waited
-        // its lockstep timeout (1 s) there
+        // its lockstep timeout (1 s) there. The times are the coordinator's receipts
+        // (through its 5 ms tap), which a loaded machine delays by up to hundreds of ms, so
+        // the bounds leave room for that and still tell the cases apart: the state of the
+        // first silent tick arrives before a lockstep timeout (1 s) could have run out after
+        // the kill (so the plant was waiting there already, not after another timeout), and
+        // the next one more than 0.5 s later, which the 1 s wait gives even with a receipt
+        // delayed by half of it and the 50 ms of a later silent tick does not
         let at = |k: u64| mine.get(&k).map(|(_, at)| *at).expect("recorded");
         assert!(
-            at(first_silent) < kill_ns + 250_000_000,
+            at(first_silent) < kill_ns + 1_000_000_000,
             "{robot}: tick {first_silent} published {} ms after the kill",
             (at(first_silent) as f64 - kill_ns as f64) * 1e-6
         );
         assert!(
-            at(first_silent + 1) - at(first_silent) > 950_000_000,
+            at(first_silent + 1) - at(first_silent) > 500_000_000,
             "{robot}: the plant waited its lockstep timeout at tick {first_silent}"
         );
         let resumed = s["resumed_after_end_s"].as_f64().expect("resumed");

@@ -296,7 +296,14 @@ fn pin_loop_puts_the_loop_on_one_cpu_and_the_coordinator_on_the_others() {
     }
     if cpus.len() >= 2 {
         let (rest, last) = cpus.split_at(cpus.len() - 1);
+        // the coordinator prints its line once it has spawned the nodes and pinned itself,
+        // but each node pins itself (`--cpus`) only as it starts up, which on a loaded
+        // machine can be well after: wait for each node's placement (a node that never
+        // pins, or pins elsewhere, still fails, at the deadline)
         for c in &seen {
+            while cpus_allowed(*c) != last && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
             assert_eq!(cpus_allowed(*c), last, "node {c}");
         }
         assert_eq!(cpus_allowed(pid), rest, "the coordinator");
