@@ -74,7 +74,9 @@ fn forged_future_command_batches_are_refused_in_realtime() {
     forged_future(true, Forged::Cmds, "realtime");
 }
 
-/// The forged message `sent` for arm-0 of run `run_id`: its payload and encoding.
+/// The forged message `sent` for arm-0 of run `run_id`: its payload and encoding. Every other
+/// forged command names another run (`run_id ^ 1`): a command of a run the plant is not
+/// running, the case the Start burst hits only when it wins its race, made certain.
 fn forged_message(
     what: Forged,
     batch: bool,
@@ -84,6 +86,7 @@ fn forged_message(
     let seq = (1 << 40) + sent;
     match what {
         Forged::Cmds => {
+            let run_id = if sent % 2 == 1 { run_id ^ 1 } else { run_id };
             let cmd = CmdMsg {
                 robot: "arm-0".into(),
                 run_id,
