@@ -336,22 +336,24 @@ fn assert_no_stop_as_long_as_the_cut(o: &Outcome, robots: &[&str]) {
     }
 }
 
-/// The shipped in-plant multi-host example at 1 kHz through mutual TLS and the routers'
+/// The shipped in-plant multi-host example (1 ms ticks) through mutual TLS and the routers'
 /// access control: no controller process anywhere (each plant-sim runs its robots' laws,
 /// with the plant-controller role), and the recording holds every state, command and
 /// telemetry message of every robot: the access control lets a plant-controller publish
-/// its robots' commands and telemetry. Its deadline share depends on the machine's load,
-/// so the verdict is only reported.
+/// its robots' commands and telemetry. In lockstep, where the tap is reliable: in realtime
+/// it drops under congestion by design (a blocking tap held up a host's router on a cut
+/// link, docs/recording.md), and beside two busy loops a realtime run here recorded
+/// 14 857 and 14 922 of 15 005 states, so an exact count there measures the machine.
 #[test]
 fn in_plant_fleet_across_three_hosts_with_tls_records_every_message() {
-    let text = manifest_of("multihost-in-plant", "mhip", "realtime", 0.001, 3.0);
+    let text = manifest_of("multihost-in-plant", "mhip", "lockstep", 0.001, 3.0);
     let Some((_d, o)) = run_tls("mh-ip", &text, &["--verdict", "report"]) else {
         return;
     };
     assert_in_plant_recorded(&o);
 }
 
-/// The same under the per-node ACL that `coordinator plan --acl-out` generates: each
+/// The same (lockstep) under the per-node ACL that `coordinator plan --acl-out` generates: each
 /// plant-sim (CN `plant.<host>.<fleet>`) may send its own robots' commands and telemetry as
 /// the laws' host, and nothing of the other hosts' robots.
 #[test]
@@ -360,7 +362,7 @@ fn in_plant_fleet_across_three_hosts_with_per_node_acl_records_every_message() {
         eprintln!("SKIPPED multi-host ACL test: openssl (for make-certs.sh) is not installed");
         return;
     }
-    let text = manifest_of("multihost-in-plant", "mhipacl", "realtime", 0.001, 3.0);
+    let text = manifest_of("multihost-in-plant", "mhipacl", "lockstep", 0.001, 3.0);
     let Some((_d, o)) = run("mh-ip-acl", &text, &["--acl", "--verdict", "report"], 0) else {
         return;
     };
@@ -370,7 +372,7 @@ fn in_plant_fleet_across_three_hosts_with_per_node_acl_records_every_message() {
 /// No controller process, every robot tracked to the end, and every state, command and
 /// telemetry message of the 5 robots recorded.
 fn assert_in_plant_recorded(o: &Outcome) {
-    assert_tracked(o, 3000, false, 100, &[]);
+    assert_tracked(o, 3000, true, 100, &[]);
     let logs: Vec<String> = std::fs::read_dir(o.out.join("logs"))
         .unwrap()
         .flatten()

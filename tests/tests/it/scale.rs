@@ -67,9 +67,13 @@ fn fleet_bench_reports_complete_figures_for_a_small_batched_fleet() {
     // lockstep records a state batch and a command batch per tick (201 ticks), each
     // carrying all three robots, whose states and commands the coordinator counts
     assert!(r["lockstep_mcap"]["written"].as_u64().unwrap() >= 2 * 201);
+    // batches carry several robots: more robot messages than messages on the wire (an
+    // unbatched fleet has fewer, below). Not a fixed ratio: about 2.7 here when quiet, but
+    // under load deadline-miss events (one wire message, no robot's) and dropped command
+    // batches change the mix (1.9 beside two busy loops)
     let wire = f("realtime_messages_per_s");
     let robot = f("realtime_robot_messages_per_s");
-    assert!(robot > 2.0 * wire, "3 robots per batch: {robot} vs {wire}");
+    assert!(robot > wire, "3 robots per batch: {robot} vs {wire}");
     for p in ["plant-sim", "controller", "coordinator"] {
         let u = &r["processes"][p];
         assert!(u["cpu_s"].as_f64().unwrap() > 0.0, "{p}: {u}");
