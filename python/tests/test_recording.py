@@ -303,8 +303,8 @@ def test_a_state_recorded_twice_is_reported_and_warned(tmp_path):
         run = read_run(file)
     assert len(rec) == 1
     msg = str(rec[0].message)
-    assert msg == f"{file}: arm-0 state seq 2 recorded 2 times (1 tick recorded more than once)"
-    assert "run.mcap: arm-0 state seq 2 recorded 2 times" in msg
+    assert msg == f"{file}: arm-0: state seq 2 recorded 2 times (1 tick recorded more than once)"
+    assert "run.mcap: arm-0: state seq 2 recorded 2 times" in msg
     assert_duplicates(run, [{"robot": "arm-0", "kind": "state", "seq": 2, "copies": 2}])
     arm = run["arm-0"]
     assert arm.state["seq"].tolist() == [0, 1, 2, 2, 3], "the state frame keeps what the file holds"
@@ -355,9 +355,9 @@ def test_a_batch_repeating_a_tick_counts_per_robot_item(tmp_path):
     assert_duplicates(run, [dict(zip(DUPLICATE_FIELDS, w)) for w in want])
     assert list(run.duplicates.itertuples(index=False, name=None)) == want, "sorted by (robot, kind, seq)"
     assert [str(w.message) for w in rec] == [
-        f"{file}: arm-0 cmd seq 1 recorded 2 times; arm-0 state seq 1 recorded 2 times; "
-        "arm-0 state seq 2 recorded 3 times; arm-0 state seq 3 recorded 2 times; "
-        "arm-0 state seq 4 recorded 2 times; and 4 more (9 ticks recorded more than once)"
+        f"{file}: arm-0: cmd seq 1 recorded 2 times; arm-0: state seq 1 recorded 2 times; "
+        "arm-0: state seq 2 recorded 3 times; arm-0: state seq 3 recorded 2 times; "
+        "arm-0: state seq 4 recorded 2 times; and 4 more (9 ticks recorded more than once)"
     ]
     assert run["arm-0"].state["seq"].tolist() == [0, 1, 1, 2, 2, 2, 3, 3, 4, 4]
     assert run["omni-0"].state["seq"].tolist() == [0, 1, 1, 2, 3, 3, 4, 4]

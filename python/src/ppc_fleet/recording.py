@@ -320,7 +320,7 @@ def _duplicates_message(path: Path, dups: pd.DataFrame) -> str:
     """``<path>: <robot> <kind> seq <seq> recorded <n> times; …; and <m> more (<k> ticks
     recorded more than once)``, naming the first few."""
     parts = [
-        f"{r.robot} {r.kind} seq {r.seq} recorded {r.copies} times"
+        f"{r.robot}: {r.kind} seq {r.seq} recorded {r.copies} times"
         for r in dups.head(_WARN_FIRST).itertuples(index=False)
     ]
     k = len(dups)
