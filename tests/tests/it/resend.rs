@@ -79,10 +79,11 @@ fn late_answer(batch: bool) {
     let c = stats.completeness.as_ref().expect("the completeness check");
     assert!(c.complete(), "recorded = published: {c:?}");
     assert!(c.surplus.is_empty(), "nothing written twice: {c:?}");
-    // both robots' states were re-sent while the controller was stopped, and answered again
+    // states were re-sent while the controller was stopped, and answered again: the robots
+    // whose command of that tick had not come (one or both: the controller may have answered
+    // one robot's state just before it was stopped, a quiet clean-clone run found)
     let (state_keys, cmd_keys) = loop_keys(name, batch);
-    let resent =
-        |keys: &[String]| -> u64 { keys.iter().map(|k| resent_on(stats, k)).min().unwrap_or(0) };
+    let resent = |keys: &[String]| -> u64 { keys.iter().map(|k| resent_on(stats, k)).sum() };
     assert!(
         resent(&state_keys) >= 2,
         "states re-sent: {:?}",
