@@ -29,6 +29,8 @@
 //!   (docs/foxglove.md).
 //! * [`preflight`]: before a realtime run, whether this machine keeps the period (tick
 //!   wake-ups, Zenoh round trips) and which period would.
+//! * [`rate_window`]: the control period as a design parameter, per robot: from dt_min (what
+//!   the preflight found this machine holds) to dt_max (what the sampled loop allows).
 //! * [`sim`]: the in-process closed-loop simulator (same law and plant code as the nodes).
 //! * [`soak`]: `coordinator soak-report`: a soak folder's figures (faults' safe-stop latency
 //!   and resumption, every recorded state's consistency, memory per process, drops).
@@ -81,6 +83,7 @@ pub mod monitor;
 pub mod plan;
 pub mod plot;
 pub mod preflight;
+pub mod rate_window;
 pub mod record;
 pub mod replay;
 pub mod run_summary;

@@ -10,6 +10,7 @@ use super::node_logs::NodeLogs;
 use super::spawn::{bin_dir, free_port, spawn, Node};
 use super::{Pin, RunError, RunOptions};
 use crate::fleet::Fleet;
+use crate::rate_window::Probes;
 
 /// Spawned nodes exit once no coordinator has been alive for this long (s).
 const ORPHAN_GRACE_S: f64 = 10.0;
@@ -52,10 +53,6 @@ pub async fn launch(
 ) -> Result<Vec<Node>, RunError> {
     let spawning = !opts.no_spawn;
     let realtime = fleet.manifest.run.mode == Mode::Realtime;
-    if spawning && realtime && !opts.no_preflight {
-        let dir = bin_dir(opts.bin_dir.as_deref())?;
-        preflight(fleet, &dir).await;
-    }
     let separate = fleet.robots.iter().any(|r| !r.in_plant());
     let placement = (spawning && realtime && wants_pin(opts.pin, separate))
         .then(node_runtime::affinity::loop_and_rest)
@@ -172,43 +169,65 @@ fn spawn_nodes(
     Ok(nodes)
 }
 
-/// Probes this machine for the run's period and says what to expect (nothing is refused).
-async fn preflight(fleet: &Fleet, bin_dir: &Path) {
-    use crate::preflight::{probe_ticks, probe_zenoh, Probe};
+/// Whether `run` probes this machine before starting: a realtime run whose nodes it spawns,
+/// unless `--no-preflight`.
+pub fn wants_preflight(opts: &RunOptions, fleet: &Fleet) -> bool {
+    !opts.no_spawn && fleet.manifest.run.mode == Mode::Realtime && !opts.no_preflight
+}
+
+/// Probes this machine for the run's period (about a second per loop placement in the fleet)
+/// and prints what to expect; the probes bound each robot's [rate window](crate::rate_window)
+/// from below.
+pub async fn preflight(fleet: &Fleet, bin_dir: &Path) -> Probes {
     let (dt, budget) = (fleet.manifest.run.dt, fleet.manifest.run.miss_budget);
     let in_plant = fleet.robots.iter().any(|r| r.in_plant());
     let separate = fleet.robots.iter().any(|r| !r.in_plant());
     let dir = bin_dir.to_path_buf();
-    let probes = tokio::task::spawn_blocking(move || {
-        let mut v = Vec::new();
-        if in_plant {
-            v.extend(Probe::of(
-                "tick (laws in the plant)",
-                probe_ticks(dt, 1.0, 20.0),
-                dt,
-                budget,
-            ));
-        }
-        if separate {
-            v.extend(Probe::of(
-                "loop (controller process)",
-                probe_zenoh(&dir, dt, 1.0),
-                dt,
-                budget,
-            ));
-        }
-        v
-    })
-    .await
-    .unwrap_or_default();
-    for p in &probes {
+    let probes = tokio::task::spawn_blocking(move || probe(&dir, dt, budget, in_plant, separate))
+        .await
+        .unwrap_or_default();
+    for p in probes.tick.iter().chain(&probes.zenoh) {
         eprintln!("{}", p.line(dt, budget));
     }
-    if probes.iter().any(|p| p.expected_miss_share > budget) {
+    if probes
+        .tick
+        .iter()
+        .chain(&probes.zenoh)
+        .any(|p| p.expected_miss_share > budget)
+    {
         eprintln!(
-            "preflight: this machine is not expected to keep the {:.1} ms period within the miss budget; the run goes on (--no-preflight skips the probe)",
+            "preflight: this machine is not expected to keep the {:.1} ms period within the miss budget (--no-preflight skips the probe)",
             dt * 1e3
         );
+    }
+    probes
+}
+
+/// The probes themselves (blocking): the tick thread's if some law runs in its plant, Zenoh's
+/// round trip if some runs in a controller process.
+pub fn probe(bin_dir: &Path, dt: f64, budget: f64, in_plant: bool, separate: bool) -> Probes {
+    use crate::preflight::{probe_ticks, probe_zenoh, Probe};
+    Probes {
+        tick: in_plant
+            .then(|| {
+                Probe::of(
+                    "tick (laws in the plant)",
+                    probe_ticks(dt, 1.0, 20.0),
+                    dt,
+                    budget,
+                )
+            })
+            .flatten(),
+        zenoh: separate
+            .then(|| {
+                Probe::of(
+                    "loop (controller process)",
+                    probe_zenoh(bin_dir, dt, 1.0),
+                    dt,
+                    budget,
+                )
+            })
+            .flatten(),
     }
 }
 

@@ -2,10 +2,12 @@
 //!
 //! [`run`] drives a [`RunSession`] through its steps, one module each:
 //!
-//! 0. [`prepare`]: the fleet with the overrides, its feasibility report, `strict`.
+//! 0. [`prepare`]: the fleet with the overrides, its feasibility report, `strict`; then
+//!    [`rate`]: the realtime preflight and each robot's rate window (`strict` refuses a
+//!    period outside one).
 //! 1. [`serve`]: the Zenoh session, every robot's config, the status queryable
 //!    ([`status`]), the events and run publishers; the monitors' traffic ([`traffic`]).
-//! 2. [`launch`]: the realtime preflight, the CPU placement, the local nodes ([`spawn`];
+//! 2. [`launch`]: the CPU placement, the local nodes ([`spawn`];
 //!    their output to files or forwarded, [`node_logs`]).
 //! 3. [`alive`]: waiting for every node's liveliness token ([`nodes`]).
 //! 4. [`start`]: attaching to a run in progress or starting one; the recorder
@@ -31,6 +33,7 @@ pub mod options;
 pub mod plots;
 pub mod prepare;
 pub mod pump;
+pub mod rate;
 pub mod recording;
 pub mod serve;
 pub mod spawn;
@@ -48,6 +51,7 @@ use node_runtime::node::Shutdown;
 use crate::feasibility::RobotFeasibility;
 use crate::fleet::Fleet;
 use crate::live_view::LineSink;
+use crate::sampled::RobotSampled;
 
 pub use ending::RunExit;
 pub use error::RunError;
@@ -62,6 +66,8 @@ pub struct RunSession {
     opts: RunOptions,
     fleet: Fleet,
     feas: Vec<RobotFeasibility>,
+    /// Each robot's sampled-data condition at the run's period (bounds its rate from above).
+    sampled: Vec<RobotSampled>,
     shutdown: Shutdown,
     /// Whether stderr is a terminal (the live view redraws in place).
     tty: bool,
@@ -78,11 +84,13 @@ pub async fn run(opts: RunOptions, shutdown: Shutdown) -> Result<RunExit, RunErr
 }
 
 impl RunSession {
-    /// A session of `fleet` (overrides applied) with its feasibility report.
+    /// A session of `fleet` (overrides applied) with its feasibility report and sampled-data
+    /// conditions.
     pub fn new(
         opts: RunOptions,
         fleet: Fleet,
         feas: Vec<RobotFeasibility>,
+        sampled: Vec<RobotSampled>,
         shutdown: Shutdown,
     ) -> RunSession {
         let mut opts = opts;
@@ -94,6 +102,7 @@ impl RunSession {
             opts,
             fleet,
             feas,
+            sampled,
             shutdown,
             tty: std::io::stderr().is_terminal(),
             lines,
@@ -117,9 +126,12 @@ impl RunSession {
         &self.fleet
     }
 
-    /// Serves, launches, watches and finishes the run; the nodes are stopped and reaped
-    /// whatever happens once they are launched.
+    /// Checks the rate, serves, launches, watches and finishes the run; the nodes are stopped
+    /// and reaped whatever happens once they are launched.
     pub async fn run(self) -> Result<RunExit, RunError> {
+        if let Some(refused) = self.rate_check().await? {
+            return Ok(refused);
+        }
         let served = Served::open(&self.opts, &self.fleet).await?;
         let mut feed = TrafficFeed::subscribe(
             &served.session,

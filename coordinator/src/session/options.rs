@@ -16,7 +16,7 @@ pub struct RunOptions {
     pub no_spawn: bool,
     /// Write run.mcap, summary.json and plots into this folder.
     pub out: Option<PathBuf>,
-    /// Refuse to start when a robot is infeasible.
+    /// Refuse to start when a robot is infeasible, or its period is outside its rate window.
     pub strict: bool,
     /// Start even when some initial error is outside its funnel (|e(0)| ≥ ρ(0)), with a
     /// warning; by default such a run is refused ([`crate::start_funnel`]).

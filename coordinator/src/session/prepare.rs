@@ -75,7 +75,8 @@ impl RunSession {
         }
         let feas = fleet_feasibility(&fleet);
         eprint!("{}", feasibility_table(&feas));
-        eprint!("{}", sampled_table(&fleet_sampled(&fleet.robots, 0)));
+        let sampled = fleet_sampled(&fleet.robots, 0);
+        eprint!("{}", sampled_table(&sampled));
         if opts.strict && feas.iter().any(|f| !f.report.feasible) {
             eprintln!("--strict: refusing to start with infeasible robots");
             return Ok(Err(RunExit::Infeasible));
@@ -87,7 +88,7 @@ impl RunSession {
             std::fs::create_dir_all(dir)
                 .map_err(RunError::io(format!("creating {}", dir.display())))?;
         }
-        Ok(Ok(RunSession::new(opts, fleet, feas, shutdown)))
+        Ok(Ok(RunSession::new(opts, fleet, feas, sampled, shutdown)))
     }
 }
 

@@ -15,6 +15,7 @@ mod models;
 mod multihost;
 mod netns;
 mod node_logs;
+mod rate;
 mod recording;
 mod reliability;
 mod replay;

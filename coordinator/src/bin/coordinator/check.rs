@@ -6,8 +6,11 @@ use coordinator::feasibility::{fleet_feasibility, table};
 use coordinator::fleet::Fleet;
 use coordinator::joint_limits::{self, fleet_limit_flags};
 use coordinator::model_bounds::{self, estimate_fleet};
+use coordinator::rate_window::{self, windows, Probes, RateWindow};
 use coordinator::sampled::{self, fleet_sampled, RaisedFloor};
+use coordinator::session::launch::probe;
 use coordinator::session::prepare::apply_overrides;
+use coordinator::session::spawn::bin_dir;
 use coordinator::start_funnel::{self, RobotStart};
 use plant_sim::bounds::EstimateOptions;
 
@@ -47,6 +50,14 @@ pub struct CheckArgs {
     /// funnel (|e(0)| ≥ ρ(0) on some axis and stage).
     #[arg(long)]
     pub allow_outside_funnel: bool,
+    /// Probe this machine as `run`'s realtime preflight does (about a second per loop
+    /// placement: tick wake-ups, Zenoh round trips through `zenoh-pingpong`) and print each
+    /// robot's rate window with its lower end, the shortest period the machine holds.
+    #[arg(long)]
+    pub preflight: bool,
+    /// With --preflight: where `zenoh-pingpong` is (default: next to this binary).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
 }
 
 /// The start report in the JSON document: every robot's e(0) and ρ(0) per axis and stage.
@@ -80,7 +91,16 @@ pub fn check(args: CheckArgs) -> anyhow::Result<ExitCode> {
     } else {
         Vec::new()
     };
-    let r = Reports::of(&fleet, &args, raised);
+    let probes = if args.preflight {
+        let dir = bin_dir(args.bin_dir.as_deref())?;
+        let run = &fleet.manifest.run;
+        let in_plant = fleet.robots.iter().any(|r| r.in_plant());
+        let separate = fleet.robots.iter().any(|r| !r.in_plant());
+        probe(&dir, run.dt, run.miss_budget, in_plant, separate)
+    } else {
+        Probes::default()
+    };
+    let r = Reports::of(&fleet, &args, raised, probes);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&r.json(&fleet, &args)?)?);
     } else {
@@ -112,11 +132,16 @@ struct Reports {
     raised: Vec<RaisedFloor>,
     starts: Vec<RobotStart>,
     limit_flags: Vec<coordinator::joint_limits::LimitFlag>,
+    /// The preflight's probes (empty without --preflight) and each robot's rate window.
+    probes: Probes,
+    rate: Vec<RateWindow>,
+    dt: f64,
+    budget: f64,
     estimates: Option<(Vec<model_bounds::RobotBounds>, Vec<model_bounds::Skipped>)>,
 }
 
 impl Reports {
-    fn of(fleet: &Fleet, args: &CheckArgs, raised: Vec<RaisedFloor>) -> Self {
+    fn of(fleet: &Fleet, args: &CheckArgs, raised: Vec<RaisedFloor>, probes: Probes) -> Self {
         let estimates = args.estimate_bounds.then(|| {
             let opts = EstimateOptions {
                 samples: args.samples as usize,
@@ -124,12 +149,17 @@ impl Reports {
             };
             estimate_fleet(&fleet.robots, opts)
         });
+        let sampled = fleet_sampled(&fleet.robots, args.late_ticks);
         Reports {
             feasibility: fleet_feasibility(fleet),
-            sampled: fleet_sampled(&fleet.robots, args.late_ticks),
+            rate: windows(&fleet.robots, &sampled, &probes),
+            sampled,
             raised,
             starts: start_funnel::fleet_start(fleet),
             limit_flags: fleet_limit_flags(&fleet.robots),
+            probes,
+            dt: fleet.manifest.run.dt,
+            budget: fleet.manifest.run.miss_budget,
             estimates,
         }
     }
@@ -168,6 +198,9 @@ impl Reports {
                         "raised": raised_json(&self.raised)}});
         doc["start"] = start_json(&self.starts, args.allow_outside_funnel);
         doc["joint_limits"] = serde_json::to_value(&self.limit_flags)?;
+        let fits: Vec<_> = self.rate.iter().map(|w| w.fit(self.dt)).collect();
+        doc["rate_window"] = serde_json::json!({"dt": self.dt, "robots": self.rate, "fit": fits,
+            "preflight": [&self.probes.tick, &self.probes.zenoh]});
         if let Some((b, skipped)) = &self.estimates {
             doc["estimated_bounds"] = serde_json::json!({"optimistic": self.optimistic(),
                 "robots": b, "skipped": skipped});
@@ -180,6 +213,11 @@ impl Reports {
         s.push('\n');
         s += &raised_lines(&self.raised);
         s += &sampled::table(&self.sampled);
+        s.push('\n');
+        for p in self.probes.tick.iter().chain(&self.probes.zenoh) {
+            s += &format!("{}\n", p.line(self.dt, self.budget));
+        }
+        s += &rate_window::table(&self.rate, self.dt);
         s.push('\n');
         s += &start_funnel::table(&self.starts);
         if let Some(l) = start_funnel::verdict_line(&self.starts, allow_outside) {

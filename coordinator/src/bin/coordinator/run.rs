@@ -23,7 +23,9 @@ pub struct RunArgs {
     /// Write run.mcap, summary.json and plots into this folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Refuse to start when a robot is infeasible.
+    /// Refuse to start (exit 3) when a robot is infeasible, or when the period is outside a
+    /// robot's rate window: shorter than this machine holds for its loop (the realtime
+    /// preflight), or longer than its sampled loop allows (`check`'s dt_max).
     #[arg(long)]
     pub strict: bool,
     /// Start even when some robot's initial error is outside its funnel (|e(0)| ≥ ρ(0) on

@@ -79,6 +79,11 @@ pub struct Args {
     /// the coordinator as it was before the view.
     #[arg(long, conflicts_with_all = ["foxglove", "foxglove_client"])]
     pub no_3d: bool,
+    /// A Zenoh configuration override for every process of the bench, bare Zenoh's included
+    /// (`--cfg KEY:VALUE` of each; repeatable), e.g. `transport/unicast/lowlatency:true`
+    /// with `transport/unicast/qos/enabled:false`.
+    #[arg(long, value_name = "KEY:VALUE")]
+    pub zenoh_cfg: Vec<String>,
 }
 
 impl Args {
@@ -95,6 +100,14 @@ impl Args {
             _ => false,
         };
         pin.then(node_runtime::affinity::loop_and_rest).flatten()
+    }
+
+    /// `--cfg KEY:VALUE` for each `--zenoh-cfg`.
+    pub fn zenoh_cfg_args(&self) -> Vec<String> {
+        self.zenoh_cfg
+            .iter()
+            .flat_map(|kv| ["--cfg".to_string(), kv.clone()])
+            .collect()
     }
 
     /// `--rt-priority P` for a node's command line, when asked for.

@@ -25,6 +25,7 @@ pub fn bare_zenoh(
     let common = [
         vec!["--pairs".to_string(), pairs.to_string()],
         a.rt_args(),
+        a.zenoh_cfg_args(),
         cpus,
         vec!["--no-multicast-scouting".to_string()],
     ]

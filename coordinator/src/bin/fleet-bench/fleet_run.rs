@@ -79,6 +79,7 @@ impl FleetRun<'_> {
             ],
             self.a.rt_args(),
             z,
+            self.a.zenoh_cfg_args(),
         ]
         .concat();
         if let Some((last, _)) = &self.placement() {
@@ -119,6 +120,7 @@ impl FleetRun<'_> {
             v.extend(["--foxglove-hz".to_string(), "0".into()]);
         }
         v.extend(z);
+        v.extend(self.a.zenoh_cfg_args());
         v
     }
 
