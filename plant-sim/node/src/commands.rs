@@ -55,12 +55,14 @@ pub async fn cmd_subscriber(
             if verdict != Verdict::Taken {
                 return; // a repeated or reordered command: real, never applied, recorded once
             }
-            inbox.cv.notify_all();
+            // copied to the tap before the tick thread is woken: a run that ends on this
+            // command flushes the tap with it
             tap.send(Item {
                 to: to.clone(),
                 kind: Kind::Cmd,
                 bytes: rx.bytes.to_vec(),
             });
+            inbox.cv.notify_all();
             if let Some(t) = rx_ns {
                 trace::mark_ns(i, seq, Stage::CmdRx, t);
             }
@@ -117,16 +119,19 @@ pub async fn batch_cmd_subscriber(
             if taken.is_empty() {
                 return; // refused, repeated or reordered only: nothing applied, nothing new
             }
-            inbox.cv.notify_all();
+            // copied to the tap before the tick thread is woken: a run that ends on these
+            // commands flushes the tap with them
             if taken.len() == sent {
                 drop(slots);
-                return copy_to_tap(&tap, rx.sample, rx.bytes);
+                copy_to_tap(&tap, rx.sample, rx.bytes);
+            } else {
+                // a batch mixing new commands with others: the recording takes the new ones only
+                let cmds = taken.iter().filter_map(|&i| slots[i].cmd.clone()).collect();
+                drop(slots);
+                let bytes = CmdBatchMsg { node, cmds }.encode();
+                copy_to_tap(&tap, rx.sample, &bytes);
             }
-            // a batch mixing new commands with others: the recording takes the new ones only
-            let cmds = taken.iter().filter_map(|&i| slots[i].cmd.clone()).collect();
-            drop(slots);
-            let bytes = CmdBatchMsg { node, cmds }.encode();
-            copy_to_tap(&tap, rx.sample, &bytes);
+            inbox.cv.notify_all();
         }
     })
     .await

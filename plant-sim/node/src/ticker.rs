@@ -139,6 +139,7 @@ fn lockstep(cx: &TickCtx<'_>, ticks: u64, mut robots: Vec<RobotRun>) {
             break;
         }
         let Some(slots) = await_commands(cx, &mut robots, k, &report) else {
+            await_last_answers(cx, &robots);
             return;
         };
         let cmds = lockstep_commands(&slots, &mut robots, &mut report, k);
@@ -241,6 +242,7 @@ fn realtime(cx: &TickCtx<'_>, t0_unix_ns: u64, ticks: u64, mut robots: Vec<Robot
         let woke_ns = trace::enabled().then(trace::mono_ns);
         report.tick_late_ns = Instant::now().saturating_duration_since(due).as_nanos() as u64;
         if cx.halted() {
+            await_last_answers(cx, &robots);
             return;
         }
         if k > 0 {
@@ -256,6 +258,38 @@ fn realtime(cx: &TickCtx<'_>, t0_unix_ns: u64, ticks: u64, mut robots: Vec<Robot
         }
         let last = (k == ticks).then_some(cx.session);
         cx.publish(&mut robots, None, k, &report, last);
+    }
+}
+
+/// How long a run stopped before its end waits for the commands answering its last states.
+const LAST_ANSWER_GRACE: Duration = Duration::from_millis(500);
+
+/// A run stopped before its end (a Stop, a shutdown): waits, at most [`LAST_ANSWER_GRACE`],
+/// until every live separate robot has the command answering the last state it was sent.
+/// A controller that answered that state before it saw the Stop counted the command as
+/// published; taken here, it reaches the tap before the tap's final flush and the node's
+/// count, so the recording holds it (it is never applied: the run is over).
+fn await_last_answers(cx: &TickCtx<'_>, robots: &[RobotRun]) {
+    let until = Instant::now() + LAST_ANSWER_GRACE;
+    let mut slots = cx.inbox.slots.lock().unwrap_or_else(|e| e.into_inner());
+    loop {
+        let pending = robots.iter().any(|r| {
+            let s = &slots[r.index];
+            !r.failed
+                && r.in_plant.is_none()
+                && s.sent
+                    .is_some_and(|(seq, _)| s.cmd.as_ref().map(|c| c.seq) != Some(seq))
+        });
+        let now = Instant::now();
+        if !pending || now >= until {
+            return;
+        }
+        slots = cx
+            .inbox
+            .cv
+            .wait_timeout(slots, until - now)
+            .unwrap_or_else(|e| e.into_inner())
+            .0;
     }
 }
 
