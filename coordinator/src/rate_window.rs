@@ -164,8 +164,8 @@ fn verdict(fit: Fit, w: &RateWindow, dt: f64) -> String {
     }
 }
 
-/// The robots' names, at most four of them.
-fn names(robots: &[&str]) -> String {
+/// The robots' names, at most four of them (the first two, the last, how many).
+pub fn names(robots: &[&str]) -> String {
     if robots.len() <= 4 {
         robots.join(", ")
     } else {

@@ -6,7 +6,7 @@
 use super::launch;
 use super::spawn::bin_dir;
 use super::{RunError, RunExit, RunSession};
-use crate::rate_window::{outside, table, windows, Probes, RateWindow};
+use crate::rate_window::{names, outside, table, windows, Probes};
 
 impl RunSession {
     /// Prints the robots' rate windows; `Some(exit)` when `strict` refuses the period.
@@ -24,7 +24,7 @@ impl RunSession {
         if out.is_empty() {
             return Ok(None);
         }
-        let robots = robot_list(&out);
+        let robots = names(&out.iter().map(|w| w.robot.as_str()).collect::<Vec<_>>());
         if self.opts.strict {
             eprintln!(
                 "--strict: refusing to start: dt = {:.2} ms is outside the rate window of {robots}",
@@ -38,15 +38,4 @@ impl RunSession {
         );
         Ok(None)
     }
-}
-
-/// `arm-0, omni-1` (at most eight names, then how many more).
-fn robot_list(out: &[&RateWindow]) -> String {
-    let mut s: Vec<&str> = out.iter().take(8).map(|w| w.robot.as_str()).collect();
-    let more = out.len().saturating_sub(8);
-    let more = format!("{more} more");
-    if out.len() > 8 {
-        s.push(&more);
-    }
-    s.join(", ")
 }
