@@ -3,6 +3,12 @@
 //! express puts, CongestionControl::Block, a callback that answers at once. `--pairs K` runs
 //! K publisher/subscriber pairs at once (keys `PREFIX/<i>/ping`, `PREFIX/<i>/pong`), the
 //! topology of a per-robot fleet of K robots: every round sends K pings and times each one.
+//!
+//! With `--interval-us` the rounds are due at t0 + k·period, as a plant's ticks are, and
+//! every round trip is timed twice: from its send (Zenoh's own figure), and from its round's
+//! due instant (the plant's: a command is on time only if it is back by due + period, however
+//! late the thread woke). `--tick-priority` puts the pinging thread under SCHED_FIFO as the
+//! plant's tick thread is (80 by default there), so the two loops wake alike.
 
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
@@ -63,6 +69,10 @@ struct PingArgs {
     /// Print every round trip (µs), one per line, instead of the JSON summary.
     #[arg(long)]
     raw: bool,
+    /// Put the pinging thread under SCHED_FIFO at this priority, as plant-sim's tick thread
+    /// is (`--tick-priority`, 80 there); 0 leaves it at normal priority.
+    #[arg(long, default_value_t = 0)]
+    tick_priority: i32,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -159,15 +169,26 @@ fn ping(session: &zenoh::Session, keys: PairKeys, args: PingArgs) -> anyhow::Res
     let pinger = Pinger::declare(session, keys)?;
     let payload = vec![0xA5u8; args.size];
     pinger.wait_ready(&payload)?;
-    let mut rtts = pinger.time_rounds(&payload, args)?;
+    if args.tick_priority > 0 {
+        node_runtime::rt_priority::set_thread_fifo(0, args.tick_priority)?;
+    }
+    let mut timed = pinger.time_rounds(&payload, args)?;
     if args.raw {
-        for r in &rtts {
+        for r in &timed.rtts {
             println!("{:.1}", *r as f64 / 1e3);
         }
         return Ok(());
     }
-    rtts.sort_unstable();
-    print_summary(&rtts, keys.pairs, args)
+    timed.rtts.sort_unstable();
+    timed.from_due.sort_unstable();
+    print_summary(&timed, keys.pairs, args)
+}
+
+/// The timed round trips (ns): from each ping's send, and from its round's due instant
+/// t0 + k·period (equal to the first without a period).
+struct Timed {
+    rtts: Vec<u64>,
+    from_due: Vec<u64>,
 }
 
 impl Pinger {
@@ -224,14 +245,18 @@ impl Pinger {
     }
 
     /// The warm-up and the timed rounds, at fixed instants t0 + k·interval as a plant's
-    /// ticks are: the round trips (ns) of the timed ones.
-    fn time_rounds(&self, payload: &[u8], args: PingArgs) -> anyhow::Result<Vec<u64>> {
+    /// ticks are: the round trips of the timed ones, from send and from due.
+    fn time_rounds(&self, payload: &[u8], args: PingArgs) -> anyhow::Result<Timed> {
         let pairs = self.pubs.len();
-        let mut rtts = Vec::with_capacity(args.count * pairs);
+        let mut timed = Timed {
+            rtts: Vec::with_capacity(args.count * pairs),
+            from_due: Vec::with_capacity(args.count * pairs),
+        };
         let t0 = Instant::now();
         for round in 0..args.warmup + args.count {
-            if args.interval_us > 0 {
-                let due = t0 + Duration::from_micros(args.interval_us * round as u64);
+            let due = (args.interval_us > 0)
+                .then(|| t0 + Duration::from_micros(args.interval_us * round as u64));
+            if let Some(due) = due {
                 node_runtime::node::sleep_until_precise(due);
             }
             let sent = self.one_round(payload)?;
@@ -239,12 +264,16 @@ impl Pinger {
                 let got = self.got.lock().unwrap_or_else(|e| e.into_inner());
                 for (g, t) in got.iter().zip(&sent) {
                     if let Some(g) = g {
-                        rtts.push(g.duration_since(*t).as_nanos() as u64);
+                        let from = due.unwrap_or(*t);
+                        timed.rtts.push(g.duration_since(*t).as_nanos() as u64);
+                        timed
+                            .from_due
+                            .push(g.duration_since(from).as_nanos() as u64);
                     }
                 }
             }
         }
-        Ok(rtts)
+        Ok(timed)
     }
 
     /// One ping per pair, then every pong (5 s at most each): when each ping was sent.
@@ -270,32 +299,45 @@ impl Pinger {
     }
 }
 
-/// The JSON summary line of the sorted round trips `rtts` (ns).
-fn print_summary(rtts: &[u64], pairs: usize, args: PingArgs) -> anyhow::Result<()> {
+/// The quantile `q` (µs) of the sorted round trips `ns`.
+fn quantile_us(ns: &[u64], q: f64) -> f64 {
+    ns[((ns.len() - 1) as f64 * q).round() as usize] as f64 / 1e3
+}
+
+/// The share of the round trips `ns` longer than the period (0 without one): what a loop
+/// at this period would miss over bare Zenoh (every round trip timed, none censored).
+fn miss_share(ns: &[u64], interval_us: u64) -> f64 {
+    if interval_us == 0 {
+        return 0.0;
+    }
+    ns.iter().filter(|r| **r > interval_us * 1000).count() as f64 / ns.len() as f64
+}
+
+/// The JSON summary line of the sorted round trips: percentiles from send, and the miss
+/// shares from send (`miss_share`) and from the due instant (`miss_share_from_due`, the
+/// plant's rule).
+fn print_summary(t: &Timed, pairs: usize, args: PingArgs) -> anyhow::Result<()> {
     let PingArgs {
         size,
         count,
         interval_us,
         ..
     } = args;
-    if rtts.is_empty() {
+    if t.rtts.is_empty() {
         anyhow::bail!("no round trip timed");
     }
-    let p = |q: f64| rtts[((rtts.len() - 1) as f64 * q).round() as usize] as f64 / 1e3;
-    // the share of round trips longer than the period: what a loop at this period
-    // would miss over bare Zenoh (every round trip timed, none censored)
-    let over = rtts.iter().filter(|r| **r > interval_us * 1000).count();
-    let miss_share = if interval_us > 0 {
-        over as f64 / rtts.len() as f64
-    } else {
-        0.0
-    };
+    let p = |q: f64| quantile_us(&t.rtts, q);
     println!(
-        "{{\"size\":{size},\"pairs\":{pairs},\"count\":{count},\"interval_us\":{interval_us},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1},\"miss_share\":{miss_share}}}",
+        "{{\"size\":{size},\"pairs\":{pairs},\"count\":{count},\"interval_us\":{interval_us},\"tick_priority\":{},\"p50_us\":{:.1},\"p99_us\":{:.1},\"p999_us\":{:.1},\"max_us\":{:.1},\"miss_share\":{},\"from_due_p50_us\":{:.1},\"from_due_p99_us\":{:.1},\"miss_share_from_due\":{}}}",
+        args.tick_priority,
         p(0.5),
         p(0.99),
         p(0.999),
-        p(1.0)
+        p(1.0),
+        miss_share(&t.rtts, interval_us),
+        quantile_us(&t.from_due, 0.5),
+        quantile_us(&t.from_due, 0.99),
+        miss_share(&t.from_due, interval_us),
     );
     Ok(())
 }

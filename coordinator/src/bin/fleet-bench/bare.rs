@@ -9,6 +9,9 @@ use anyhow::{bail, Context};
 use crate::args::Args;
 use crate::fleet_run::free_port;
 
+/// plant-sim's default `--tick-priority` (SCHED_FIFO of its tick thread).
+const PLANT_TICK_PRIORITY: &str = "80";
+
 pub fn bare_zenoh(
     bins: &Path,
     a: &Args,
@@ -52,6 +55,10 @@ pub fn bare_zenoh(
             &count.to_string(),
             "--interval-us",
             &interval_us.to_string(),
+            // the pinging thread wakes as plant-sim's tick thread does (its default
+            // `--tick-priority`), so the from-due miss share is the plant's rule on bare Zenoh
+            "--tick-priority",
+            PLANT_TICK_PRIORITY,
         ])
         .output()
         .context("running zenoh-pingpong ping");

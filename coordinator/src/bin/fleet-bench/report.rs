@@ -23,6 +23,7 @@ pub struct Figures {
     z50: f64,
     z99: f64,
     bare_miss: f64,
+    bare_miss_from_due: f64,
     late99: f64,
     late_max: f64,
     late_cmds: u64,
@@ -80,6 +81,7 @@ impl Figures {
             z50: f("p50_us"),
             z99: f("p99_us"),
             bare_miss: f("miss_share"),
+            bare_miss_from_due: f("miss_share_from_due"),
             late99: robots_max(|r| r.tick_late_p99_us),
             late_max: robots_max(|r| r.tick_late_max_us),
             late_cmds: rt.robots.iter().map(|r| r.late_cmds).sum(),
@@ -137,6 +139,7 @@ pub fn json_report(
         "bare_zenoh_rtt_p50_us": f.z50, "bare_zenoh_rtt_p99_us": f.z99,
         "ratio_p50": f.rt50 / f.z50, "ratio_p99": f.rt99 / f.z99,
         "in_plant": a.in_plant, "bare_zenoh_miss_share": f.bare_miss,
+        "bare_zenoh_miss_share_from_due": f.bare_miss_from_due,
         "deadline_miss_share": f.miss_share, "worst_robot_miss_share": f.worst_robot_share,
         "late_cmds": f.late_cmds, "tick_late_p99_us": f.late99, "tick_late_max_us": f.late_max,
         "threads": per(&|u| serde_json::json!(u.threads)),
@@ -188,10 +191,10 @@ pub fn print_table(a: &Args, f: &Figures, usage: &UsageByProcess, hops: &[Hop]) 
     } = *f;
     let (late_cmds, late99, late_max) = (f.late_cmds, f.late99, f.late_max);
     let (rt_msgs_per_s, rt_robot_msgs_per_s) = (f.rt_msgs_per_s, f.rt_robot_msgs_per_s);
-    println!("| robots | batch | law | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B, {pairs} pair(s)) | ratio p50 / p99 | misses fleet / worst robot (late cmds) | bare Zenoh misses | tick lateness p99 / max (µs) | msg/s wire / robot | MCAP recv / written / dropped | recorded vs published | CPU / peak RSS / threads: plant, controller, coordinator |");
+    println!("| robots | batch | law | cores | lockstep robot-steps/s | rtt p50 / p99 / p99.9 / max (µs) | bare Zenoh p50 / p99 (µs, {size} B, {pairs} pair(s)) | ratio p50 / p99 | misses fleet / worst robot (late cmds) | bare Zenoh misses from send / from due | tick lateness p99 / max (µs) | msg/s wire / robot | MCAP recv / written / dropped | recorded vs published | CPU / peak RSS / threads: plant, controller, coordinator |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     println!(
-        "| {n} | {} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % ({late_cmds}) | {:.2} % | {late99:.0} / {late_max:.0} | {rt_msgs_per_s:.0} / {rt_robot_msgs_per_s:.0} | {} / {} / {} | {} | {}, {}, {} |",
+        "| {n} | {} | {} | {cores} | {steps:.0} | {rt50:.0} / {rt99:.0} / {rt999:.0} / {rtmax:.0} | {z50:.0} / {z99:.0} | {:.2} / {:.2} | {:.2} % / {:.2} % ({late_cmds}) | {:.2} % / {:.2} % | {late99:.0} / {late_max:.0} | {rt_msgs_per_s:.0} / {rt_robot_msgs_per_s:.0} | {} / {} / {} | {} | {}, {}, {} |",
         if a.batch { "yes" } else { "no" },
         if a.in_plant { "in plant" } else { "separate" },
         rt50 / z50,
@@ -199,6 +202,7 @@ pub fn print_table(a: &Args, f: &Figures, usage: &UsageByProcess, hops: &[Hop]) 
         100.0 * f.miss_share,
         100.0 * f.worst_robot_share,
         100.0 * f.bare_miss,
+        100.0 * f.bare_miss_from_due,
         f.rt_rec.received,
         f.rt_rec.written,
         f.rt_rec.dropped,
