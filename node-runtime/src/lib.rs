@@ -19,7 +19,8 @@
 //! * [`paced`]: puts no loop waits for, made every few ms by a thread of their own.
 //! * [`trace`]: hop-by-hop timestamps of the loop (`--trace`), for the latency budget.
 //! * [`affinity`]: `--cpus`, every thread of a node on the CPUs listed.
-//! * [`rt_priority`]: SCHED_FIFO for a node's threads (`--rt-priority`).
+//! * [`rt_priority`]: SCHED_FIFO for a node's threads (`--rt-priority`), or only for the
+//!   threads that carry the loop's messages (`--loop-priority`).
 //! * [`orphan`]: spawned nodes exit once their coordinator has been gone for a grace period.
 //! * [`ports`]: free local ports for listeners, picked outside the kernel's ephemeral range.
 

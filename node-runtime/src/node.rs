@@ -232,6 +232,13 @@ pub struct NodeArgs {
     /// `ulimit -r`): what a 1 kHz loop sharing its machine wants. Default: normal scheduling.
     #[arg(long)]
     pub rt_priority: Option<i32>,
+    /// Put only the threads that carry the loop's messages — Zenoh's receive and transmit
+    /// threads (`rx-*`, `tx-*`; the controller's law runs in a receive callback) — under
+    /// SCHED_FIFO at this priority: below plant-sim's tick thread (80), above everything else
+    /// of the node (the tap, telemetry, Zenoh's other runtimes), which stays at normal
+    /// priority. Applied once the session has reached the coordinator.
+    #[arg(long, conflicts_with = "rt_priority")]
+    pub loop_priority: Option<i32>,
     /// Keep every thread of this node on these CPUs (comma-separated ids, e.g. `1`): what
     /// `coordinator run` passes in realtime (`--pin`) so a loop's processes share one CPU
     /// ([`crate::affinity`]). Default: wherever the OS puts them.
@@ -347,6 +354,12 @@ impl NodeArgs {
         .await?;
         if configs.is_empty() {
             return Err(NodeError::Empty(self.fleet.clone()));
+        }
+        if let Some(p) = self.loop_priority {
+            // now: Zenoh's receive and transmit runtimes exist once a link does
+            let prefixes = crate::rt_priority::LOOP_THREADS;
+            let n = crate::rt_priority::set_named_threads_fifo(&prefixes, p)?;
+            tracing::info!(priority = p, threads = n, "loop threads under SCHED_FIFO");
         }
         Ok(NodeStart {
             session,

@@ -74,6 +74,29 @@ pub fn set_thread_fifo(tid: i32, prio: i32) -> Result<bool, RtPriorityError> {
     Err(RtPriorityError::Refused { prio, tid, source })
 }
 
+/// Puts this process's threads named with one of `prefixes` (their `comm`, e.g. Zenoh's
+/// `rx-0`, `tx-0`) under `SCHED_FIFO` at `prio`, the others untouched; returns how many.
+pub fn set_named_threads_fifo(prefixes: &[&str], prio: i32) -> Result<usize, RtPriorityError> {
+    if !(1..=99).contains(&prio) {
+        return Err(RtPriorityError::Range(prio));
+    }
+    let mut n = 0;
+    for tid in thread_ids().map_err(RtPriorityError::Proc)? {
+        let Ok(name) = std::fs::read_to_string(format!("/proc/self/task/{tid}/comm")) else {
+            continue; // exited meanwhile
+        };
+        if prefixes.iter().any(|p| name.trim_end().starts_with(p)) && set_thread_fifo(tid, prio)? {
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+/// The threads that carry a loop's messages: Zenoh's receive runtime (where a subscriber's
+/// callback runs: the controller's law, the plant's command hand-off) and its transmit
+/// runtime (which writes the sockets).
+pub const LOOP_THREADS: [&str; 2] = ["rx-", "tx-"];
+
 /// This thread's scheduling policy (`libc::SCHED_*`).
 pub fn current_policy() -> i32 {
     // SAFETY: no arguments beyond the calling thread.
@@ -90,6 +113,35 @@ mod tests {
             assert!(matches!(set_all_threads_fifo(p), Err(RtPriorityError::Range(q)) if q == p));
         }
         assert_ne!(current_policy(), libc::SCHED_FIFO);
+    }
+
+    #[test]
+    fn only_the_named_threads_change_policy() {
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let named = std::thread::Builder::new()
+            .name("rx-test-loop".into())
+            .spawn(move || {
+                let _ = rx.recv();
+                current_policy()
+            })
+            .expect("named thread");
+        match set_named_threads_fifo(&["rx-test-"], 10) {
+            Ok(n) => {
+                assert_eq!(n, 1, "one thread of this process has that name");
+                let _ = tx.send(());
+                assert_eq!(named.join().ok(), Some(libc::SCHED_FIFO));
+                assert_ne!(
+                    current_policy(),
+                    libc::SCHED_FIFO,
+                    "this thread is not named so"
+                );
+            }
+            Err(e) => {
+                let _ = tx.send(());
+                let _ = named.join();
+                assert!(e.to_string().contains("CAP_SYS_NICE"), "{e}");
+            }
+        }
     }
 
     #[test]

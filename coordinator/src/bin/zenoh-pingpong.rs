@@ -34,6 +34,10 @@ struct Cli {
     /// Run every thread under SCHED_FIFO at this priority, as the fleet's nodes can.
     #[arg(long)]
     rt_priority: Option<i32>,
+    /// Put only Zenoh's receive and transmit threads under SCHED_FIFO at this priority, as
+    /// the fleet's nodes' `--loop-priority` does (once the pair's link is up).
+    #[arg(long, conflicts_with = "rt_priority")]
+    loop_priority: Option<i32>,
     /// Keep every thread on these CPUs (comma-separated), as the fleet's nodes can (`--cpus`).
     #[arg(long, value_delimiter = ',')]
     cpus: Vec<usize>,
@@ -91,9 +95,9 @@ fn main() -> anyhow::Result<()> {
         pairs: cli.pairs.max(1),
     };
     match cli.cmd {
-        Cmd::Pong => pong(&session, keys),
+        Cmd::Pong => pong(&session, keys, cli.loop_priority),
         Cmd::Listen => listen(&session, keys),
-        Cmd::Ping(args) => ping(&session, keys, args),
+        Cmd::Ping(args) => ping(&session, keys, args, cli.loop_priority),
     }
 }
 
@@ -121,15 +125,25 @@ fn publisher(session: &zenoh::Session, key: String) -> anyhow::Result<Publisher<
         .map_err(|e| anyhow::anyhow!("{e}"))
 }
 
-/// `pong`: echoes every pair's pings, forever.
-fn pong(session: &zenoh::Session, keys: PairKeys) -> anyhow::Result<()> {
+/// `pong`: echoes every pair's pings, forever (`loop_priority` applied at the first ping,
+/// once the link's threads exist).
+fn pong(
+    session: &zenoh::Session,
+    keys: PairKeys,
+    loop_priority: Option<i32>,
+) -> anyhow::Result<()> {
     let mut subs = Vec::new();
+    let first = Arc::new(std::sync::Once::new());
     for i in 0..keys.pairs {
         let p = publisher(session, keys.key(i, "pong"))?;
+        let first = first.clone();
         subs.push(
             session
                 .declare_subscriber(keys.key(i, "ping"))
                 .callback(move |s| {
+                    if let Some(prio) = loop_priority {
+                        first.call_once(|| set_loop_priority(prio));
+                    }
                     let _ = p.put(s.payload().clone()).wait();
                 })
                 .wait()
@@ -138,6 +152,15 @@ fn pong(session: &zenoh::Session, keys: PairKeys) -> anyhow::Result<()> {
     }
     loop {
         std::thread::sleep(Duration::from_secs(3600));
+    }
+}
+
+/// Zenoh's receive and transmit threads under SCHED_FIFO `prio` (`--loop-priority`); a
+/// refusal is printed, and the measurement goes on without it.
+fn set_loop_priority(prio: i32) {
+    let prefixes = node_runtime::rt_priority::LOOP_THREADS;
+    if let Err(e) = node_runtime::rt_priority::set_named_threads_fifo(&prefixes, prio) {
+        eprintln!("zenoh-pingpong: {e}");
     }
 }
 
@@ -165,10 +188,18 @@ struct Pinger {
 }
 
 /// `ping`: waits for every pair to answer, times the rounds, prints the round trips.
-fn ping(session: &zenoh::Session, keys: PairKeys, args: PingArgs) -> anyhow::Result<()> {
+fn ping(
+    session: &zenoh::Session,
+    keys: PairKeys,
+    args: PingArgs,
+    loop_priority: Option<i32>,
+) -> anyhow::Result<()> {
     let pinger = Pinger::declare(session, keys)?;
     let payload = vec![0xA5u8; args.size];
     pinger.wait_ready(&payload)?;
+    if let Some(prio) = loop_priority {
+        set_loop_priority(prio);
+    }
     if args.tick_priority > 0 {
         node_runtime::rt_priority::set_thread_fifo(0, args.tick_priority)?;
     }

@@ -50,6 +50,11 @@ pub struct Args {
     /// priority (their `--rt-priority`; the coordinator stays at normal priority).
     #[arg(long)]
     pub rt_priority: Option<i32>,
+    /// Put only the loop's message threads (Zenoh's `rx-*`, `tx-*`) of plant-sim, controller
+    /// and bare Zenoh's two processes under SCHED_FIFO at this priority (their
+    /// `--loop-priority`), below the tick thread's 80.
+    #[arg(long, conflicts_with = "rt_priority")]
+    pub loop_priority: Option<i32>,
     /// Run every robot's law in its plant-sim process (`[run] controller = "in-plant"`): no
     /// controller process, the loop crosses no process boundary.
     #[arg(long)]
@@ -110,10 +115,11 @@ impl Args {
             .collect()
     }
 
-    /// `--rt-priority P` for a node's command line, when asked for.
+    /// `--rt-priority P` or `--loop-priority P` for a node's command line, when asked for.
     pub fn rt_args(&self) -> Vec<String> {
-        self.rt_priority
-            .map(|p| vec!["--rt-priority".to_string(), p.to_string()])
+        let rt = self.rt_priority.map(|p| ("--rt-priority", p));
+        rt.or(self.loop_priority.map(|p| ("--loop-priority", p)))
+            .map(|(flag, p)| vec![flag.to_string(), p.to_string()])
             .unwrap_or_default()
     }
 }
