@@ -18,7 +18,7 @@ use zenoh::qos::Priority;
 use zenoh::Wait;
 
 use crate::robot::RobotCtl;
-use crate::run_end::RunEnd;
+use crate::run_end::{Gate, RunEnd};
 
 /// What the batch subscriber's callback holds.
 struct BatchLoop {
@@ -93,7 +93,9 @@ impl BatchLoop {
     #[inline]
     fn on_batch(&self, rx_ns: Option<u64>, batch: StateBatchMsg, rx: &Received<'_>) {
         let StateBatchMsg { node, states } = batch;
-        let a = self.answer(rx_ns, states, rx);
+        // held until the batch's answers are published: a stop waits for them
+        let gate = self.end.gate();
+        let a = self.answer(rx_ns, states, rx, &gate);
         if a.cmds.is_empty() {
             return;
         }
@@ -112,10 +114,17 @@ impl BatchLoop {
         }
     }
 
-    /// Steps the law of each hosted robot of the batch (another controller's are skipped,
-    /// a state its law does not accept or its window does not admit is refused).
+    /// Steps the law of each hosted robot of the batch (another controller's are skipped, so
+    /// are those of a stopped run; a state its law does not accept or its window does not
+    /// admit is refused).
     #[inline]
-    fn answer(&self, rx_ns: Option<u64>, states: Vec<StateMsg>, rx: &Received<'_>) -> Answers {
+    fn answer(
+        &self,
+        rx_ns: Option<u64>,
+        states: Vec<StateMsg>,
+        rx: &Received<'_>,
+        gate: &Gate<'_>,
+    ) -> Answers {
         let mut out = Answers {
             all_repeats: true,
             ..Answers::default()
@@ -124,6 +133,9 @@ impl BatchLoop {
             let Some(ctl) = self.hosted.get(&s.robot) else {
                 continue; // another controller's robot
             };
+            if !gate.admits(s.run_id) {
+                continue; // its run was stopped
+            }
             let mut g = ctl.lock().unwrap_or_else(|e| e.into_inner());
             if !g.ctl.accepts(&s) {
                 drop(g);

@@ -101,8 +101,13 @@ impl RobotCtl {
         Some(a)
     }
 
-    /// Per-robot mode: answer on this robot's own keys.
+    /// Per-robot mode: answer on this robot's own keys (not once its run was stopped).
     fn on_state(&mut self, s: &StateMsg) {
+        let end = self.end.clone();
+        let gate = end.gate();
+        if !gate.admits(s.run_id) {
+            return;
+        }
         let Some(a) = self.answer(s) else { return };
         let put = if a.repeat {
             self.cmd_pub.put_resent(a.cmd.encode())

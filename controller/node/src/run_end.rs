@@ -3,7 +3,7 @@
 //! coordinator's recording check (`protocol::published`).
 
 use std::collections::BTreeSet;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -27,6 +27,20 @@ pub struct RunEnd {
     start: Mutex<Option<RunStart>>,
     /// The telemetry's thread: flushed before the report, which counts its puts.
     pub paced: PacedPuts,
+    /// The run stopped last (`ppc stop`). An answer holds this shared while it publishes
+    /// ([`RunEnd::gate`]); a stop takes it exclusively, so every answer begun before the stop
+    /// is counted in the report and none begun after it publishes.
+    stopped: RwLock<Option<u64>>,
+}
+
+/// Held while an answer is published: the run stopped last, as it was when it was taken.
+pub struct Gate<'a>(RwLockReadGuard<'a, Option<u64>>);
+
+impl Gate<'_> {
+    /// Whether a state of `run_id` may be answered: not once that run was stopped.
+    pub fn admits(&self, run_id: u64) -> bool {
+        *self.0 != Some(run_id)
+    }
 }
 
 /// The run started last and the robots done with it.
@@ -63,6 +77,7 @@ impl RunEnd {
             run: Mutex::default(),
             start: Mutex::default(),
             paced,
+            stopped: RwLock::default(),
         })
     }
 
@@ -109,9 +124,16 @@ impl RunEnd {
         }
     }
 
-    /// Run `run_id` was stopped before its end (`ppc stop`): the count is published now, once,
-    /// unless every robot already finished it.
+    /// Taken by a robot's callback for as long as it answers and publishes ([`Gate`]).
+    pub fn gate(&self) -> Gate<'_> {
+        Gate(self.stopped.read().unwrap_or_else(|e| e.into_inner()))
+    }
+
+    /// Run `run_id` was stopped before its end (`ppc stop`): once the answers being published
+    /// are out (none starts after this), the count is published, once, unless every robot
+    /// already finished it.
     pub fn stopped(&self, run_id: u64) {
+        *self.stopped.write().unwrap_or_else(|e| e.into_inner()) = Some(run_id);
         let mut g = self.run.lock().unwrap_or_else(|e| e.into_inner());
         if g.run.map(|r| r.0) != Some(run_id) || g.done.len() == self.robots.len() {
             return;
@@ -130,5 +152,60 @@ impl RunEnd {
         if let Err(e) = self.report.put(msg.encode()).wait() {
             tracing::warn!("publishing the count of published messages: {e}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::mpsc;
+
+    /// A session of its own: no scouting, no listener, nothing to reach.
+    async fn lone_session() -> zenoh::Session {
+        let mut c = zenoh::Config::default();
+        for (k, v) in [
+            ("scouting/multicast/enabled", "false"),
+            ("listen/endpoints", "[]"),
+            ("connect/endpoints", "[]"),
+        ] {
+            c.insert_json5(k, v).expect("config");
+        }
+        zenoh::open(c).await.expect("session")
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_stop_waits_for_the_answer_being_published_and_none_starts_after_it() {
+        let session = lone_session().await;
+        let keys = protocol::FleetKeys::new("gate").expect("keys");
+        let robots = vec!["arm-0".to_string()];
+        let counts = Arc::new(PutCounts::default());
+        let end = RunEnd::declare(&session, &keys, "ctl".into(), robots, counts)
+            .await
+            .expect("declare");
+        let end = Arc::new(end);
+        end.start(7, Mode::Lockstep, 0, 100);
+        let gate = end.gate();
+        assert!(gate.admits(7), "a running run is answered");
+        let (done_tx, done_rx) = mpsc::channel();
+        let stopper = {
+            let end = end.clone();
+            std::thread::spawn(move || {
+                end.stopped(7);
+                let _ = done_tx.send(());
+            })
+        };
+        // the answer in flight holds the gate: the stop cannot count yet
+        assert!(
+            done_rx.recv_timeout(Duration::from_millis(300)).is_err(),
+            "the stop counted while an answer was being published"
+        );
+        drop(gate);
+        done_rx
+            .recv_timeout(Duration::from_secs(10))
+            .expect("the stop goes on once the answer is out");
+        stopper.join().expect("stopper");
+        let gate = end.gate();
+        assert!(!gate.admits(7), "no answer of the stopped run starts");
+        assert!(gate.admits(8), "the next run is answered");
     }
 }

@@ -66,8 +66,10 @@ pub struct Args {
     /// CPU placement of the realtime run, as `coordinator run --pin` does it: `loop` keeps
     /// plant-sim and controller on the last CPU and the coordinator on the others (when
     /// there are two or more); `auto` (default) does so unless `--in-plant`; `off` leaves it
-    /// to the OS. Bare Zenoh's two processes go where the loop goes.
-    #[arg(long, default_value = "auto", value_parser = ["auto", "loop", "off"])]
+    /// to the OS; `split` puts plant-sim alone on the last CPU and the controller with the
+    /// coordinator on the others. Bare Zenoh's ping goes where plant-sim goes, its pong where
+    /// the controller goes.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "loop", "split", "off"])]
     pub pin: String,
     /// Print one JSON object instead of the table.
     #[arg(long)]
@@ -100,11 +102,28 @@ impl Args {
     /// `--pin` of a realtime run: (the loop's CPU, the coordinator's CPUs), or none.
     pub fn placement(&self) -> Option<(usize, Vec<usize>)> {
         let pin = match self.pin.as_str() {
-            "loop" => true,
+            "loop" | "split" => true,
             "auto" => !self.in_plant,
             _ => false,
         };
         pin.then(node_runtime::affinity::loop_and_rest).flatten()
+    }
+
+    /// The CPUs of the node `bin` (plant-sim, controller; zenoh-pingpong's ping and pong
+    /// likewise) in a realtime run, comma-separated: the loop's CPU, or under `split` the
+    /// coordinator's for the controller's side.
+    pub fn node_cpus(&self, bin: &str) -> Option<String> {
+        let (last, rest) = self.placement()?;
+        let list = |v: &[usize]| {
+            v.iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        Some(match bin {
+            "controller" | "pong" if self.pin == "split" => list(&rest),
+            _ => last.to_string(),
+        })
     }
 
     /// `--cfg KEY:VALUE` for each `--zenoh-cfg`.

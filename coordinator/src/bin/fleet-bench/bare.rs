@@ -21,15 +21,15 @@ pub fn bare_zenoh(
     count: usize,
 ) -> anyhow::Result<serde_json::Value> {
     // bare Zenoh placed as the fleet's loop is, so the ratio compares like with like
-    let cpus = a
-        .placement()
-        .map(|(last, _)| vec!["--cpus".to_string(), last.to_string()])
-        .unwrap_or_default();
+    let cpus = |side: &str| {
+        a.node_cpus(side)
+            .map(|c| vec!["--cpus".to_string(), c])
+            .unwrap_or_default()
+    };
     let common = [
         vec!["--pairs".to_string(), pairs.to_string()],
         a.rt_args(),
         a.zenoh_cfg_args(),
-        cpus,
         vec!["--no-multicast-scouting".to_string()],
     ]
     .concat();
@@ -37,6 +37,7 @@ pub fn bare_zenoh(
     let ep = format!("tcp/127.0.0.1:{port}");
     let mut pong = Command::new(bins.join("zenoh-pingpong"))
         .args(&common)
+        .args(cpus("pong"))
         .args(["-l", &ep, "pong"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -45,6 +46,7 @@ pub fn bare_zenoh(
     std::thread::sleep(Duration::from_millis(300));
     let out = Command::new(bins.join("zenoh-pingpong"))
         .args(&common)
+        .args(cpus("ping"))
         .args([
             "-e",
             &ep,

@@ -82,8 +82,8 @@ impl FleetRun<'_> {
             self.a.zenoh_cfg_args(),
         ]
         .concat();
-        if let Some((last, _)) = &self.placement() {
-            v.extend(["--cpus".into(), last.to_string()]);
+        if let Some(cpus) = self.placement().and_then(|_| self.a.node_cpus(bin)) {
+            v.extend(["--cpus".into(), cpus]);
         }
         if self.tracing() {
             let t = self.dir.join(format!("{bin}-trace.csv"));
