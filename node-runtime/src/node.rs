@@ -236,7 +236,8 @@ pub struct NodeArgs {
     /// threads (`rx-*`, `tx-*`; the controller's law runs in a receive callback) — under
     /// SCHED_FIFO at this priority: below plant-sim's tick thread (80), above everything else
     /// of the node (the tap, telemetry, Zenoh's other runtimes), which stays at normal
-    /// priority. Applied once the session has reached the coordinator.
+    /// priority. Applied once the session has reached the coordinator; a refusal is logged
+    /// and the node goes on at normal priority, as the tick thread does.
     #[arg(long, conflicts_with = "rt_priority")]
     pub loop_priority: Option<i32>,
     /// Keep every thread of this node on these CPUs (comma-separated ids, e.g. `1`): what
@@ -358,8 +359,10 @@ impl NodeArgs {
         if let Some(p) = self.loop_priority {
             // now: Zenoh's receive and transmit runtimes exist once a link does
             let prefixes = crate::rt_priority::LOOP_THREADS;
-            let n = crate::rt_priority::set_named_threads_fifo(&prefixes, p)?;
-            tracing::info!(priority = p, threads = n, "loop threads under SCHED_FIFO");
+            match crate::rt_priority::set_named_threads_fifo(&prefixes, p) {
+                Ok(n) => tracing::info!(priority = p, threads = n, "loop threads under SCHED_FIFO"),
+                Err(e) => tracing::warn!("loop threads at normal priority: {e}"),
+            }
         }
         Ok(NodeStart {
             session,

@@ -18,6 +18,12 @@ static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
 #[derive(Debug, Parser)]
 #[command(name = "zenoh-router", about = "A Zenoh router for the PPC fleet")]
 struct Args {
+    /// Put the threads that route the loops' messages (Zenoh's `rx-*`, `tx-*`) under
+    /// SCHED_FIFO at this priority, as the nodes' `--loop-priority` does: a router on a loop's
+    /// path is a hop of that loop. Re-applied every second (the threads come with the first
+    /// link); a refusal is logged once and the router goes on at normal priority.
+    #[arg(long)]
+    loop_priority: Option<i32>,
     #[command(flatten)]
     zenoh: CommonArgs,
 }
@@ -33,6 +39,11 @@ async fn main() -> anyhow::Result<()> {
         .await
         .map_err(|e| anyhow::anyhow!("opening the router session: {e}"))?;
     tracing::info!(zid = %session.zid(), "router up");
+    if let Some(p) = args.loop_priority {
+        std::thread::Builder::new()
+            .name("loop-priority".into())
+            .spawn(move || keep_loop_priority(p))?;
+    }
     eprintln!("router {} up", session.zid());
     shutdown.wait().await;
     session
@@ -40,4 +51,31 @@ async fn main() -> anyhow::Result<()> {
         .await
         .map_err(|e| anyhow::anyhow!("closing the router session: {e}"))?;
     Ok(())
+}
+
+/// Every second, the routing threads that are not yet under SCHED_FIFO `prio` are put there;
+/// stops (logging why) on the first refusal.
+fn keep_loop_priority(prio: i32) {
+    let mut applied = 0;
+    loop {
+        match node_runtime::rt_priority::set_named_threads_fifo(
+            &node_runtime::rt_priority::LOOP_THREADS,
+            prio,
+        ) {
+            Ok(n) if n != applied => {
+                tracing::info!(
+                    priority = prio,
+                    threads = n,
+                    "routing threads under SCHED_FIFO"
+                );
+                applied = n;
+            }
+            Ok(_) => {}
+            Err(e) => {
+                tracing::warn!("{e}: the router runs at normal priority");
+                return;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_secs(1));
+    }
 }
