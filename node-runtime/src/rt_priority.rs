@@ -118,13 +118,17 @@ mod tests {
     #[test]
     fn only_the_named_threads_change_policy() {
         let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<()>();
         let named = std::thread::Builder::new()
             .name("rx-test-loop".into())
             .spawn(move || {
+                // the thread names itself once it runs: say so, then wait
+                let _ = ready_tx.send(());
                 let _ = rx.recv();
                 current_policy()
             })
             .expect("named thread");
+        ready_rx.recv().expect("the named thread runs");
         match set_named_threads_fifo(&["rx-test-"], 10) {
             Ok(n) => {
                 assert_eq!(n, 1, "one thread of this process has that name");
