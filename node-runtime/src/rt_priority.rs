@@ -97,6 +97,10 @@ pub fn set_named_threads_fifo(prefixes: &[&str], prio: i32) -> Result<usize, RtP
 /// runtime (which writes the sockets).
 pub const LOOP_THREADS: [&str; 2] = ["rx-", "tx-"];
 
+/// The priority `coordinator run` gives the [`LOOP_THREADS`] of the nodes it places on the
+/// loop's CPU (`--loop-priority`): below plant-sim's tick thread (80), above the rest.
+pub const LOOP_PRIORITY: i32 = 60;
+
 /// This thread's scheduling policy (`libc::SCHED_*`).
 pub fn current_policy() -> i32 {
     // SAFETY: no arguments beyond the calling thread.

@@ -108,6 +108,10 @@ impl NodeArgs<'_> {
         if let Some((loop_cpus, _)) = self.placement {
             a.push("--cpus".into());
             a.push(cpu_list(loop_cpus));
+            // on the loop's one CPU, the threads that carry its messages come right after the
+            // tick thread and before the tap and telemetry (docs/benchmarks/2026-12-25.md)
+            a.push("--loop-priority".into());
+            a.push(node_runtime::rt_priority::LOOP_PRIORITY.to_string());
         }
         let mut z = CommonArgs {
             listen: vec![listen.to_string()],
@@ -253,7 +257,7 @@ mod tests {
     }
 
     #[test]
-    fn spawned_nodes_get_the_fleet_the_grace_and_the_loop_cpu() {
+    fn spawned_nodes_get_the_fleet_the_grace_the_loop_cpu_and_its_priority() {
         let zargs = CommonArgs {
             no_multicast_scouting: true,
             ..CommonArgs::default()
@@ -270,6 +274,11 @@ mod tests {
         assert_eq!(at("--fleet"), Some("demo"));
         assert_eq!(at("--orphan-timeout"), Some("10"));
         assert_eq!(at("--cpus"), Some("3"));
+        assert_eq!(
+            at("--loop-priority"),
+            Some("60"),
+            "the loop's threads below the tick's 80"
+        );
         assert!(a.contains(&"--exit-on-stop".to_string()));
         assert!(a.contains(&"tcp/127.0.0.1:7000".to_string()), "{a:?}");
         assert!(a.contains(&"tcp/127.0.0.1:7001".to_string()), "{a:?}");

@@ -52,7 +52,8 @@ pub struct Args {
     pub rt_priority: Option<i32>,
     /// Put only the loop's message threads (Zenoh's `rx-*`, `tx-*`) of plant-sim, controller
     /// and bare Zenoh's two processes under SCHED_FIFO at this priority (their
-    /// `--loop-priority`), below the tick thread's 80.
+    /// `--loop-priority`), below the tick thread's 80. Default: 60 when the run is placed
+    /// (`--pin`), as `coordinator run` does; 0 turns it off.
     #[arg(long, conflicts_with = "rt_priority")]
     pub loop_priority: Option<i32>,
     /// Run every robot's law in its plant-sim process (`[run] controller = "in-plant"`): no
@@ -136,10 +137,20 @@ impl Args {
 
     /// `--rt-priority P` or `--loop-priority P` for a node's command line, when asked for.
     pub fn rt_args(&self) -> Vec<String> {
-        let rt = self.rt_priority.map(|p| ("--rt-priority", p));
-        rt.or(self.loop_priority.map(|p| ("--loop-priority", p)))
-            .map(|(flag, p)| vec![flag.to_string(), p.to_string()])
-            .unwrap_or_default()
+        if let Some(p) = self.rt_priority {
+            return vec!["--rt-priority".to_string(), p.to_string()];
+        }
+        let placed = self.placement().is_some();
+        let lp = self.loop_priority.unwrap_or(if placed {
+            node_runtime::rt_priority::LOOP_PRIORITY
+        } else {
+            0
+        });
+        if lp > 0 {
+            vec!["--loop-priority".to_string(), lp.to_string()]
+        } else {
+            Vec::new()
+        }
     }
 }
 

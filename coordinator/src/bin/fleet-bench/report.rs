@@ -145,7 +145,7 @@ pub fn json_report(
         "threads": per(&|u| serde_json::json!(u.threads)),
         "realtime_messages_per_s": f.rt_msgs_per_s,
         "realtime_robot_messages_per_s": f.rt_robot_msgs_per_s, "bare_zenoh_pairs": f.pairs,
-        "rt_priority": a.rt_priority, "loop_priority": a.loop_priority,
+        "rt_priority": a.rt_priority, "node_priority_args": a.rt_args(),
         "pin": a.pin,
         "lockstep_mcap": {"received": lock_rec.received, "written": lock_rec.written, "dropped": lock_rec.dropped, "messages_per_s": f.lock_msgs_per_s},
         "realtime_mcap": {"received": rt_rec.received, "written": rt_rec.written, "dropped": rt_rec.dropped, "completeness": f.rt_completeness},
