@@ -3,7 +3,7 @@
 # minute, and the funnels read back from the recording (coordinator analyze run.mcap).
 # usage: docs/bench/demo-realtime.sh N OUT_DIR [--busy]   (--busy: one busy loop beside it)
 #   MANIFEST=deploy/fleets/demo-separate.toml docs/bench/demo-realtime.sh ...   another manifest
-#   BARE_ARGS="--cpus 1 --loop-priority 60"   bare Zenoh placed as that manifest's loop is
+#   BARE_ARGS="--cpus $(($(nproc)-1)) --loop-priority 60"   bare Zenoh placed as a separate loop is
 # Bare Zenoh's pinging thread runs under SCHED_FIFO 80 as the tick thread does; both its miss
 # shares are printed: from each ping's send, and from its round's due instant (the plant's rule).
 # Prints one Markdown row per run.
